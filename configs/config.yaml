@@ -1,0 +1,77 @@
+# esnsweep base configuration. A sweep file in sweeps/ (selected with sweep=NAME) overrides
+# these values; every key can be overridden on the command line, e.g.
+#   esnsweep sweep=motor_primitives/set2 grid.n_units='[10,15]' grid.replicates=5
+# Keys that do not exist here are refused. See README.md for the meaning of each key.
+defaults:
+  - _self_
+  - sweep: demo
+
+# Set by the sweep file; names the default output folders results/<sweep_name>/ and
+# reports/<sweep_name>/.
+sweep_name: demo
+# Root seed: network i draws its weights from fold_in(fold_in(PRNGKey(seed), pairing), stream).
+seed: 0
+
+task:
+  name: motor_primitives
+  # task_abs | task_rel | joint_abs | joint_rel
+  scheme: task_rel
+  # default | raw | unity  (default: unity for task_*, raw for joint_*; SCIENCE.md §A4)
+  normalisation: default
+  # Samples per loop of the figure eight (P).
+  samples_per_loop: 30
+  center: [120.0, 120.0]
+  half_width: 50.0
+  half_height: 25.0
+  segment_lengths: [100.0, 80.0, 60.0]
+  end_orientation: 0.0
+  elbow: -1
+
+grid:
+  spectral_radius: [0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]
+  connectivity: [0.9]
+  feedback_range: [0.01, 0.02, 0.03, 0.04, 0.05, 0.06, 0.07, 0.08, 0.09]
+  n_units: [20]
+  # Networks per grid cell.
+  replicates: 20
+  # independent: every network its own random reservoir (the paper).
+  # common: networks that differ only in spectral_radius / feedback_range share their raw
+  #         reservoir and feedback matrices (common random numbers, SCIENCE.md §1.2).
+  pairing: independent
+
+esn:
+  washout: 100
+  sampling: 1000
+  test: 300
+  # pinv (Moore-Penrose, MATLAB tolerance) | ridge (needs esn.ridge > 0)
+  readout: pinv
+  ridge: 0.0
+  # Uniform state noise on [-level/2, level/2] during washout and sampling only.
+  noise_level: 0.0
+  # float64 | float32 (float32 dynamics, readout always solved in float64)
+  dtype: float64
+  # Repeated squarings of Gelfand's formula for the spectral radius (2^m-th root).
+  spectral_squarings: 32
+  # Redraws of a nilpotent (spectral radius < 1e-10) reservoir before it is marked degenerate.
+  max_redraws: 100
+
+# Results folder; null means results/<sweep_name>/ under the current directory.
+output_dir: null
+# Replace a results folder that holds a different sweep.
+overwrite: false
+# Print the number of networks per reservoir size and in total, then exit.
+dry_run: false
+# Compute only shard i of n ("i/n"), e.g. 0/4; shards of one sweep share one folder.
+shard: 0/1
+# Upper bound on the engine's working memory (MiB); chunk sizes are derived from it.
+memory_budget_mb: 2048
+# Networks per device call; null = derived from the cache (CPU) or memory budget (GPU).
+batch_size: null
+# Networks per result part file (the unit of crash-safe writing and resume).
+chunk_size: 2048
+# Progress bar on stderr.
+progress: true
+# Render the HTML + PNG report after the sweep.
+report: true
+# Report folder; null means reports/<sweep_name>/.
+report_dir: null

@@ -1,0 +1,5 @@
+import sys
+
+from esnsweep.cli import main
+
+sys.exit(main())

@@ -1,0 +1,239 @@
+"""Batched execution: the one ``jit``/``vmap`` boundary around ``esn.run_network``.
+
+Networks are grouped by padded size (``padded_size``), so one compiled program serves every
+reservoir size that pads to the same bucket, and are run in device batches of a fixed size
+(the last batch of a group is filled up with copies of its first network and the copies are
+dropped), so shapes never change within a bucket and nothing recompiles. A network's result
+depends only on its own parameters, key and padded size -- not on the batch it runs in, its
+position in it, the chunking or the shard (tested bit for bit).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pandas as pd
+
+from esnsweep import arm, esn, grid, metrics, reservoir
+
+jax.config.update("jax_enable_x64", True)
+# Pinned: the per-row 1-D draws of reservoir.uniform_rows rely on partitionable threefry.
+jax.config.update("jax_threefry_partitionable", True)
+
+# Reservoir sizes are padded up to the next rung, so a sweep over many sizes compiles a few
+# programs instead of one per size; above the last rung, to a multiple of 64.
+PAD_LADDER = (4, 8, 12, 16, 20, 24, 32, 40, 48, 64, 80, 100, 128, 160, 200, 256)
+
+# The per-step working set (the batch's reservoir matrices) should stay in the per-core L2
+# on CPU; measured best around 1-2 MiB (issue 5).
+CPU_CACHE_BYTES = 1 << 20
+STATUS_VALUES = ("ok", "diverged", "degenerate")
+
+
+def padded_size(n_units: int) -> int:
+    for rung in PAD_LADDER:
+        if n_units <= rung:
+            return rung
+    return int(math.ceil(n_units / 64) * 64)
+
+
+def bytes_per_network(s: esn.Settings) -> int:
+    """Peak device bytes one network needs in a batch (states, SVD workspace, weights)."""
+    n, L = s.n_pad, max(s.n_outputs, 1)
+    item = 8
+    states = s.sampling * n * item * 4  # states, float64 copy, U and a temporary of SVD
+    free = s.test * (n + L) * item * 2
+    weights = n * (n + L + s.n_inputs) * item * 6  # W0, W, Gelfand temporaries
+    return states + free + weights + (s.steps + 1) * L * item
+
+
+@dataclasses.dataclass
+class Timings:
+    compile_s: float = 0.0
+    compute_s: float = 0.0
+    networks: int = 0
+
+
+def network_keys(seed: int, pairing: str, streams) -> jax.Array:
+    """Key data (n, 2) uint32: fold_in(fold_in(PRNGKey(seed), pairing_code), stream)."""
+    root = jax.random.fold_in(jax.random.PRNGKey(seed), grid.PAIRING_CODES[pairing])
+    streams = jnp.asarray(np.asarray(streams, dtype=np.uint32))
+    return jax.vmap(lambda s: jax.random.key_data(jax.random.fold_in(root, s)))(streams)
+
+
+def make_teacher(task: dict) -> arm.Teacher:
+    return arm.make_teacher(
+        task["scheme"],
+        task["normalisation"],
+        task["samples_per_loop"],
+        arm.FigureEight(tuple(task["center"]), task["half_width"], task["half_height"]),
+        arm.ArmGeometry(tuple(task["segment_lengths"]), task["end_orientation"], task["elbow"]),
+    )
+
+
+def settings_for(esn_cfg: dict, task: dict, n_pad: int, n_outputs: int) -> esn.Settings:
+    return esn.Settings(
+        n_pad=n_pad,
+        n_outputs=n_outputs,
+        n_inputs=0,
+        washout=esn_cfg["washout"],
+        sampling=esn_cfg["sampling"],
+        test=esn_cfg["test"],
+        readout=esn_cfg["readout"],
+        ridge=float(esn_cfg["ridge"]),
+        noise_level=float(esn_cfg["noise_level"]),
+        dtype=esn_cfg["dtype"],
+        spectral_squarings=esn_cfg["spectral_squarings"],
+        max_redraws=esn_cfg["max_redraws"],
+        samples_per_loop=task["samples_per_loop"],
+    )
+
+
+@functools.lru_cache(maxsize=None)
+def batched_runner(s: esn.Settings):
+    """jit(vmap(run_network)) for one static Settings (cached: compiled once per bucket)."""
+
+    def run(params, teacher, inputs):
+        return esn.run_network(params, teacher, inputs, s)
+
+    return jax.jit(jax.vmap(run, in_axes=(0, None, None)))
+
+
+class Engine:
+    """Runs tables of networks of one sweep and returns one result row per network."""
+
+    def __init__(self, cfg, memory_budget_mb: float | None = None, batch_size: int | None = None):
+        self.cfg = cfg
+        self.task = cfg.task
+        self.esn = cfg.esn
+        self.teacher = make_teacher(cfg.task)
+        self.n_outputs = self.teacher.loop.shape[1]
+        steps = cfg.esn["washout"] + cfg.esn["sampling"] + cfg.esn["test"]
+        self.teacher_seq = jnp.asarray(self.teacher.sequence(steps + 1))
+        self.inputs = jnp.zeros((steps + 1, 0))
+        self.memory_budget = (memory_budget_mb or cfg.memory_budget_mb) * 2**20
+        self.fixed_batch = batch_size if batch_size is not None else cfg.batch_size
+        self.timings = Timings()
+        self._compiled: set = set()
+
+    def settings(self, n_pad: int) -> esn.Settings:
+        return settings_for(self.esn, self.task, n_pad, self.n_outputs)
+
+    def batch_size(self, n_pad: int) -> int:
+        """Networks per device call for a bucket: cache-sized on CPU, memory-sized on GPU,
+        never above the memory budget."""
+        s = self.settings(n_pad)
+        per = bytes_per_network(s)
+        fit = int(self.memory_budget // per)
+        if fit < 1:
+            raise MemoryError(
+                f"memory_budget_mb={self.memory_budget / 2**20:g} is too small for one network "
+                f"of {n_pad} units ({per / 2**20:.1f} MiB needed); raise memory_budget_mb"
+            )
+        if self.fixed_batch is not None:
+            return max(1, min(self.fixed_batch, fit))
+        if jax.default_backend() == "cpu":
+            want = CPU_CACHE_BYTES // (n_pad * n_pad * 8)
+            want = int(min(max(want, 8), 1024))
+        else:
+            want = 8192
+        return max(1, min(want, fit))
+
+    def check_budget(self, sizes) -> None:
+        for n in sizes:
+            self.batch_size(padded_size(int(n)))
+
+    def run(self, rows: pd.DataFrame, progress=None) -> pd.DataFrame:
+        """Run the networks of ``rows`` (any mix of sizes); result rows in the same order."""
+        pads = rows["n_units"].map(padded_size).to_numpy()
+        parts = []
+        for n_pad in sorted(set(pads)):
+            sub = rows[pads == n_pad]
+            b = self.batch_size(int(n_pad))
+            for start in range(0, len(sub), b):
+                batch = sub.iloc[start : start + b]
+                parts.append(self._run_batch(batch, int(n_pad), b))
+                if progress is not None:
+                    progress(len(batch))
+        out = pd.concat(parts, ignore_index=True)
+        return out.set_index("network_id").loc[rows["network_id"].to_numpy()].reset_index()
+
+    def _run_batch(self, batch: pd.DataFrame, n_pad: int, size: int) -> pd.DataFrame:
+        s = self.settings(n_pad)
+        n = len(batch)
+        fill = np.concatenate([np.arange(n), np.zeros(size - n, dtype=np.int64)])
+        take = batch.iloc[fill]
+        params = esn.NetworkParams(
+            key=network_keys(self.cfg.seed, self.cfg.grid["pairing"], take["rng_stream"]),
+            n_units=jnp.asarray(take["n_units"].to_numpy(np.int32)),
+            connectivity=jnp.asarray(take["connectivity"].to_numpy(np.float64)),
+            spectral_radius=jnp.asarray(take["spectral_radius"].to_numpy(np.float64)),
+            feedback_range=jnp.asarray(take["feedback_range"].to_numpy(np.float64)),
+            input_scaling=jnp.zeros(size),
+        )
+        runner = batched_runner(s)
+        t0 = time.perf_counter()
+        result = runner(params, self.teacher_seq, self.inputs)
+        result = jax.tree_util.tree_map(lambda a: np.asarray(a)[:n], result)
+        dt = time.perf_counter() - t0
+        if s not in self._compiled:
+            self._compiled.add(s)
+            self.timings.compile_s += dt
+        else:
+            self.timings.compute_s += dt
+        self.timings.networks += n
+        return self._rows(batch, result, n_pad)
+
+    def _rows(self, batch: pd.DataFrame, r: esn.Result, n_pad: int) -> pd.DataFrame:
+        t, e, cfg = self.task, self.esn, self.cfg
+        n = len(batch)
+        df = batch[["network_id", *grid.AXES, "replicate", "rng_stream"]].reset_index(drop=True)
+        df.insert(1, "sweep_name", cfg.sweep_name)
+        df.insert(2, "task", t["name"])
+        df.insert(3, "scheme", t["scheme"])
+        df.insert(4, "normalisation", self.teacher.normalisation)
+        df["seed"] = np.int64(cfg.seed)
+        df["pairing"] = cfg.grid["pairing"]
+        df["samples_per_loop"] = np.int64(t["samples_per_loop"])
+        df["figure_center_x"] = float(t["center"][0])
+        df["figure_center_y"] = float(t["center"][1])
+        df["figure_half_width"] = float(t["half_width"])
+        df["figure_half_height"] = float(t["half_height"])
+        df["segment_lengths"] = [list(map(float, t["segment_lengths"]))] * n
+        df["end_orientation"] = float(t["end_orientation"])
+        df["elbow"] = np.int64(t["elbow"])
+        for key in ("washout", "sampling", "test", "spectral_squarings", "max_redraws"):
+            df[key] = np.int64(e[key])
+        df["readout"] = e["readout"]
+        df["ridge"] = float(e["ridge"])
+        df["noise_level"] = float(e["noise_level"])
+        df["dtype"] = e["dtype"]
+        df["input_scaling"] = 0.0
+        df["padded_units"] = np.int64(n_pad)
+        df["raw_spectral_radius"] = r.raw_radius
+        df["reservoir_redraws"] = r.redraws.astype(np.int64)
+        df["readout_rank"] = r.readout_rank.astype(np.int64)
+        df["max_abs_w_out"] = r.max_abs_w_out
+        df["train_nrmse"] = r.train_nrmse
+        df["nrmse"] = r.nrmse
+        df["nrmse_mean"] = r.nrmse_mean
+        df["nrmse_pooled"] = r.nrmse_pooled
+        df["nrmse_aligned"] = r.nrmse_aligned
+        df["nmse_per_output"] = list(r.nmse_per_output)
+        df["amplitude_ratio"] = list(r.amplitude_ratio)
+        df["saturation_fraction"] = r.saturation_fraction
+        degenerate = r.raw_radius < reservoir.DEGENERATE_RADIUS
+        diverged = metrics.is_diverged(r.nrmse) | np.any(
+            metrics.is_diverged(r.nmse_per_output), axis=1
+        )
+        ratio_ok = np.all((r.amplitude_ratio >= 0.5) & (r.amplitude_ratio <= 2.0), axis=1)
+        df["diverged"] = diverged
+        df["fb_stable"] = ~diverged & ~degenerate & (r.saturation_fraction < 0.5) & ratio_ok
+        df["status"] = np.where(degenerate, "degenerate", np.where(diverged, "diverged", "ok"))
+        return df

@@ -1,0 +1,237 @@
+"""One echo state network, end to end: weights, teacher forcing, readout, free run, metrics.
+
+Pure, unbatched JAX functions of ``(key, params, data)``; ``esnsweep.engine`` applies
+``vmap`` and ``jit`` at one boundary. Equations (SCIENCE.md §1.1):
+
+    x(n) = tanh(W x(n-1) + W_in u(n) + W_fb y_fb(n-1)) + nu(n)          (E1)
+    y(n) = f_out(W_out x(n))                                           (E2)
+
+with ``x(0) = 0``, ``y_fb(n-1) = d(n-1)`` during washout and sampling (teacher forcing) and
+``y(n-1)`` in the free run. Sampling rows ``x(n)`` (n = washout+1 .. washout+sampling) are
+regressed on ``d(n)``. The free run starts from ``y(washout+sampling) = W_out
+x(washout+sampling)`` and is compared with ``d(n)`` over the test window.
+
+Padding: a network of ``n_units`` runs inside arrays of ``n_pad >= n_units`` units. Padded
+units have zero rows and columns in every weight matrix and no noise, so their state is
+exactly 0 and contributes exactly-zero singular values to the readout.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from esnsweep import metrics, reservoir
+
+EPS64 = float(jnp.finfo(jnp.float64).eps)
+
+
+@dataclasses.dataclass(frozen=True)
+class Settings:
+    """Everything that is the same for all networks of a compiled batch (static)."""
+
+    n_pad: int
+    n_outputs: int
+    n_inputs: int
+    washout: int
+    sampling: int
+    test: int
+    readout: str = "pinv"  # "pinv" (MATLAB tolerance) or "ridge"
+    ridge: float = 0.0
+    noise_level: float = 0.0
+    output_activation: str = "identity"  # "identity" or "tanh"
+    dtype: str = "float64"  # dynamics dtype; the readout is always solved in float64
+    spectral_squarings: int = 32
+    max_redraws: int = 100
+    samples_per_loop: int = 30  # P, for the phase-aligned error
+    saturation_window: int = 100
+
+    @property
+    def steps(self) -> int:
+        return self.washout + self.sampling + self.test
+
+
+class NetworkParams(NamedTuple):
+    """Per-network values (batched by the engine). Shapes are scalars.
+
+    ``key`` is the raw uint32[2] key data of the network's random stream.
+    """
+
+    key: jax.Array
+    n_units: jax.Array
+    connectivity: jax.Array
+    spectral_radius: jax.Array
+    feedback_range: jax.Array
+    input_scaling: jax.Array
+
+
+class Weights(NamedTuple):
+    """A network's weights: W (n_pad, n_pad), W_fb (n_pad, L), W_in (n_pad, K)."""
+
+    w: jax.Array
+    w_fb: jax.Array
+    w_in: jax.Array
+    raw_radius: jax.Array
+    redraws: jax.Array
+
+
+def make_weights(params: NetworkParams, s: Settings) -> Weights:
+    """Draw and scale the weights of one network (SCIENCE.md §1.2).
+
+    Sub-keys: 0 -> reservoir (redraw ``t`` uses ``fold_in(k_res, t)``), 1 -> feedback,
+    2 -> input, 3 -> state noise.
+    """
+    key = jax.random.wrap_key_data(params.key)
+    k_res, k_fb, k_in = (jax.random.fold_in(key, i) for i in range(3))
+    w0, rho, redraws = reservoir.draw_reservoir(
+        k_res, params.n_units, params.connectivity, s.n_pad, s.spectral_squarings, s.max_redraws
+    )
+    ok = rho >= reservoir.DEGENERATE_RADIUS
+    scale = jnp.where(ok, params.spectral_radius / jnp.where(ok, rho, 1.0), 0.0)
+    w = w0 * scale
+    w_fb = params.feedback_range * reservoir.draw_dense(k_fb, params.n_units, s.n_outputs, s.n_pad)
+    w_in = params.input_scaling * reservoir.draw_dense(k_in, params.n_units, s.n_inputs, s.n_pad)
+    return Weights(w, w_fb, w_in, rho, redraws)
+
+
+def noise_key(params: NetworkParams):
+    return jax.random.fold_in(jax.random.wrap_key_data(params.key), 3)
+
+
+def state_noise(key, n, n_units, s: Settings):
+    """nu(n) = level * (U[0,1)^N - 0.5) on real units (Jaeger's toolbox convention)."""
+    u = jax.random.uniform(jax.random.fold_in(key, n), (s.n_pad,), jnp.float64)
+    return jnp.where(reservoir.unit_mask(n_units, s.n_pad), s.noise_level * (u - 0.5), 0.0)
+
+
+def harvest(weights: Weights, teacher, inputs, n_units, key, s: Settings):
+    """Teacher-forced run over washout + sampling.
+
+    ``teacher`` (steps + 1, L): d(0..steps); ``inputs`` (steps + 1, K): u(0..steps).
+    Returns ``(x_last, states)``: x(washout+sampling) (n_pad,) and the sampling states
+    (sampling, n_pad) in the dynamics dtype.
+    """
+    dt = jnp.dtype(s.dtype)
+    w, w_fb, w_in = (a.astype(dt) for a in weights[:3])
+
+    def step(x, n):
+        pre = w @ x + w_fb @ teacher[n - 1].astype(dt) + w_in @ inputs[n].astype(dt)
+        x = jnp.tanh(pre)
+        if s.noise_level > 0:
+            x = x + state_noise(key, n, n_units, s).astype(dt)
+        return x, x
+
+    x0 = jnp.zeros(s.n_pad, dt)
+    x, _ = jax.lax.scan(step, x0, jnp.arange(1, s.washout + 1))
+    x, states = jax.lax.scan(step, x, jnp.arange(s.washout + 1, s.washout + s.sampling + 1))
+    return x, states
+
+
+def train_readout(states, targets, n_units, s: Settings):
+    """Readout W_out (L, n_pad) from states M (S, n_pad) and targets T (S, L), in float64.
+
+    pinv: ``W_out = (pinv(M) T)^T`` with MATLAB's cutoff ``max(S, N) * eps * s_max`` (N the
+    real, unpadded size). ridge: ``W_out = T^T M (M^T M + beta I)^-1``.
+    Returns ``(W_out, rank)``.
+    """
+    m = states.astype(jnp.float64)
+    t = targets.astype(jnp.float64)
+    if s.output_activation == "tanh":
+        t = jnp.arctanh(jnp.clip(t, -0.999, 0.999))
+    if s.readout == "pinv":
+        u, sv, vt = jnp.linalg.svd(m, full_matrices=False)
+        tol = jnp.maximum(s.sampling, n_units).astype(jnp.float64) * EPS64 * sv[0]
+        keep = sv > tol
+        inv = jnp.where(keep, 1.0 / jnp.where(keep, sv, 1.0), 0.0)
+        w_out_t = vt.T @ (inv[:, None] * (u.T @ t))
+        rank = jnp.sum(keep)
+    else:
+        active = reservoir.unit_mask(n_units, s.n_pad)
+        gram = m.T @ m + s.ridge * jnp.diag(active.astype(jnp.float64))
+        # Padded units have zero rows/columns; a unit diagonal there keeps the solve regular
+        # and their weights exactly 0 (their right-hand side is 0).
+        gram = gram + jnp.diag((~active).astype(jnp.float64))
+        w_out_t = jnp.linalg.solve(gram, m.T @ t)
+        rank = jnp.sum(active)
+    return w_out_t.T, rank
+
+
+def output(w_out, x, s: Settings):
+    y = w_out @ x
+    return jnp.tanh(y) if s.output_activation == "tanh" else y
+
+
+def free_run(weights: Weights, w_out, x_start, inputs, s: Settings):
+    """Free-running generation over the test window, feeding back y(n-1).
+
+    Returns ``(outputs, states)``: (test, L) float64 and (test, n_pad) dynamics dtype.
+    """
+    dt = jnp.dtype(s.dtype)
+    w, w_fb, w_in = (a.astype(dt) for a in weights[:3])
+    w_out_dt = w_out.astype(dt)
+    y0 = output(w_out_dt, x_start, s)
+    start = s.washout + s.sampling
+
+    def step(carry, n):
+        x, y = carry
+        x = jnp.tanh(w @ x + w_fb @ y + w_in @ inputs[n].astype(dt))
+        y = output(w_out_dt, x, s)
+        return (x, y), (y, x)
+
+    _, (ys, xs) = jax.lax.scan(step, (x_start, y0), jnp.arange(start + 1, start + s.test + 1))
+    return ys.astype(jnp.float64), xs
+
+
+class Result(NamedTuple):
+    """Per-network outputs of ``run_network`` (scalars unless noted)."""
+
+    raw_radius: jax.Array
+    redraws: jax.Array
+    readout_rank: jax.Array
+    max_abs_w_out: jax.Array
+    train_nrmse: jax.Array
+    nrmse: jax.Array
+    nrmse_mean: jax.Array
+    nrmse_pooled: jax.Array
+    nrmse_aligned: jax.Array
+    nmse_per_output: jax.Array  # (L,)
+    amplitude_ratio: jax.Array  # (L,)
+    saturation_fraction: jax.Array
+
+
+def run_network(params: NetworkParams, teacher, inputs, s: Settings) -> Result:
+    """Build, train and score one network.
+
+    ``teacher`` (steps + 1, L) float64 and ``inputs`` (steps + 1, K) float64 are shared by all
+    networks of a batch.
+    """
+    weights = make_weights(params, s)
+    key = noise_key(params)
+    x_last, states = harvest(weights, teacher, inputs, params.n_units, key, s)
+    targets = teacher[s.washout + 1 : s.washout + s.sampling + 1]
+    w_out, rank = train_readout(states, targets, params.n_units, s)
+    train_pred = output(w_out, states.astype(jnp.float64).T, s).T
+    ys, xs = free_run(weights, w_out, x_last, inputs, s)
+    start = s.washout + s.sampling
+    d_test = teacher[start + 1 : start + s.test + 1]
+    free = metrics.free_run_metrics(ys, d_test, s.samples_per_loop)
+    active = reservoir.unit_mask(params.n_units, s.n_pad)
+    window = xs[-min(s.saturation_window, s.test) :]
+    saturated = (jnp.abs(window) > 0.99) & active[None, :]
+    return Result(
+        raw_radius=weights.raw_radius,
+        redraws=weights.redraws,
+        readout_rank=rank,
+        max_abs_w_out=jnp.max(jnp.abs(w_out)),
+        train_nrmse=metrics.nrmse_sum(train_pred, targets),
+        nrmse=free.nrmse,
+        nrmse_mean=free.nrmse_mean,
+        nrmse_pooled=free.nrmse_pooled,
+        nrmse_aligned=free.nrmse_aligned,
+        nmse_per_output=free.nmse,
+        amplitude_ratio=free.amplitude_ratio,
+        saturation_fraction=jnp.sum(saturated) / (window.shape[0] * params.n_units),
+    )

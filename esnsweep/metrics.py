@@ -1,0 +1,70 @@
+"""Error measures of one network (pure JAX; SCIENCE.md §A6).
+
+All variances are population variances (divide by T) over the window being scored, the
+reading of the paper's eq. (4), which divides the squared error by ``T sigma_i^2``.
+
+    NRMSE_sum    = sqrt( sum_i sum_t (d_i - y_i)^2 / (T sigma_i^2) )      eq. (4), headline
+    NMSE_i       = mean_t (d_i - y_i)^2 / sigma_i^2
+    NRMSE_mean   = NRMSE_sum / sqrt(L)
+    NRMSE_pooled = sqrt( sum_i sum_t e^2 / (T sum_i sigma_i^2) )
+    NRMSE_aligned: NRMSE_sum over the last 2P steps, minimised over the P circular shifts of
+                   the periodic reference (removes free-run phase drift).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+# Non-finite or larger than this counts as diverged (SCIENCE.md §1.4).
+DIVERGED_ABOVE = 1e30
+
+
+def nrmse_sum(y, d):
+    """Eq. (4). ``y``, ``d``: (T, L)."""
+    var = jnp.var(d, axis=0)
+    return jnp.sqrt(jnp.sum(jnp.mean((d - y) ** 2, axis=0) / var))
+
+
+class FreeRunMetrics(NamedTuple):
+    nrmse: jax.Array
+    nrmse_mean: jax.Array
+    nrmse_pooled: jax.Array
+    nrmse_aligned: jax.Array
+    nmse: jax.Array
+    amplitude_ratio: jax.Array
+
+
+def free_run_metrics(y, d, period: int) -> FreeRunMetrics:
+    """Metrics of a free run ``y`` against the teacher ``d`` (both (T, L))."""
+    var = jnp.var(d, axis=0)
+    mse = jnp.mean((d - y) ** 2, axis=0)
+    nmse = mse / var
+    total = jnp.sqrt(jnp.sum(nmse))
+    pooled = jnp.sqrt(jnp.sum(mse) / jnp.sum(var))
+    window = min(2 * period, d.shape[0])
+    y_w, d_w = y[-window:], d[-window:]
+    # d is periodic with period P: shifting the reference by k steps is d(n + k).
+    shifts = jnp.arange(period)
+    index = (jnp.arange(window)[None, :] + shifts[:, None]) % period
+    # Reference loop laid out so that loop[i] = d_w[i mod P] (window starts at loop phase 0).
+    loop = d_w[:period]
+    shifted = loop[index]  # (P, window, L)
+    var_w = jnp.var(d_w, axis=0)
+    aligned = jnp.sqrt(jnp.sum(jnp.mean((shifted - y_w[None]) ** 2, axis=1) / var_w, axis=-1))
+    std_y = jnp.std(y, axis=0)
+    return FreeRunMetrics(
+        nrmse=total,
+        nrmse_mean=total / jnp.sqrt(d.shape[1]),
+        nrmse_pooled=pooled,
+        nrmse_aligned=jnp.min(aligned),
+        nmse=nmse,
+        amplitude_ratio=std_y / jnp.sqrt(var),
+    )
+
+
+def is_diverged(value):
+    """Non-finite or above DIVERGED_ABOVE (works on NumPy and JAX arrays)."""
+    return ~(abs(value) <= DIVERGED_ABOVE)

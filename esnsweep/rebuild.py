@@ -1,0 +1,130 @@
+"""Rebuild the exact network of a result row as plain NumPy float64 arrays.
+
+A row carries every parameter and the seed/stream of its network, so nothing else (not the
+config, not the other rows) is needed. The weights are regenerated with the same JAX code
+at the same padded size the engine used (the ``padded_units`` column), then cut to the real
+size, so they are the engine's weights bit for bit; the readout is retrained the same way.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from esnsweep import arm, engine, esn
+
+
+@dataclasses.dataclass
+class Network:
+    """One rebuilt network. Shapes: W (N, N), W_fb (N, L), W_in (N, K), W_out (L, N),
+    teacher (steps + 1, L) = d(0..steps), inputs (steps + 1, K) = u(0..steps),
+    noise (steps + 1, N) or None = nu(0..steps) (nu(n) is added to x(n) for
+    1 <= n <= washout + sampling)."""
+
+    W: np.ndarray
+    W_fb: np.ndarray
+    W_in: np.ndarray
+    W_out: np.ndarray
+    teacher: np.ndarray
+    inputs: np.ndarray
+    noise: np.ndarray | None
+    washout: int
+    sampling: int
+    test: int
+    output_activation: str
+    raw_spectral_radius: float
+    reservoir_redraws: int
+    task: arm.Teacher
+    row: dict
+
+
+def _get(row, key):
+    value = row[key]
+    return value.item() if hasattr(value, "item") else value
+
+
+def task_config(row) -> dict:
+    return {
+        "name": _get(row, "task"),
+        "scheme": _get(row, "scheme"),
+        "normalisation": _get(row, "normalisation"),
+        "samples_per_loop": int(_get(row, "samples_per_loop")),
+        "center": [float(_get(row, "figure_center_x")), float(_get(row, "figure_center_y"))],
+        "half_width": float(_get(row, "figure_half_width")),
+        "half_height": float(_get(row, "figure_half_height")),
+        "segment_lengths": [float(v) for v in row["segment_lengths"]],
+        "end_orientation": float(_get(row, "end_orientation")),
+        "elbow": int(_get(row, "elbow")),
+    }
+
+
+def esn_config(row) -> dict:
+    keys = ("washout", "sampling", "test", "spectral_squarings", "max_redraws")
+    out = {k: int(_get(row, k)) for k in keys}
+    out.update(
+        readout=_get(row, "readout"),
+        ridge=float(_get(row, "ridge")),
+        noise_level=float(_get(row, "noise_level")),
+        dtype=_get(row, "dtype"),
+    )
+    return out
+
+
+def rebuild(row) -> Network:
+    """The network of one result row (a pandas Series or a dict)."""
+    row = dict(row)
+    task = task_config(row)
+    ecfg = esn_config(row)
+    teacher = engine.make_teacher(task)
+    n_units = int(_get(row, "n_units"))
+    n_pad = int(_get(row, "padded_units"))
+    s = engine.settings_for(ecfg, task, n_pad, teacher.loop.shape[1])
+    key = engine.network_keys(int(_get(row, "seed")), _get(row, "pairing"), [_get(row, "rng_stream")])[0]
+    params = esn.NetworkParams(
+        key=key,
+        n_units=jnp.int32(n_units),
+        connectivity=jnp.float64(_get(row, "connectivity")),
+        spectral_radius=jnp.float64(_get(row, "spectral_radius")),
+        feedback_range=jnp.float64(_get(row, "feedback_range")),
+        input_scaling=jnp.float64(_get(row, "input_scaling")),
+    )
+    d = jnp.asarray(teacher.sequence(s.steps + 1))
+    u = jnp.zeros((s.steps + 1, 0))
+
+    @jax.jit
+    def build(params):
+        weights = esn.make_weights(params, s)
+        nkey = esn.noise_key(params)
+        _, states = esn.harvest(weights, d, u, params.n_units, nkey, s)
+        targets = d[s.washout + 1 : s.washout + s.sampling + 1]
+        w_out, _ = esn.train_readout(states, targets, params.n_units, s)
+        if s.noise_level > 0:
+            noise = jax.vmap(lambda n: esn.state_noise(nkey, n, params.n_units, s))(
+                jnp.arange(s.steps + 1)
+            )
+        else:
+            noise = jnp.zeros((0, s.n_pad))
+        return weights, w_out, noise
+
+    weights, w_out, noise = jax.tree_util.tree_map(np.asarray, build(params))
+    n = n_units
+    return Network(
+        W=np.asarray(weights.w[:n, :n], np.float64),
+        W_fb=np.asarray(weights.w_fb[:n], np.float64),
+        W_in=np.asarray(weights.w_in[:n], np.float64),
+        W_out=np.asarray(w_out[:, :n], np.float64),
+        teacher=np.asarray(d, np.float64),
+        inputs=np.asarray(u, np.float64),
+        noise=np.asarray(noise[:, :n], np.float64) if s.noise_level > 0 else None,
+        washout=s.washout,
+        sampling=s.sampling,
+        test=s.test,
+        output_activation=s.output_activation,
+        raw_spectral_radius=float(weights.raw_radius),
+        reservoir_redraws=int(weights.redraws),
+        task=teacher,
+        row=row,
+    )

@@ -1,0 +1,136 @@
+"""Render a report folder (index.html + PNGs) from a results folder, without re-running it.
+
+The HTML is self-contained: every figure is embedded as a data URI (and also saved as a PNG
+beside it), no script or network access is needed to view it.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import json
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from esnsweep.report import boxplot as bp
+
+SWEPT_AXES = ("spectral_radius", "connectivity", "feedback_range", "n_units")
+PARAM_COLUMNS = ("network_id", "scheme", "n_units", "connectivity", "spectral_radius",
+                 "feedback_range", "replicate", "seed", "pairing", "rng_stream")
+METRIC_COLUMNS = ("nrmse", "nrmse_aligned", "nrmse_pooled", "train_nrmse", "max_abs_w_out",
+                  "saturation_fraction", "fb_stable", "status")
+
+
+def _load(results) -> tuple[pd.DataFrame, dict]:
+    from esnsweep.store import load_results, read_provenance
+
+    df = load_results(results)
+    return df, read_provenance(results)
+
+
+def _png(fig, path: Path) -> str:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=130)
+    plt.close(fig)
+    data = buf.getvalue()
+    path.write_bytes(data)
+    return base64.b64encode(data).decode()
+
+
+def _table(df: pd.DataFrame) -> str:
+    return df.to_html(index=False, border=0, classes="tbl", float_format=lambda v: f"{v:.4g}",
+                      escape=True)
+
+
+def _cell_table(df: pd.DataFrame, axes: list[str]) -> pd.DataFrame:
+    g = df.groupby(axes)["nrmse"]
+    cells = pd.DataFrame({
+        "networks": g.size(),
+        "min_nrmse": g.min(),
+        "median_nrmse": g.median(),
+        "diverged": df.groupby(axes)["diverged"].sum(),
+    }).reset_index()
+    return cells.sort_values("median_nrmse").head(10)
+
+
+def render_report(results, out=None) -> Path:
+    """Render the report of ``results`` into ``out`` (default reports/<sweep_name>/)."""
+    df, prov = _load(results)
+    sweep_name = str(df["sweep_name"].iloc[0])
+    out = Path(out) if out is not None else Path("reports") / sweep_name
+    out.mkdir(parents=True, exist_ok=True)
+    axes = [a for a in SWEPT_AXES if df[a].nunique() > 1]
+    figures: list[tuple[str, str, str]] = []
+    total = len(df)
+    status_counts = df["status"].value_counts().rename_axis("status").reset_index(name="networks")
+    n_ok = int((df["status"] == "ok").sum())
+
+    for scheme, sub in df.groupby("scheme"):
+        title = f"{sweep_name} — {scheme}: NRMSE (eq. 4) of {len(sub):,} networks"
+        fig = bp.boxplot_panels(sub, axes, "nrmse", title=title)
+        if fig is not None:
+            name = f"boxplots_{scheme}.png"
+            figures.append((name, title, _png(fig, out / name)))
+            ttl = f"{sweep_name} — {scheme}: lower range (10^5) of the error distributions"
+            fig = bp.boxplot_panels(sub, axes, "nrmse", decades=5, title=ttl)
+            name = f"boxplots_{scheme}_range1e5.png"
+            figures.append((name, ttl, _png(fig, out / name)))
+
+    best = df.sort_values("nrmse").head(10)
+    best_cols = [c for c in PARAM_COLUMNS + METRIC_COLUMNS if c in df.columns]
+    manifest = prov.get("manifest", {})
+    runs = manifest.get("runs", [])
+    parts = []
+    parts.append(f"<h1>esnsweep report: {html.escape(sweep_name)}</h1>")
+    parts.append(f"<p>{total:,} networks, {n_ok:,} ok. Results: "
+                 f"<code>{html.escape(str(Path(results).resolve()))}</code></p>")
+    if n_ok == 0:
+        parts.append("<p class='warn'><b>Every network diverged or was degenerate</b>; "
+                     "the box plots show them at the 1e30 sentinel.</p>")
+    parts.append("<h2>Networks by status</h2>" + _table(status_counts))
+    if not figures:
+        parts.append("<p>No swept axis has more than one value: there is nothing to box-plot.</p>")
+    for name, title, data in figures:
+        parts.append(f"<h2>{html.escape(title)}</h2>"
+                     f"<img alt='{html.escape(name)}' src='data:image/png;base64,{data}'>"
+                     f"<p class='cap'>{html.escape(name)}: grey box = inter-quartile range, line ="
+                     " median, whiskers = 5 % / 95 % quantiles, open circles = beyond the whiskers"
+                     " within 2 IQR, open triangles = beyond 2 IQR, arrows = off-scale, black dot ="
+                     " mean, grey square = minimum, red count = diverged networks.</p>")
+    parts.append("<h2>Best networks (lowest NRMSE)</h2>" + _table(best[best_cols]))
+    if axes:
+        parts.append("<h2>Best cells (lowest median NRMSE)</h2>" + _table(_cell_table(df, axes)))
+    prov_rows = {
+        "device": json.dumps(prov.get("device")),
+        "versions": json.dumps(prov.get("versions")),
+        "git revision": prov.get("git_revision"),
+        "identity": prov.get("identity"),
+    }
+    for i, r in enumerate(runs):
+        prov_rows[f"run {i + 1}"] = (f"{r.get('computed', 0):,} networks in "
+                                     f"{r.get('wall_time_s', 0):.1f} s "
+                                     f"({r.get('networks_per_s', 0):,.0f} net/s), shard "
+                                     f"{r.get('shard')}")
+    prov_df = pd.DataFrame({"item": list(prov_rows), "value": [str(v) for v in prov_rows.values()]})
+    parts.append("<h2>Provenance</h2>" + _table(prov_df))
+    parts.append("<h2>Resolved configuration</h2><pre>"
+                 + html.escape(json.dumps(prov.get("config"), indent=1)) + "</pre>")
+    style = ("body{font-family:sans-serif;max-width:1200px;margin:1em auto;padding:0 1em}"
+             "img{max-width:100%;border:1px solid #ddd}.tbl{border-collapse:collapse;"
+             "font-size:12px}.tbl td,.tbl th{padding:2px 6px;border-bottom:1px solid #eee}"
+             ".cap{font-size:12px;color:#555}.warn{color:#a00}pre{font-size:11px;"
+             "background:#f6f6f6;padding:6px;overflow:auto}")
+    page = ("<!DOCTYPE html><html><head><meta charset='utf-8'>"
+            f"<title>esnsweep: {html.escape(sweep_name)}</title><style>{style}</style></head>"
+            "<body>" + "\n".join(parts) + "</body></html>")
+    (out / "index.html").write_text(page, encoding="utf-8")
+    return out / "index.html"
+
+
+def summary_numbers(df: pd.DataFrame) -> dict:
+    v = df["nrmse"].to_numpy()
+    return {"networks": len(df), "median_nrmse": float(np.nanmedian(v)), "min_nrmse": float(np.nanmin(v))}

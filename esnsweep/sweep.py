@@ -1,0 +1,207 @@
+"""Run a validated sweep: grid -> chunks -> engine -> crash-safe parquet parts -> report."""
+
+from __future__ import annotations
+
+import contextlib
+import platform
+import signal
+import subprocess
+import sys
+import time
+from importlib import metadata as importlib_metadata
+
+import numpy as np
+import pandas as pd
+
+from esnsweep import config as config_mod
+from esnsweep import engine as engine_mod
+from esnsweep import grid as grid_mod
+from esnsweep import store as store_mod
+
+
+def versions() -> dict:
+    out = {}
+    for pkg in ("esnsweep", "jax", "jaxlib", "numpy", "pandas", "pyarrow", "hydra-core"):
+        try:
+            out[pkg] = importlib_metadata.version(pkg)
+        except importlib_metadata.PackageNotFoundError:
+            out[pkg] = None
+    out["python"] = platform.python_version()
+    return out
+
+
+def git_revision() -> str | None:
+    try:
+        r = subprocess.run(
+            ["git", "-C", str(config_mod.REPO_ROOT), "rev-parse", "HEAD"],
+            capture_output=True, text=True, timeout=5,
+        )
+        return r.stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def device_info() -> dict:
+    import jax
+
+    devs = jax.devices()
+    return {
+        "backend": jax.default_backend(),
+        "devices": [str(d) for d in devs],
+        "device_kind": devs[0].device_kind if devs else None,
+        "host": platform.node(),
+    }
+
+
+def plan_chunks(pending: pd.DataFrame, chunk_size: int) -> list[pd.DataFrame]:
+    """Chunks of at most ``chunk_size`` networks, each within one padded-size bucket."""
+    pads = pending["n_units"].map(engine_mod.padded_size).to_numpy()
+    chunks = []
+    for n_pad in sorted(set(pads)):
+        sub = pending[pads == n_pad]
+        chunks += [sub.iloc[i : i + chunk_size] for i in range(0, len(sub), chunk_size)]
+    return chunks
+
+
+def dry_run_text(cfg) -> str:
+    counts = grid_mod.counts_by_size(cfg.grid)
+    total = grid_mod.n_networks(cfg.grid)
+    lines = [f"sweep {cfg.sweep_name}: scheme {cfg.task['scheme']}, pairing {cfg.grid['pairing']}"]
+    lines += [f"  n_units={n:>4}: {c:>7,} networks" for n, c in counts.items()]
+    lines.append(f"  total: {total:,} networks")
+    if cfg.shard_count > 1:
+        mine = (total - cfg.shard_index + cfg.shard_count - 1) // cfg.shard_count
+        lines.append(f"  shard {cfg.shard_index}/{cfg.shard_count}: {mine:,} networks")
+    return "\n".join(lines)
+
+
+class Progress:
+    """A one-line progress bar on stderr with networks/s and ETA."""
+
+    def __init__(self, total: int, done: int, enabled: bool, label: str):
+        self.total, self.done, self.enabled, self.label = total, done, enabled, label
+        self.start = time.perf_counter()
+        self.start_done = done
+        self.last = 0.0
+
+    def message(self, text: str) -> None:
+        if self.enabled:
+            print(f"\r[{self.label}] {text}".ljust(79), file=sys.stderr, flush=True)
+
+    def __call__(self, n: int) -> None:
+        self.done += n
+        now = time.perf_counter()
+        if not self.enabled or (now - self.last < 0.5 and self.done < self.total):
+            return
+        self.last = now
+        rate = (self.done - self.start_done) / max(now - self.start, 1e-9)
+        eta = (self.total - self.done) / rate if rate > 0 else float("inf")
+        print(
+            f"\r[{self.label}] {self.done:,}/{self.total:,} networks  {rate:,.0f} net/s  "
+            f"ETA {eta:,.0f}s".ljust(79),
+            end="" if self.done < self.total else "\n", file=sys.stderr, flush=True,
+        )
+
+
+class _StopAfterChunk:
+    """SIGINT handler: the first Ctrl-C asks to stop after the current chunk."""
+
+    def __init__(self):
+        self.requested = False
+        self._old = None
+
+    def __enter__(self):
+        def handler(signum, frame):
+            if self.requested:
+                raise KeyboardInterrupt
+            self.requested = True
+            print("\nesnsweep: stopping after the current chunk (Ctrl-C again to abort)",
+                  file=sys.stderr, flush=True)
+
+        with contextlib.suppress(ValueError):  # not in the main thread
+            self._old = signal.signal(signal.SIGINT, handler)
+        return self
+
+    def __exit__(self, *exc):
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
+
+
+def run(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=print) -> dict:
+    """Compute every missing network of ``cfg`` (or its shard) into ``cfg.output_dir``.
+
+    Returns a summary dict (networks computed, wall time, networks/s, folder, interrupted).
+    """
+    t_start = time.perf_counter()
+    table = grid_mod.shard(grid_mod.build(cfg.grid), cfg.shard_index, cfg.shard_count)
+    eng = engine_mod.Engine(cfg)
+    eng.check_budget(cfg.grid["n_units"])  # a budget too small fails before anything is written
+    header = {
+        "sweep_name": cfg.sweep_name,
+        "total_networks": grid_mod.n_networks(cfg.grid),
+        "config": cfg.raw,
+        "created_with": versions(),
+    }
+    store = store_mod.ResultStore.open(cfg.output_dir, cfg.identity(), header, cfg.overwrite)
+    done_parts = store.scan(log=log)
+    done_ids = set().union(*done_parts.values()) if done_parts else set()
+    pending = table[~table["network_id"].isin(done_ids)]
+    if done_ids:
+        log(f"esnsweep: resuming {cfg.sweep_name}: {len(table) - len(pending):,} of "
+            f"{len(table):,} networks already done in {cfg.output_dir}")
+    chunks = plan_chunks(pending, cfg.chunk_size)
+    prov = {
+        "identity": cfg.identity(),
+        "config": cfg.raw,
+        "versions": versions(),
+        "device": device_info(),
+        "git_revision": git_revision(),
+        "command": argv,
+    }
+    progress = Progress(len(table), len(table) - len(pending), cfg.progress, cfg.sweep_name)
+    computed = 0
+    interrupted = False
+    with _StopAfterChunk() as stop:
+        for chunk in chunks:
+            if stop.requested:
+                interrupted = True
+                break
+            n_pad = engine_mod.padded_size(int(chunk["n_units"].iloc[0]))
+            if eng.settings(n_pad) not in eng._compiled:
+                progress.message(f"compiling for reservoirs padded to {n_pad} units ...")
+            t0 = time.perf_counter()
+            rows = eng.run(chunk, progress=progress)
+            store.write_part(rows, {**prov, "chunk_wall_time_s": time.perf_counter() - t0})
+            computed += len(rows)
+        interrupted = interrupted or (stop.requested and computed < len(pending))
+    wall = time.perf_counter() - t_start
+    summary = {
+        "computed": computed,
+        "wall_time_s": wall,
+        "networks_per_s": computed / wall if wall > 0 else 0.0,
+        "compile_s": eng.timings.compile_s,
+        "compute_s": eng.timings.compute_s,
+        "folder": str(cfg.output_dir),
+        "interrupted": interrupted,
+    }
+    if not interrupted:
+        def finish(m):
+            runs = m.setdefault("runs", [])
+            runs.append({**summary, "shard": f"{cfg.shard_index}/{cfg.shard_count}",
+                         "device": prov["device"], "finished_unix": time.time()})
+            rows_done = sum(p["rows"] for p in m.get("parts", {}).values())
+            m["complete"] = rows_done == m.get("total_networks")
+
+        store.update_manifest(finish)
+    return summary
+
+
+def missing_ids(cfg) -> np.ndarray:
+    """Network ids of ``cfg`` (all shards) not yet in its results folder."""
+    table = grid_mod.build(cfg.grid)
+    try:
+        df = store_mod.load_results(cfg.output_dir)
+        have = set(df["network_id"])
+    except FileNotFoundError:
+        have = set()
+    return table["network_id"][~table["network_id"].isin(have)].to_numpy()
