@@ -11,7 +11,7 @@ __version__ = "0.1.0"
 
 
 def rebuild(row):
-    """The network of one result row; see :func:`esnsweep.rebuild.rebuild`."""
-    from esnsweep.rebuild import rebuild as _rebuild
+    """The network of one result row; see :func:`esnsweep.rebuilding.rebuild`."""
+    from esnsweep.rebuilding import rebuild as _rebuild
 
     return _rebuild(row)

@@ -9,6 +9,7 @@ size, so they are the engine's weights bit for bit; the readout is retrained the
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -22,7 +23,8 @@ class Network:
     """One rebuilt network. Shapes: W (N, N), W_fb (N, L), W_in (N, K), W_out (L, N),
     teacher (steps + 1, L) = d(0..steps), inputs (steps + 1, K) = u(0..steps),
     noise (steps + 1, N) or None = nu(0..steps) (nu(n) is added to x(n) for
-    1 <= n <= washout + sampling)."""
+    1 <= n <= washout + sampling), states (sampling, N) = the harvested x(n) the readout was
+    trained on."""
 
     W: np.ndarray
     W_fb: np.ndarray
@@ -31,6 +33,7 @@ class Network:
     teacher: np.ndarray
     inputs: np.ndarray
     noise: np.ndarray | None
+    states: np.ndarray
     washout: int
     sampling: int
     test: int
@@ -73,6 +76,27 @@ def esn_config(row) -> dict:
     return out
 
 
+@functools.lru_cache(maxsize=None)
+def _builder(s: esn.Settings):
+    """jit of one network's weights, trained readout and noise (compiled once per Settings)."""
+
+    def build(params, d, u):
+        weights = esn.make_weights(params, s)
+        nkey = esn.noise_key(params)
+        _, states = esn.harvest(weights, d, u, params.n_units, nkey, s)
+        targets = d[s.washout + 1 : s.washout + s.sampling + 1]
+        w_out, _ = esn.train_readout(states, targets, params.n_units, s)
+        if s.noise_level > 0:
+            noise = jax.vmap(lambda n: esn.state_noise(nkey, n, params.n_units, s))(
+                jnp.arange(s.steps + 1)
+            )
+        else:
+            noise = jnp.zeros((0, s.n_pad))
+        return weights, w_out, noise, states
+
+    return jax.jit(build)
+
+
 def rebuild(row) -> Network:
     """The network of one result row (a pandas Series or a dict)."""
     row = dict(row)
@@ -94,22 +118,7 @@ def rebuild(row) -> Network:
     d = jnp.asarray(teacher.sequence(s.steps + 1))
     u = jnp.zeros((s.steps + 1, 0))
 
-    @jax.jit
-    def build(params):
-        weights = esn.make_weights(params, s)
-        nkey = esn.noise_key(params)
-        _, states = esn.harvest(weights, d, u, params.n_units, nkey, s)
-        targets = d[s.washout + 1 : s.washout + s.sampling + 1]
-        w_out, _ = esn.train_readout(states, targets, params.n_units, s)
-        if s.noise_level > 0:
-            noise = jax.vmap(lambda n: esn.state_noise(nkey, n, params.n_units, s))(
-                jnp.arange(s.steps + 1)
-            )
-        else:
-            noise = jnp.zeros((0, s.n_pad))
-        return weights, w_out, noise
-
-    weights, w_out, noise = jax.tree_util.tree_map(np.asarray, build(params))
+    weights, w_out, noise, states = jax.tree_util.tree_map(np.asarray, _builder(s)(params, d, u))
     n = n_units
     return Network(
         W=np.asarray(weights.w[:n, :n], np.float64),
@@ -119,6 +128,7 @@ def rebuild(row) -> Network:
         teacher=np.asarray(d, np.float64),
         inputs=np.asarray(u, np.float64),
         noise=np.asarray(noise[:, :n], np.float64) if s.noise_level > 0 else None,
+        states=np.asarray(states[:, :n], np.float64),
         washout=s.washout,
         sampling=s.sampling,
         test=s.test,

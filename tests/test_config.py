@@ -1,0 +1,60 @@
+import pytest
+
+from esnsweep import config
+
+
+def test_compose_overrides_reach_the_config(tmp_path):
+    cfg = config.validate(config.compose([
+        "sweep=motor_primitives/set2", "grid.n_units=[10,15]", "grid.replicates=5",
+        "task.scheme=joint_abs", f"output_dir={tmp_path}"]))
+    assert cfg.grid["n_units"] == [10, 15] and cfg.grid["replicates"] == 5
+    assert cfg.task["scheme"] == "joint_abs" and cfg.sweep_name == "motor_primitives/set2"
+    assert cfg.output_dir == tmp_path
+
+
+def test_identity_ignores_where_and_how_but_not_what(tmp_path):
+    a = config.validate(config.compose([f"output_dir={tmp_path}/a", "chunk_size=7"]))
+    b = config.validate(config.compose([f"output_dir={tmp_path}/b", "batch_size=3"]))
+    c = config.validate(config.compose([f"output_dir={tmp_path}/a", "seed=1"]))
+    assert a.identity() == b.identity() != c.identity()
+
+
+def test_default_output_dir_is_results_sweep_name(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    cfg = config.validate(config.compose(["sweep=motor_primitives/set1"]))
+    assert str(cfg.output_dir) == "results/motor_primitives/set1"
+    assert str(cfg.report_dir) == "reports/motor_primitives/set1"
+
+
+@pytest.mark.parametrize("override,fragment", [
+    ("grid.spectral_radius=[0.5,-1]", "grid.spectral_radius value -1"),
+    ("grid.connectivity=[1.5]", "grid.connectivity value 1.5"),
+    ("grid.n_units=[0]", "grid.n_units value 0"),
+    ("grid.feedback_range=[-0.1]", "grid.feedback_range value -0.1"),
+    ("grid.spectral_radius=[]", "grid.spectral_radius=[] is empty"),
+    ("grid.n_units=[10,10]", "duplicate values [10]"),
+    ("grid.n_units=[10.5]", "not an integer"),
+    ("grid.replicates=0", "grid.replicates=0"),
+    ("task.scheme=jointabs", "task.scheme='jointabs' is not one of"),
+    ("esn.dtype=float16", "esn.dtype='float16' is not one of"),
+    ("esn.readout=lasso", "esn.readout='lasso' is not one of"),
+    ("esn.test=5", "esn.test=5 is shorter than one loop"),
+    ("esn.sampling=10", "esn.sampling=10 is shorter than the largest reservoir"),
+    ("grid.pairing=paired", "grid.pairing='paired' is not one of"),
+    ("seed=abc", "seed='abc'"),
+    ("shard=4/4", "shard='4/4'"),
+    ("esn.readout=ridge", "esn.ridge=0.0 with esn.readout=ridge"),
+    ("grid.spectral_radius=0.9", "must be a list"),
+    ("memory_budget_mb=0", "memory_budget_mb=0"),
+])
+def test_bad_values_have_one_line_messages(override, fragment, tmp_path):
+    with pytest.raises(config.ConfigError) as e:
+        config.validate(config.compose([override, f"output_dir={tmp_path}/r"]))
+    assert fragment in str(e.value) and "\n" not in str(e.value)
+
+
+def test_unknown_key_and_sweep(tmp_path):
+    with pytest.raises(config.ConfigError, match="grid.spectral_radious"):
+        config.compose(["grid.spectral_radious=[0.5]"])
+    with pytest.raises(config.ConfigError, match="sweep='set9' is not a sweep; available: demo"):
+        config.compose(["sweep=set9"])

@@ -1,0 +1,77 @@
+"""Batching must not change a single bit: batched == unbatched, any batch or chunk size."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pandas as pd
+
+from esnsweep import engine, esn, grid
+
+METRICS = ["raw_spectral_radius", "reservoir_redraws", "readout_rank", "max_abs_w_out",
+           "train_nrmse", "nrmse", "nrmse_mean", "nrmse_pooled", "nrmse_aligned",
+           "saturation_fraction", "status"]
+
+
+def _frame(rows):
+    out = rows[["network_id", *METRICS]].copy()
+    out["nmse"] = [tuple(v) for v in rows["nmse_per_output"]]
+    return out.sort_values("network_id").reset_index(drop=True)
+
+
+def test_batch_size_and_order_invariance(cfg_factory):
+    cfg = cfg_factory("grid.n_units=[6,11,12]", "grid.feedback_range=[1e-15,0.08]",
+                      "grid.spectral_radius=[0.6,1.0]", "grid.replicates=3")
+    table = grid.build(cfg.grid)
+    a = engine.Engine(cfg, batch_size=64).run(table)
+    b = engine.Engine(cfg, batch_size=5).run(table.sample(frac=1.0, random_state=1))
+    c = engine.Engine(cfg, batch_size=1).run(table.iloc[::-1])
+    pd.testing.assert_frame_equal(_frame(a), _frame(b))
+    pd.testing.assert_frame_equal(_frame(a), _frame(c))
+
+
+def test_batched_row_equals_unbatched_network(cfg_factory):
+    cfg = cfg_factory("grid.n_units=[10]", "grid.feedback_range=[0.05]", "grid.replicates=4")
+    table = grid.build(cfg.grid)
+    eng = engine.Engine(cfg, batch_size=8)
+    rows = eng.run(table)
+    s = eng.settings(engine.padded_size(10))
+    keys = engine.network_keys(cfg.seed, "independent", table["rng_stream"])
+    single = jax.jit(lambda p: esn.run_network(p, eng.teacher_seq, eng.inputs, s))
+    for i in range(len(table)):
+        r = table.iloc[i]
+        p = esn.NetworkParams(keys[i], jnp.int32(r.n_units), jnp.float64(r.connectivity),
+                              jnp.float64(r.spectral_radius), jnp.float64(r.feedback_range),
+                              jnp.float64(0.0))
+        out = single(p)
+        np.testing.assert_allclose(float(out.train_nrmse), rows["train_nrmse"].iloc[i], rtol=1e-9)
+        # Unbatched jit uses another matmul kernel than the vmapped one: equal to rounding.
+        np.testing.assert_allclose(float(out.raw_radius), rows["raw_spectral_radius"].iloc[i],
+                                   rtol=1e-13)
+
+
+def test_common_random_numbers_share_raw_reservoirs(cfg_factory):
+    cfg = cfg_factory("grid.pairing=common", "grid.n_units=[8]", "grid.feedback_range=[0.01,1.0]",
+                      "grid.spectral_radius=[0.5,0.9]", "grid.replicates=2")
+    rows = engine.Engine(cfg).run(grid.build(cfg.grid))
+    per_rep = rows.groupby("replicate")["raw_spectral_radius"].nunique()
+    assert (per_rep == 1).all()  # one raw matrix per replicate, scaled to each radius
+    assert rows.groupby("replicate")["rng_stream"].nunique().eq(1).all()
+    assert rows["raw_spectral_radius"].nunique() == 2
+
+
+def test_memory_budget_bounds_batch_and_refuses_too_small(cfg_factory):
+    cfg = cfg_factory("memory_budget_mb=1")
+    eng = engine.Engine(cfg)
+    per = engine.bytes_per_network(eng.settings(20))
+    assert eng.batch_size(20) * per <= 2**20
+    tiny = engine.Engine(cfg_factory("memory_budget_mb=0.001"))
+    try:
+        tiny.batch_size(20)
+    except MemoryError as e:
+        assert "memory_budget_mb=0.001" in str(e)
+    else:
+        raise AssertionError("a budget below one network must be refused")
+
+
+def test_padding_ladder():
+    assert [engine.padded_size(n) for n in (1, 10, 20, 21, 100, 257)] == [4, 12, 20, 24, 100, 320]

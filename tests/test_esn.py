@@ -1,0 +1,85 @@
+"""The JAX core against the NumPy oracle (tests/reference.py), network by network."""
+
+import numpy as np
+import pytest
+
+import reference
+import esnsweep
+from esnsweep import engine, sweep
+
+
+def _rows(cfg):
+    eng = engine.Engine(cfg)
+    from esnsweep import grid
+
+    return eng, eng.run(grid.build(cfg.grid))
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        ("task.scheme=task_rel", "grid.feedback_range=[1e-15,0.05,1.0]"),
+        ("task.scheme=joint_abs", "grid.feedback_range=[0.01,1.0]", "grid.n_units=[7,13]"),
+        ("task.scheme=task_abs", "grid.feedback_range=[0.1]", "esn.readout=ridge", "esn.ridge=1e-6"),
+        ("task.scheme=joint_rel", "grid.feedback_range=[0.5]", "esn.noise_level=1e-3"),
+    ],
+)
+def test_engine_matches_numpy_reference(cfg_factory, overrides):
+    cfg = cfg_factory("grid.spectral_radius=[0.5,0.9]", "grid.replicates=2",
+                      "grid.connectivity=[0.5]", *overrides)
+    _, rows = _rows(cfg)
+    assert set(rows["status"]) <= {"ok", "diverged"}
+    for _, row in rows.iterrows():
+        net = esnsweep.rebuild(row)
+        ref = reference.run(net, ridge=cfg.esn["ridge"])
+        # Teacher-forced part: the states the readout was trained on.
+        M = ref["states"][net.washout:]
+        np.testing.assert_allclose(net.states, M, rtol=1e-9, atol=1e-12 * np.abs(M).max())
+        # Readout: both fits agree to 1e-6 of the teacher's scale, or -- for state matrices
+        # so ill-conditioned (cond ~ 1e13 in the linear regime, r = 1e-15) that least squares
+        # itself cannot resolve more -- to within the residual both leave.
+        T = net.teacher[net.washout + 1 : net.washout + net.sampling + 1]
+        fit_engine = M @ net.W_out.T
+        fit_ref = M @ ref["W_out"].T
+        residual = np.sqrt(np.mean((fit_ref - T) ** 2))
+        assert np.abs(fit_engine - fit_ref).max() <= 1e-6 * np.abs(T).max() + 2 * residual
+        # NRMSE is in units of the teacher's std, so this is a 1e-6 relative agreement of the fit.
+        assert abs(row["train_nrmse"] - ref["train_nrmse"]) <= 1e-6 * (1 + ref["train_nrmse"])
+        # A free run amplifies readout differences by |W_out| (up to 1e18 in the linear
+        # regime) and chaotic runs (NRMSE > 1) decorrelate from any perturbation; compare it
+        # where the readout is well-conditioned and the run tracks the teacher.
+        if row["status"] == "ok" and row["nrmse"] < 1 and row["max_abs_w_out"] < 1e4:
+            assert row["nrmse"] == pytest.approx(ref["nrmse"], rel=1e-3, abs=1e-6)
+
+
+def test_spectral_radius_and_shapes_of_rebuilt_network(cfg_factory):
+    cfg = cfg_factory("grid.n_units=[9]", "grid.spectral_radius=[0.7]", "grid.feedback_range=[0.3]",
+                      "grid.replicates=3", "task.scheme=joint_abs")
+    _, rows = _rows(cfg)
+    for _, row in rows.iterrows():
+        net = esnsweep.rebuild(row)
+        assert net.W.shape == (9, 9) and net.W_fb.shape == (9, 3) and net.W_in.shape == (9, 0)
+        assert net.W_out.shape == (3, 9)
+        assert np.abs(np.linalg.eigvals(net.W)).max() == pytest.approx(0.7, rel=1e-6)
+        assert np.abs(net.W_fb).max() <= 0.3
+        assert row["raw_spectral_radius"] == pytest.approx(
+            np.abs(np.linalg.eigvals(net.W / 0.7 * row["raw_spectral_radius"])).max(), rel=1e-6)
+
+
+def test_float32_dynamics_close_to_float64(cfg_factory):
+    base = ("grid.feedback_range=[0.01]", "grid.spectral_radius=[0.8]", "grid.replicates=4")
+    _, r64 = _rows(cfg_factory(*base))
+    _, r32 = _rows(cfg_factory(*base, "esn.dtype=float32"))
+    np.testing.assert_allclose(r32["train_nrmse"], r64["train_nrmse"], rtol=0.05)
+    assert list(r32["status"]) == list(r64["status"])
+    assert sweep  # module imports cleanly alongside the engine
+
+
+def test_divergence_is_a_status_not_a_crash(cfg_factory):
+    # Huge feedback on a near-critical reservoir: outputs explode, the sweep still finishes.
+    cfg = cfg_factory("task.scheme=task_abs", "task.normalisation=raw", "grid.feedback_range=[1e-3]",
+                      "grid.spectral_radius=[1.0]", "grid.replicates=6")
+    _, rows = _rows(cfg)
+    assert len(rows) == 6
+    assert set(rows["status"]) <= {"ok", "diverged"}
+    assert rows["diverged"].equals(~(rows["nrmse"].abs() <= 1e30) | rows["diverged"])

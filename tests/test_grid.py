@@ -1,0 +1,35 @@
+import pytest
+
+from esnsweep import config, grid
+
+
+@pytest.mark.parametrize("name,total", [("motor_primitives/set1", 11_340),
+                                        ("motor_primitives/set2", 30_800),
+                                        ("motor_primitives/set3", 19_600)])
+def test_paper_grid_counts(name, total, tmp_path):
+    cfg = config.validate(config.compose([f"sweep={name}", f"output_dir={tmp_path}"]))
+    assert grid.n_networks(cfg.grid) == total
+    table = grid.build(cfg.grid)
+    assert len(table) == total and table["network_id"].is_unique
+    assert len(table.drop_duplicates(list(grid.AXES) + ["replicate"])) == total
+
+
+def test_set2_has_twenty_feedback_ranges(tmp_path):
+    cfg = config.validate(config.compose(["sweep=motor_primitives/set2", f"output_dir={tmp_path}"]))
+    r = cfg.grid["feedback_range"]
+    assert len(r) == 20 and min(r) == 1e-15 and max(r) == 1.0
+    assert cfg.grid["n_units"] == list(range(10, 21))
+
+
+def test_shards_partition_the_grid(cfg_factory):
+    table = grid.build(cfg_factory().grid)
+    shards = [grid.shard(table, i, 3) for i in range(3)]
+    ids = sorted(i for s in shards for i in s["network_id"])
+    assert ids == list(table["network_id"])
+
+
+def test_network_ids_follow_canonical_order(cfg_factory):
+    cfg = cfg_factory("grid.n_units=[5,7]", "grid.replicates=2")
+    t = grid.build(cfg.grid)
+    assert list(t["n_units"].iloc[[0, len(t) - 1]]) == [5, 7]
+    assert list(t["replicate"].iloc[:3]) == [0, 1, 0]
