@@ -1,0 +1,65 @@
+"""The command line as a user meets it: one-line errors, exit status, nothing written."""
+
+import os
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+
+from conftest import FAST
+
+ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
+
+
+def esnsweep(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "esnsweep", *args], cwd=cwd, env=ENV,
+                          capture_output=True, text=True, timeout=300)
+
+
+@pytest.mark.parametrize("args,fragment", [
+    (["sweep=nope"], "sweep='nope' is not a sweep"),
+    (["task.scheme=jointabs"], "task.scheme='jointabs' is not one of"),
+    (["grid.spectral_radius=[0]"], "grid.spectral_radius value 0"),
+    (["grid.connectivity=[0,0.5]"], "grid.connectivity value 0"),
+    (["grid.n_units=[]"], "grid.n_units=[] is empty"),
+    (["grid.feedback_range=[-1]"], "grid.feedback_range value -1"),
+    (["grid.spectral_radious=[0.5]"], "grid.spectral_radious"),
+    (["--frobnicate"], "is not KEY=VALUE"),
+])
+def test_bad_input_one_line_exit_2_nothing_written(args, fragment, tmp_path):
+    r = esnsweep(*args, cwd=tmp_path)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("esnsweep: error:") and fragment in lines[0]
+    assert "Traceback" not in r.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_output_dir_that_is_a_file(tmp_path):
+    (tmp_path / "f").write_text("x")
+    r = esnsweep("output_dir=f", cwd=tmp_path)
+    assert r.returncode == 2 and "output_dir='f' is a file" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_dry_run_prints_counts_and_writes_nothing(tmp_path):
+    r = esnsweep("sweep=motor_primitives/set3", "dry_run=true", cwd=tmp_path)
+    assert r.returncode == 0
+    assert "total: 19,600 networks" in r.stdout and "n_units= 100:   2,800 networks" in r.stdout
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_run_then_refuse_other_sweep_then_overwrite(tmp_path):
+    base = [*FAST, "grid.spectral_radius=[0.8]", "grid.feedback_range=[0.01,1.0]",
+            "grid.replicates=3", "output_dir=out"]
+    r = esnsweep(*base, "report=true", "report_dir=rep", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    df = pd.read_parquet(tmp_path / "out")
+    assert len(df) == 6 and set(df["status"]) <= {"ok", "diverged"}
+    assert (tmp_path / "rep" / "index.html").exists()
+    r = esnsweep(*base, "seed=5", cwd=tmp_path)
+    assert r.returncode == 2 and "holds another sweep" in r.stderr and "overwrite=true" in r.stderr
+    r = esnsweep(*base, "seed=5", "overwrite=true", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert (pd.read_parquet(tmp_path / "out")["seed"] == 5).all()

@@ -1,0 +1,44 @@
+import numpy as np
+import pandas as pd
+import pytest
+
+from esnsweep import sweep
+from esnsweep.report import boxplot as bp
+from esnsweep.report import render
+
+
+def test_box_stats_follow_the_paper():
+    v = np.concatenate([np.linspace(1, 2, 96), [50.0, 1e6, np.inf, np.nan]])
+    s = bp.box_stats(v)
+    assert s.n_diverged == 2
+    assert s.q25 == pytest.approx(np.quantile(np.where(np.isfinite(v), v, 1e30), 0.25))
+    lo, hi = s.fences
+    assert hi == pytest.approx(s.q75 + 2 * (s.q75 - s.q25))
+    assert 50.0 in s.extremes and 1e6 in s.extremes and 1e30 in s.extremes
+    assert s.minimum == 1.0
+    assert s.mean > 1e27  # the sentinel counts in the mean
+
+
+def test_boxplot_on_any_dataframe_and_single_value_axis():
+    rng = np.random.default_rng(0)
+    df = pd.DataFrame({"a": np.repeat([1, 2, 3], 50), "b": 7.0,
+                       "err": 10 ** rng.normal(0, 2, 150)})
+    ax = bp.boxplot(df, "a", "err")
+    assert len(ax.get_xticks()) == 3
+    fig = bp.boxplot_panels(df, ["a", "b"], "err")
+    assert len(fig.axes) == 1  # the single-value axis b gets no panel
+    assert bp.boxplot_panels(df, ["b"], "err") is None
+    with pytest.raises(ValueError, match="column 'zz' is not in the table"):
+        bp.boxplot(df, "zz", "err")
+
+
+def test_report_renders_from_parquet(cfg_factory, tmp_path):
+    cfg = cfg_factory("grid.spectral_radius=[0.6,0.9]", "grid.feedback_range=[1e-15,0.05]",
+                      "grid.replicates=3")
+    sweep.run(cfg, log=lambda *_: None)
+    page = render.render_report(cfg.output_dir, tmp_path / "rep")
+    html = page.read_text()
+    assert "Networks by status" in html and "data:image/png;base64," in html
+    assert (tmp_path / "rep" / "boxplots_task_rel.png").stat().st_size > 1000
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        render.render_report(tmp_path / "nothing", tmp_path / "rep2")

@@ -1,0 +1,168 @@
+"""Crash-safe parts, resume, corruption, identity, provenance, readers without esnsweep."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+
+import esnsweep
+from conftest import FAST
+from esnsweep import store, sweep
+
+SMALL = ("grid.spectral_radius=[0.6,0.9]", "grid.feedback_range=[1e-15,0.05]",
+         "grid.n_units=[6,10,18]", "grid.replicates=3")
+
+
+def _sorted(df):
+    return df.sort_values("network_id").reset_index(drop=True)
+
+
+def test_roundtrip_and_provenance(cfg_factory):
+    cfg = cfg_factory(*SMALL, "chunk_size=5")
+    summary = sweep.run(cfg, log=lambda *_: None)
+    assert summary["computed"] == 36
+    df = esnsweep.load_results(cfg.output_dir)
+    assert list(df["network_id"]) == list(range(36))
+    for col in ("spectral_radius", "connectivity", "feedback_range", "n_units", "replicate",
+                "scheme", "nrmse", "train_nrmse", "status", "seed", "rng_stream"):
+        assert col in df.columns
+    # Any parquet reader sees the same rows (hidden _manifest/_lock are skipped).
+    pd.testing.assert_frame_equal(_sorted(pd.read_parquet(cfg.output_dir)), df)
+    meta = json.loads(pq.read_schema(next(cfg.output_dir.glob("part-*.parquet"))).metadata[b"esnsweep"])
+    assert meta["config"]["grid"]["n_units"] == [6, 10, 18] and meta["versions"]["jax"]
+    assert meta["device"]["backend"] == "cpu"
+    manifest = json.loads((cfg.output_dir / "_manifest.json").read_text())
+    assert manifest["complete"] and sum(p["rows"] for p in manifest["parts"].values()) == 36
+
+
+def test_chunk_size_and_resume_give_identical_rows(cfg_factory, tmp_path):
+    full = cfg_factory(*SMALL, "chunk_size=100")
+    sweep.run(full, log=lambda *_: None)
+    ref = esnsweep.load_results(full.output_dir)
+    other = cfg_factory(*SMALL, "chunk_size=4", "batch_size=3", f"output_dir={tmp_path}/b")
+    sweep.run(other, log=lambda *_: None)
+    pd.testing.assert_frame_equal(esnsweep.load_results(other.output_dir), ref)
+    # Remove some parts (as if the run had died), then resume: only those are recomputed.
+    parts = sorted(other.output_dir.glob("part-*.parquet"))
+    for p in parts[::3]:
+        p.unlink()
+    s = sweep.run(other, log=lambda *_: None)
+    assert 0 < s["computed"] < 36
+    pd.testing.assert_frame_equal(esnsweep.load_results(other.output_dir), ref)
+
+
+def test_corrupt_part_is_detected_and_recomputed(cfg_factory):
+    cfg = cfg_factory(*SMALL, "chunk_size=6")
+    sweep.run(cfg, log=lambda *_: None)
+    ref = esnsweep.load_results(cfg.output_dir)
+    victim = sorted(cfg.output_dir.glob("part-*.parquet"))[1]
+    data = victim.read_bytes()
+    victim.write_bytes(data[: len(data) // 2])  # truncated, as by a killed copy
+    messages = []
+    s = sweep.run(cfg, log=messages.append)
+    assert any(victim.name in m and "corrupt" in m for m in messages)
+    assert s["computed"] == 6
+    pd.testing.assert_frame_equal(esnsweep.load_results(cfg.output_dir), ref)
+
+
+def test_disk_full_leaves_completed_parts(cfg_factory, monkeypatch):
+    cfg = cfg_factory(*SMALL, "chunk_size=6")
+    real = pq.write_table
+    calls = {"n": 0}
+
+    def failing(table, where, **kw):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise OSError(28, "No space left on device")
+        return real(table, where, **kw)
+
+    monkeypatch.setattr(store.pq, "write_table", failing)
+    with pytest.raises(store.StoreError, match="disk full; completed parts are intact"):
+        sweep.run(cfg, log=lambda *_: None)
+    names = sorted(p.name for p in cfg.output_dir.iterdir())
+    assert len([n for n in names if n.endswith(".parquet")]) == 2
+    assert not [n for n in names if n.startswith(".tmp")]
+    assert len(pd.read_parquet(cfg.output_dir)) == 12
+    monkeypatch.setattr(store.pq, "write_table", real)
+    assert sweep.run(cfg, log=lambda *_: None)["computed"] == 24
+
+
+def _cli(args, cwd, **kw):
+    return subprocess.Popen([sys.executable, "-m", "esnsweep", *args], cwd=cwd,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+
+
+KILL_ARGS = [*FAST, "grid.spectral_radius=[0.5,0.7,0.9]", "grid.feedback_range=[1e-15,0.05,1.0]",
+             "grid.n_units=[8,16]", "grid.replicates=4", "chunk_size=8", "batch_size=8"]
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    d = tmp_path_factory.mktemp("ref")
+    p = _cli([*KILL_ARGS, "output_dir=ref"], d)
+    p.communicate(timeout=300)
+    assert p.returncode == 0
+    return esnsweep.load_results(d / "ref")
+
+
+def _wait_for_parts(folder, n, proc, timeout=120):
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        if folder.exists() and len(list(folder.glob("part-*.parquet"))) >= n:
+            return True
+        if proc.poll() is not None:
+            return False
+        time.sleep(0.05)
+    return False
+
+
+@pytest.mark.parametrize("after_parts", [1, 5])
+def test_sigkill_then_resume_equals_uninterrupted(uninterrupted, tmp_path, after_parts):
+    p = _cli([*KILL_ARGS, "output_dir=out"], tmp_path)
+    killed = _wait_for_parts(tmp_path / "out", after_parts, p)
+    p.send_signal(signal.SIGKILL)
+    p.communicate()
+    if killed:
+        assert len(pd.read_parquet(tmp_path / "out")) < len(uninterrupted)
+    r = _cli([*KILL_ARGS, "output_dir=out"], tmp_path)
+    _, err = r.communicate(timeout=300)
+    assert r.returncode == 0, err
+    pd.testing.assert_frame_equal(esnsweep.load_results(tmp_path / "out"), uninterrupted)
+    assert not [f for f in os.listdir(tmp_path / "out") if f.startswith(".tmp")]
+
+
+def test_sigint_stops_after_chunk_and_says_how_to_resume(uninterrupted, tmp_path):
+    p = _cli([*KILL_ARGS, "output_dir=out"], tmp_path)
+    assert _wait_for_parts(tmp_path / "out", 1, p)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=300)
+    assert p.returncode in (0, 130)
+    if p.returncode == 130:
+        assert "Resume with the same command" in err and "Traceback" not in err
+    r = _cli([*KILL_ARGS, "output_dir=out"], tmp_path)
+    r.communicate(timeout=300)
+    pd.testing.assert_frame_equal(esnsweep.load_results(tmp_path / "out"), uninterrupted)
+
+
+def test_two_shard_processes_equal_one_process(uninterrupted, tmp_path):
+    procs = [_cli([*KILL_ARGS, "output_dir=out", f"shard={i}/2"], tmp_path) for i in range(2)]
+    for p in procs:
+        _, err = p.communicate(timeout=300)
+        assert p.returncode == 0, err
+    pd.testing.assert_frame_equal(esnsweep.load_results(tmp_path / "out"), uninterrupted)
+    manifest = json.loads((tmp_path / "out" / "_manifest.json").read_text())
+    assert manifest["complete"] and len(manifest["runs"]) == 2
+
+
+def test_two_jax_devices_give_identical_rows(uninterrupted, tmp_path):
+    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
+    p = _cli([*KILL_ARGS, "output_dir=out"], tmp_path, env=env)
+    _, err = p.communicate(timeout=300)
+    assert p.returncode == 0, err
+    pd.testing.assert_frame_equal(esnsweep.load_results(tmp_path / "out"), uninterrupted)
