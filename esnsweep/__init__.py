@@ -5,7 +5,14 @@ Public API: ``load_results(path)`` -> pandas DataFrame of a results folder,
 The command lines are ``esnsweep`` (run a sweep) and ``esnsweep-report`` (render a report).
 """
 
-from esnsweep.store import load_results as load_results
+import os
+
+# OpenBLAS (the LAPACK behind jaxlib's QR/SVD on CPU) threading on the many small per-network
+# factorisations costs more than it gains: measured 1.4x faster single-threaded on set 3.
+# Set before numpy/jaxlib load it; a user's own setting wins.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+from esnsweep.store import load_results as load_results  # noqa: E402
 
 __version__ = "0.1.0"
 
