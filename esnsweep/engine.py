@@ -63,9 +63,13 @@ def bytes_per_network(s: esn.Settings) -> int:
 
 @dataclasses.dataclass
 class Timings:
+    """Seconds spent in the first call per bucket (compile + run) and in later calls."""
+
     compile_s: float = 0.0
     compute_s: float = 0.0
     networks: int = 0
+    # n_units -> [networks, seconds] over the non-compiling calls
+    per_size: dict = dataclasses.field(default_factory=dict)
 
 
 def network_keys(seed: int, pairing: str, streams) -> jax.Array:
@@ -129,6 +133,45 @@ class Engine:
         self.fixed_batch = batch_size if batch_size is not None else cfg.batch_size
         self.timings = Timings()
         self._compiled: set = set()
+        self._executables: dict = {}
+        self._compiler = None
+
+    def _abstract_args(self, n_pad: int):
+        b = self.batch_size(n_pad)
+        f64 = jnp.float64
+        params = esn.NetworkParams(
+            key=jax.ShapeDtypeStruct((b, 2), jnp.uint32),
+            n_units=jax.ShapeDtypeStruct((b,), jnp.int32),
+            connectivity=jax.ShapeDtypeStruct((b,), f64),
+            spectral_radius=jax.ShapeDtypeStruct((b,), f64),
+            feedback_range=jax.ShapeDtypeStruct((b,), f64),
+            input_scaling=jax.ShapeDtypeStruct((b,), f64),
+        )
+        return params, self.teacher_seq, self.inputs
+
+    def precompile(self, n_pads) -> None:
+        """Compile the programs of the given buckets, in order, on a background thread.
+
+        XLA compiles with the GIL released, so bucket k+1 compiles on the second core while
+        bucket k runs; a sweep over many sizes then pays for about one compile.
+        """
+        from concurrent.futures import ThreadPoolExecutor
+
+        if self._compiler is None:
+            self._compiler = ThreadPoolExecutor(1, thread_name_prefix="esnsweep-compile")
+        for n_pad in n_pads:
+            s = self.settings(int(n_pad))
+            if s in self._executables:
+                continue
+            args = self._abstract_args(int(n_pad))
+            self._executables[s] = self._compiler.submit(
+                lambda s=s, args=args: batched_runner(s).lower(*args).compile()
+            )
+
+    def close(self) -> None:
+        if self._compiler is not None:
+            self._compiler.shutdown(wait=True, cancel_futures=True)
+            self._compiler = None
 
     def settings(self, n_pad: int) -> esn.Settings:
         return settings_for(self.esn, self.task, n_pad, self.n_outputs)
@@ -172,12 +215,12 @@ class Engine:
         out = pd.concat(parts, ignore_index=True)
         return out.set_index("network_id").loc[rows["network_id"].to_numpy()].reset_index()
 
-    def _run_batch(self, batch: pd.DataFrame, n_pad: int, size: int) -> pd.DataFrame:
-        s = self.settings(n_pad)
+    def params(self, batch: pd.DataFrame, size: int) -> esn.NetworkParams:
+        """Per-network parameters of ``batch``, filled up to ``size`` with its first network."""
         n = len(batch)
         fill = np.concatenate([np.arange(n), np.zeros(size - n, dtype=np.int64)])
         take = batch.iloc[fill]
-        params = esn.NetworkParams(
+        return esn.NetworkParams(
             key=network_keys(self.cfg.seed, self.cfg.grid["pairing"], take["rng_stream"]),
             n_units=jnp.asarray(take["n_units"].to_numpy(np.int32)),
             connectivity=jnp.asarray(take["connectivity"].to_numpy(np.float64)),
@@ -185,8 +228,14 @@ class Engine:
             feedback_range=jnp.asarray(take["feedback_range"].to_numpy(np.float64)),
             input_scaling=jnp.zeros(size),
         )
-        runner = batched_runner(s)
+
+    def _run_batch(self, batch: pd.DataFrame, n_pad: int, size: int) -> pd.DataFrame:
+        s = self.settings(n_pad)
+        n = len(batch)
+        params = self.params(batch, size)
         t0 = time.perf_counter()
+        future = self._executables.get(s)
+        runner = future.result() if future is not None else batched_runner(s)
         result = runner(params, self.teacher_seq, self.inputs)
         result = jax.tree_util.tree_map(lambda a: np.asarray(a)[:n], result)
         dt = time.perf_counter() - t0
@@ -195,6 +244,10 @@ class Engine:
             self.timings.compile_s += dt
         else:
             self.timings.compute_s += dt
+            for size, count in batch["n_units"].value_counts().items():
+                slot = self.timings.per_size.setdefault(int(size), [0, 0.0])
+                slot[0] += int(count)
+                slot[1] += dt * count / n
         self.timings.networks += n
         return self._rows(batch, result, n_pad)
 

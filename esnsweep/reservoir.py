@@ -83,8 +83,6 @@ def draw_reservoir(key, n_units, connectivity, n_pad: int, squarings: int, max_r
         w0 = draw_raw_reservoir(jax.random.fold_in(key, t), n_units, connectivity, n_pad)
         return w0, spectral_radius(w0, squarings)
 
-    w0, rho = attempt(0)
-
     def cond(carry):
         _, rho, t = carry
         return (rho < DEGENERATE_RADIUS) & (t < max_redraws)
@@ -94,7 +92,9 @@ def draw_reservoir(key, n_units, connectivity, n_pad: int, squarings: int, max_r
         w0, rho = attempt(t + 1)
         return w0, rho, t + 1
 
-    return jax.lax.while_loop(cond, body, (w0, rho, jnp.int32(0)))
+    # One copy of the drawing code (the loop body) keeps the compiled program small.
+    start = (jnp.zeros((n_pad, n_pad)), jnp.float64(0.0), jnp.int32(-1))
+    return jax.lax.while_loop(cond, body, start)
 
 
 def draw_dense(key, n_units, n_cols: int, n_pad: int) -> jax.Array:

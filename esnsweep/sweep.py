@@ -160,8 +160,12 @@ def run(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=print) -
     }
     progress = Progress(len(table), len(table) - len(pending), cfg.progress, cfg.sweep_name)
     computed = 0
+    write_s = 0.0
     interrupted = False
-    with _StopAfterChunk() as stop:
+    eng.precompile(
+        dict.fromkeys(engine_mod.padded_size(int(c["n_units"].iloc[0])) for c in chunks)
+    )
+    with _StopAfterChunk() as stop, contextlib.closing(eng):
         for chunk in chunks:
             if stop.requested:
                 interrupted = True
@@ -171,7 +175,9 @@ def run(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=print) -
                 progress.message(f"compiling for reservoirs padded to {n_pad} units ...")
             t0 = time.perf_counter()
             rows = eng.run(chunk, progress=progress)
-            store.write_part(rows, {**prov, "chunk_wall_time_s": time.perf_counter() - t0})
+            t1 = time.perf_counter()
+            store.write_part(rows, {**prov, "chunk_wall_time_s": t1 - t0})
+            write_s += time.perf_counter() - t1
             computed += len(rows)
         interrupted = interrupted or (stop.requested and computed < len(pending))
     wall = time.perf_counter() - t_start
@@ -181,6 +187,8 @@ def run(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=print) -
         "networks_per_s": computed / wall if wall > 0 else 0.0,
         "compile_s": eng.timings.compile_s,
         "compute_s": eng.timings.compute_s,
+        "write_s": write_s,
+        "per_size": {str(k): v for k, v in sorted(eng.timings.per_size.items())},
         "folder": str(cfg.output_dir),
         "interrupted": interrupted,
     }
