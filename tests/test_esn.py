@@ -76,10 +76,18 @@ def test_float32_dynamics_close_to_float64(cfg_factory):
 
 
 def test_divergence_is_a_status_not_a_crash(cfg_factory):
-    # Huge feedback on a near-critical reservoir: outputs explode, the sweep still finishes.
+    # Raw pixel targets with strong feedback on a critical reservoir: outputs wander far off;
+    # whatever happens, every network gets a row and a status.
     cfg = cfg_factory("task.scheme=task_abs", "task.normalisation=raw", "grid.feedback_range=[1e-3]",
-                      "grid.spectral_radius=[1.0]", "grid.replicates=6")
-    _, rows = _rows(cfg)
-    assert len(rows) == 6
-    assert set(rows["status"]) <= {"ok", "diverged"}
-    assert rows["diverged"].equals(~(rows["nrmse"].abs() <= 1e30) | rows["diverged"])
+                      "grid.spectral_radius=[1.0]", "grid.n_units=[20]", "grid.replicates=6")
+    eng, rows = _rows(cfg)
+    assert len(rows) == 6 and set(rows["status"]) <= {"ok", "diverged"}
+    # Non-finite or > 1e30 metrics are flagged, not raised: feed the row builder such values.
+    r = engine.esn.Result(*[np.asarray(v) for v in (
+        [1.0, 1.0, 0.5], [0, 0, 100], [20, 20, 20], [1.0, 1e20, 1.0], [0.1, 0.1, 0.1],
+        [np.inf, 1e31, 0.5], [np.inf, 1e31, 0.3], [1.0, 1.0, 0.4], [1.0, 1.0, 0.4],
+        [[np.nan, 1.0], [1e62, 1.0], [0.1, 0.2]], [[1.0, 1.0]] * 3, [0.0, 0.0, 0.0])])
+    r = r._replace(raw_radius=np.array([1.0, 1.0, 1e-12]))
+    out = eng._rows(rows.iloc[:3], r, 20)
+    assert list(out["status"]) == ["diverged", "diverged", "degenerate"]
+    assert list(out["diverged"]) == [True, True, False]
