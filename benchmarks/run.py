@@ -112,7 +112,8 @@ def run_set(name: str, quick: bool, sample: int, workdir: Path) -> dict:
         overrides.append("grid.replicates=1")
     cfg = config.validate(config.compose(overrides))
     summary = sweep.run(cfg, log=lambda *_: None)
-    weights_s = time_weights(cfg)
+    # Weights are timed in this one process; with N worker processes they ran N at a time.
+    weights_s = time_weights(cfg) / summary.get("workers", 1)
     df = esnsweep.load_results(cfg.output_dir)
     rng = np.random.default_rng(0)
     rows = []
@@ -155,9 +156,10 @@ def main(argv=None) -> int:
     wall_all = time.perf_counter() - t_all
 
     base = pd.concat([r["baseline"] for r in results], ignore_index=True)
+    workers = results[0]["summary"].get("workers", 1)
     lines = [f"esnsweep benchmark ({'quick' if args.quick else 'full study'}) on "
              f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-             f"backend {jax.default_backend()}, float64", ""]
+             f"backend {jax.default_backend()}, float64, {workers} worker process(es)", ""]
     lines.append(f"{'set':<24}{'networks':>9}{'wall s':>9}{'compile':>9}{'weights':>9}"
                  f"{'sim+ro':>9}{'write':>8}{'net/s':>9}")
     total_net, total_wall = 0, 0.0

@@ -65,6 +65,9 @@ dry_run: false
 shard: 0/1
 # Upper bound on the engine's working memory (MiB); chunk sizes are derived from it.
 memory_budget_mb: 2048
+# Processes computing shards of the sweep in parallel: auto = one per CPU core on the CPU
+# backend (XLA runs these small programs mostly on one core), 1 on GPU.
+workers: auto
 # Networks per device call; null = derived from the cache (CPU) or memory budget (GPU).
 batch_size: null
 # Networks per result part file (the unit of crash-safe writing and resume).

@@ -11,6 +11,13 @@ import os
 # factorisations costs more than it gains: measured 1.4x faster single-threaded on set 3.
 # Set before numpy/jaxlib load it; a user's own setting wins.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+# XLA:CPU's multi-threaded Eigen splits reductions by thread count, which changes the last
+# bits of results with the machine's core count; single-threaded programs are bit-identical
+# everywhere and were no slower on these small per-network programs (both cores are used by
+# worker processes instead). Only takes effect if jax has not initialised its backend yet.
+_PIN = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
+if "xla_cpu_multi_thread_eigen" not in os.environ.get("XLA_FLAGS", ""):
+    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + _PIN).strip()
 
 from esnsweep.store import load_results as load_results  # noqa: E402
 

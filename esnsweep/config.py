@@ -81,6 +81,7 @@ class SweepConfig:
     shard_index: int
     shard_count: int
     memory_budget_mb: float
+    workers: int | str
     batch_size: int | None
     chunk_size: int
     progress: bool
@@ -265,6 +266,9 @@ def validate(cfg) -> SweepConfig:
     if batch is not None:
         batch = _int("batch_size", batch, low=1)
     chunk = _int("chunk_size", raw.get("chunk_size"), low=1)
+    workers = raw.get("workers")
+    if workers != "auto":
+        workers = _int("workers", workers, low=1, what="or auto")
 
     raw["grid"] = g
     return SweepConfig(
@@ -281,6 +285,7 @@ def validate(cfg) -> SweepConfig:
         shard_index=si,
         shard_count=sn,
         memory_budget_mb=budget,
+        workers=workers,
         batch_size=batch,
         chunk_size=chunk,
         progress=_bool("progress", raw.get("progress")),

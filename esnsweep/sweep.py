@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import contextlib
+import json
+import os
 import platform
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from importlib import metadata as importlib_metadata
 
@@ -143,6 +146,10 @@ def run(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=print) -
         "created_with": versions(),
     }
     store = store_mod.ResultStore.open(cfg.output_dir, cfg.identity(), header, cfg.overwrite)
+    workers = resolve_workers(cfg)
+    if workers > 1 and cfg.shard_count == 1:
+        store.scan(log=log)
+        return run_workers(cfg, store, workers, t_start)
     done_parts = store.scan(log=log)
     done_ids = set().union(*done_parts.values()) if done_parts else set()
     pending = table[~table["network_id"].isin(done_ids)]
@@ -199,6 +206,127 @@ def run(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=print) -
                          "device": prov["device"], "finished_unix": time.time()})
             rows_done = sum(p["rows"] for p in m.get("parts", {}).values())
             m["complete"] = rows_done == m.get("total_networks")
+
+        store.update_manifest(finish)
+    return summary
+
+
+def resolve_workers(cfg) -> int:
+    """``workers=auto``: one process per CPU core on the CPU backend (at most 8), else 1."""
+    if cfg.workers != "auto":
+        return int(cfg.workers)
+    import jax
+
+    if jax.default_backend() != "cpu":
+        return 1
+    return max(1, min(os.cpu_count() or 1, 8))
+
+
+def run_workers(cfg, store, workers: int, t_start: float) -> dict:
+    """Run the sweep as ``workers`` shard processes writing into one folder.
+
+    XLA:CPU runs these many small per-network programs mostly on one core, and two threads
+    executing programs concurrently deadlock in XLA, so processes (the shard mechanism) are
+    what uses every core. Each worker is single-threaded inside.
+    """
+    env = dict(os.environ)
+    total = grid_mod.n_networks(cfg.grid)
+
+    def rows_done() -> int:
+        m = store.read_manifest() or {}
+        return sum(p["rows"] for p in m.get("parts", {}).values())
+
+    start_done = rows_done()
+    progress = Progress(total, start_done, cfg.progress, cfg.sweep_name)
+    progress.message(f"{workers} worker processes ...")
+    spec = tempfile.NamedTemporaryFile("w", suffix=".json", prefix="esnsweep-worker-", delete=False)
+    with spec:
+        json.dump({**cfg.raw, "output_dir": str(cfg.output_dir), "overwrite": False,
+                   "workers": 1, "progress": False, "report": False}, spec)
+    logs = [tempfile.TemporaryFile("w+") for _ in range(workers)]
+    try:
+        procs = [
+            subprocess.Popen(
+                [sys.executable, "-m", "esnsweep.worker", spec.name, f"{i}/{workers}"],
+                env=env, stdout=subprocess.DEVNULL, stderr=logs[i], text=True,
+                preexec_fn=_die_with_parent,
+            )
+            for i in range(workers)
+        ]
+        for p, f in zip(procs, logs):
+            p.log = f
+        return _supervise(cfg, store, procs, progress, rows_done, start_done, total, t_start,
+                          workers)
+    finally:
+        os.unlink(spec.name)
+        for f in logs:
+            f.close()
+
+
+def _die_with_parent() -> None:
+    """Linux: a worker gets SIGKILL when its parent dies (a killed sweep leaves no orphans)."""
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
+def _supervise(cfg, store, procs, progress, rows_done, start_done, total, t_start, workers):
+    interrupted = False
+    with _StopAfterChunk() as stop:
+        asked = False
+        while any(p.poll() is None for p in procs):
+            if stop.requested and not asked:
+                asked = True
+                for p in procs:
+                    if p.poll() is None:
+                        p.send_signal(signal.SIGINT)
+            done = rows_done()
+            progress(done - progress.done)
+            time.sleep(0.25)
+    errors = []
+    for p in procs:
+        p.log.seek(0)
+        err = p.log.read()
+        if p.returncode == 130:
+            interrupted = True
+        elif p.returncode != 0:
+            lines = [ln for ln in err.strip().splitlines() if ln.strip()]
+            errors.append(lines[-1] if lines else f"worker exited with status {p.returncode}")
+    if errors:
+        raise store_mod.StoreError(errors[0].removeprefix("esnsweep: error: "))
+    done = rows_done()
+    progress(done - progress.done)
+    wall = time.perf_counter() - t_start
+    computed = done - start_done
+    # The workers' own timings (from their manifest entries), combined: stage seconds are
+    # averaged over the parallel workers, per-size networks summed.
+    started = time.time() - wall
+    mine = [r for r in (store.read_manifest() or {}).get("runs", [])
+            if r.get("finished_unix", 0) >= started and "/" in str(r.get("shard"))
+            and str(r.get("shard")).endswith(f"/{workers}")]
+    per_size: dict = {}
+    for r in mine:
+        for k, (n, sec) in r.get("per_size", {}).items():
+            slot = per_size.setdefault(k, [0, 0.0])
+            slot[0] += n
+            slot[1] += sec / workers
+    summary = {
+        "computed": computed, "wall_time_s": wall,
+        "networks_per_s": computed / wall if wall > 0 else 0.0,
+        "compile_s": sum(r.get("compile_s", 0.0) for r in mine) / workers,
+        "compute_s": sum(r.get("compute_s", 0.0) for r in mine) / workers,
+        "write_s": sum(r.get("write_s", 0.0) for r in mine) / workers,
+        "per_size": per_size, "folder": str(cfg.output_dir),
+        "interrupted": interrupted or stop.requested, "workers": workers,
+    }
+    if not summary["interrupted"]:
+        def finish(m):
+            m.setdefault("runs", []).append({**summary, "shard": f"0/1 ({workers} workers)",
+                                             "device": device_info(), "finished_unix": time.time()})
+            m["complete"] = sum(p["rows"] for p in m.get("parts", {}).values()) == total
 
         store.update_manifest(finish)
     return summary

@@ -17,6 +17,7 @@ FAST = [
     "task.samples_per_loop=20",
     "progress=false",
     "report=false",
+    "workers=1",
 ]
 
 

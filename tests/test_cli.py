@@ -51,7 +51,7 @@ def test_dry_run_prints_counts_and_writes_nothing(tmp_path):
 
 
 def test_run_then_refuse_other_sweep_then_overwrite(tmp_path):
-    base = [*FAST, "grid.spectral_radius=[0.8]", "grid.feedback_range=[0.01,1.0]",
+    base = [*FAST, "grid.spectral_radius=[0.8]", "grid.feedback_range=[0.01,1.0]", "grid.n_units=[20]",
             "grid.replicates=3", "output_dir=out"]
     r = esnsweep(*base, "report=true", "report_dir=rep", cwd=tmp_path)
     assert r.returncode == 0, r.stderr

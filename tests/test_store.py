@@ -160,6 +160,21 @@ def test_two_shard_processes_equal_one_process(uninterrupted, tmp_path):
     assert manifest["complete"] and len(manifest["runs"]) == 2
 
 
+def test_workers_give_identical_rows_and_die_with_parent(uninterrupted, tmp_path):
+    args = [a for a in KILL_ARGS if not a.startswith("workers=")]
+    p = _cli([*args, "output_dir=out", "workers=2"], tmp_path)
+    assert _wait_for_parts(tmp_path / "out", 1, p)
+    p.send_signal(signal.SIGKILL)
+    p.communicate()
+    time.sleep(1.0)
+    orphans = subprocess.run(["pgrep", "-f", "esnsweep.worker"], capture_output=True, text=True)
+    assert orphans.stdout.strip() == ""
+    r = _cli([*args, "output_dir=out", "workers=2"], tmp_path)
+    _, err = r.communicate(timeout=300)
+    assert r.returncode == 0, err
+    pd.testing.assert_frame_equal(esnsweep.load_results(tmp_path / "out"), uninterrupted)
+
+
 def test_two_jax_devices_give_identical_rows(uninterrupted, tmp_path):
     env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
     p = _cli([*KILL_ARGS, "output_dir=out"], tmp_path, env=env)

@@ -57,6 +57,30 @@ def _cell_table(df: pd.DataFrame, axes: list[str]) -> pd.DataFrame:
     return cells.sort_values("median_nrmse").head(10)
 
 
+def _trajectory_figures(df: pd.DataFrame, out: Path) -> list[tuple[str, str, str]]:
+    """Best ok network per scheme, rebuilt and replayed on the arm (Figs. 4 and 7)."""
+    from esnsweep import reproduce
+    from esnsweep.rebuilding import rebuild
+    from esnsweep.report.trajectories import trajectory_figure
+
+    figs = []
+    for scheme, sub in df[df["status"] == "ok"].groupby("scheme"):
+        row = sub.loc[sub["nrmse"].idxmin()]
+        net = rebuild(row)
+        ys = reproduce.free_run(net)
+        start = net.washout + net.sampling + 1
+        teacher = net.teacher[start : start + net.test]
+        title = (f"best {scheme} network #{int(row['network_id'])}: N={int(row['n_units'])}, "
+                 f"spectral radius {row['spectral_radius']:g}, connectivity "
+                 f"{row['connectivity']:g}, feedback range {row['feedback_range']:g}, "
+                 f"NRMSE {row['nrmse']:.3g}")
+        fig = trajectory_figure(reproduce.target_path(net), reproduce.task_space_path(net, ys),
+                                ys, teacher, title)
+        name = f"trajectory_best_{scheme}.png"
+        figs.append((name, title, _png(fig, out / name)))
+    return figs
+
+
 def render_report(results, out=None) -> Path:
     """Render the report of ``results`` into ``out`` (default reports/<sweep_name>/)."""
     df, prov = _load(results)
@@ -80,6 +104,7 @@ def render_report(results, out=None) -> Path:
             name = f"boxplots_{scheme}_range1e5.png"
             figures.append((name, ttl, _png(fig, out / name)))
 
+    trajectories = _trajectory_figures(df, out)
     best = df.sort_values("nrmse").head(10)
     best_cols = [c for c in PARAM_COLUMNS + METRIC_COLUMNS if c in df.columns]
     manifest = prov.get("manifest", {})
@@ -102,8 +127,20 @@ def render_report(results, out=None) -> Path:
                      " within 2 IQR, open triangles = beyond 2 IQR, arrows = off-scale, black dot ="
                      " mean, grey square = minimum, red count = diverged networks.</p>")
     parts.append("<h2>Best networks (lowest NRMSE)</h2>" + _table(best[best_cols]))
+    for name, title, data in trajectories:
+        parts.append(f"<h2>{html.escape(title)}</h2>"
+                     f"<img alt='{html.escape(name)}' src='data:image/png;base64,{data}'>"
+                     "<p class='cap'>Left: the target figure eight (grey) and the path the arm "
+                     "draws from the network's free-running outputs (black), started from the "
+                     "trained posture. Right: outputs (thin) against the teacher (thick).</p>")
     if axes:
         parts.append("<h2>Best cells (lowest median NRMSE)</h2>" + _table(_cell_table(df, axes)))
+    from esnsweep.report import expectations
+
+    checks = expectations.check(df)
+    if checks:
+        parts.append("<h2>Expectations from the paper (SCIENCE.md §A11)</h2>"
+                     + _table(expectations.table(checks)))
     prov_rows = {
         "device": json.dumps(prov.get("device")),
         "versions": json.dumps(prov.get("versions")),

@@ -1,0 +1,35 @@
+"""Target vs reproduced trajectories (the paper's Figs. 4 and 7). Matplotlib + NumPy only."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def trajectory_figure(target: np.ndarray, reproduced: np.ndarray, outputs: np.ndarray,
+                      teacher: np.ndarray, title: str):
+    """Left: task-space paths (px). Right: free-run outputs against the teacher (coding space).
+
+    ``target``/``reproduced``: (T, 2); ``outputs``/``teacher``: (T, L).
+    """
+    fig, (a, b) = plt.subplots(1, 2, figsize=(9.5, 3.4), gridspec_kw={"width_ratios": [1, 1.4]})
+    a.plot(target[:, 0], target[:, 1], color="0.6", lw=3, label="target")
+    ok = np.all(np.isfinite(reproduced), axis=1)
+    a.plot(reproduced[ok, 0], reproduced[ok, 1], color="black", lw=1, label="reproduced")
+    a.set_aspect("equal", adjustable="datalim")
+    a.set_xlabel("x (px)")
+    a.set_ylabel("y (px)")
+    a.legend(fontsize=7, loc="upper right")
+    t = np.arange(outputs.shape[0])
+    for i in range(outputs.shape[1]):
+        b.plot(t, teacher[:, i], color=f"C{i}", lw=2.5, alpha=0.35)
+        b.plot(t, outputs[:, i], color=f"C{i}", lw=0.9, label=f"output {i}")
+    b.set_xlabel("free-run step")
+    b.set_ylabel("coding space")
+    b.legend(fontsize=7, ncol=outputs.shape[1], loc="upper right")
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    return fig

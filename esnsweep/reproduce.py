@@ -1,0 +1,68 @@
+"""Play a trained network's free run back on the arm (SCIENCE.md §A1, §A8).
+
+NumPy only, on a network from ``esnsweep.rebuild``: the free run is regenerated with a plain
+loop and decoded from coding space into postures and the end-effector path.
+
+    task_abs:  p(t) = decode(y(t))
+    task_rel:  p(t) = p0 + sum_{s<=t} step(y(s))   (unit directions times s0, or raw px)
+    joint_abs: q(t) = decode(y(t)),                 p = FK(q)
+    joint_rel: q(t) = q0 + sum_{s<=t} decode(y(s)), p = FK(q)
+
+p0 / q0 default to the teacher's value just before the test window (the trained posture).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from esnsweep import arm
+
+
+def free_run(net) -> np.ndarray:
+    """Outputs y(n) over the test window (test, L) from the rebuilt network, in float64."""
+    w, s = net.washout, net.sampling
+    x = np.zeros(net.W.shape[0])
+    for n in range(1, w + s + 1):
+        x = np.tanh(net.W @ x + net.W_in @ net.inputs[n] + net.W_fb @ net.teacher[n - 1])
+        if net.noise is not None:
+            x = x + net.noise[n]
+    y = net.W_out @ x
+    ys = np.empty((net.test, net.W_out.shape[0]))
+    with np.errstate(all="ignore"):
+        for k, n in enumerate(range(w + s + 1, w + s + net.test + 1)):
+            x = np.tanh(net.W @ x + net.W_in @ net.inputs[n] + net.W_fb @ y)
+            y = net.W_out @ x
+            ys[k] = y
+    return ys
+
+
+def task_space_path(net, outputs: np.ndarray, start=None) -> np.ndarray:
+    """End-effector path (test, 2) in px reproduced from free-run ``outputs``.
+
+    ``start``: the initial point (task_rel) or posture (joint_rel); default = the teacher's
+    value at the step before the test window.
+    """
+    t = net.task
+    lengths = [float(v) for v in net.row["segment_lengths"]]
+    first = net.washout + net.sampling  # index of d(n) just before the test window
+    p_loop, q_loop = t.points, t.postures
+    period = p_loop.shape[0]
+    with np.errstate(all="ignore"):
+        if t.scheme == "task_abs":
+            return t.decode(outputs)
+        if t.scheme == "task_rel":
+            p0 = p_loop[first % period] if start is None else np.asarray(start, float)
+            steps = outputs * t.step_length if t.normalisation == "unity" else t.decode(outputs)
+            return p0 + np.cumsum(steps, axis=0)
+        if t.scheme == "joint_abs":
+            return arm.forward_kinematics(t.decode(outputs), lengths)
+        q0 = q_loop[first % period] if start is None else np.asarray(start, float)
+        return arm.forward_kinematics(q0 + np.cumsum(t.decode(outputs), axis=0), lengths)
+
+
+def target_path(net) -> np.ndarray:
+    """The teacher's end-effector path over the test window (test, 2) in px."""
+    t = net.task
+    start = net.washout + net.sampling + 1
+    idx = np.arange(start, start + net.test) % t.points.shape[0]
+    return t.points[idx]
