@@ -248,8 +248,8 @@ def run_workers(cfg, store, workers: int, t_start: float) -> dict:
         procs = [
             subprocess.Popen(
                 [sys.executable, "-m", "esnsweep.worker", spec.name, f"{i}/{workers}"],
-                env=env, stdout=subprocess.DEVNULL, stderr=logs[i], text=True,
-                preexec_fn=_die_with_parent,
+                env={**env, "ESNSWEEP_PARENT_PID": str(os.getpid())},
+                stdout=subprocess.DEVNULL, stderr=logs[i], text=True,
             )
             for i in range(workers)
         ]
@@ -263,14 +263,18 @@ def run_workers(cfg, store, workers: int, t_start: float) -> dict:
             f.close()
 
 
-def _die_with_parent() -> None:
-    """Linux: a worker gets SIGKILL when its parent dies (a killed sweep leaves no orphans)."""
+def die_with_parent() -> None:
+    """Linux: this worker gets SIGKILL when its parent dies (a killed sweep leaves no
+    orphans). Called by the worker itself: a ``preexec_fn`` would fork a JAX process."""
+    parent = os.environ.get("ESNSWEEP_PARENT_PID")
     try:
         import ctypes
 
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
     except (OSError, AttributeError):
-        pass
+        return
+    if parent and os.getppid() != int(parent):  # the parent died before prctl took effect
+        os._exit(137)
 
 
 def _supervise(cfg, store, procs, progress, rows_done, start_done, total, t_start, workers):

@@ -13,6 +13,7 @@ import esnsweep  # noqa: F401  (process set-up before numpy/jax load)
 def main(argv: list[str]) -> int:
     from esnsweep import config, store, sweep
 
+    sweep.die_with_parent()
     raw = json.loads(open(argv[0]).read())
     raw["shard"] = argv[1]
     try:
