@@ -1,0 +1,71 @@
+"""The exploration notebook runs top to bottom, and the report renders in a real browser."""
+
+import os
+import shutil
+from pathlib import Path
+
+import nbformat
+import pytest
+from nbclient import NotebookClient
+
+from esnsweep import sweep
+from esnsweep.report import render
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(scope="module")
+def small_results(tmp_path_factory):
+    import conftest
+
+    tmp = tmp_path_factory.mktemp("nb")
+    cfg = conftest.make_cfg(tmp, "grid.spectral_radius=[0.6,0.9]", "grid.feedback_range=[1e-15,0.05]",
+                            "grid.n_units=[12]", "grid.replicates=4")
+    sweep.run(cfg, log=lambda *_: None)
+    return cfg.output_dir
+
+
+def test_notebook_executes(small_results, monkeypatch):
+    nb = nbformat.read(ROOT / "notebooks" / "explore_results.ipynb", as_version=4)
+    monkeypatch.setenv("ESNSWEEP_RESULTS", str(small_results))
+    NotebookClient(nb, timeout=300, kernel_name="python3",
+                   resources={"metadata": {"path": str(ROOT / "notebooks")}}).execute()
+    outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])]
+    assert not [o for o in outputs if o.get("output_type") == "error"]
+    assert any("image/png" in o.get("data", {}) for o in outputs)  # the box plot was drawn
+
+
+def _chromium():
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        path = shutil.which(name)
+        if path:
+            return path
+    return None
+
+
+@pytest.mark.skipif(_chromium() is None and not os.environ.get("CI"),
+                    reason="headless Chromium is installed by .ci/run (Debian chromium)")
+def test_report_renders_in_headless_chromium(small_results, tmp_path):
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    page = render.render_report(small_results, tmp_path / "report")
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = _chromium()
+    for flag in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
+                 "--no-first-run", "--disable-background-networking", "--disable-sync",
+                 "--disable-component-update", f"--user-data-dir={tmp_path / 'profile'}"):
+        opts.add_argument(flag)
+    opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+    driver = webdriver.Chrome(service=Service(shutil.which("chromedriver")), options=opts)
+    try:
+        driver.get(page.resolve().as_uri())
+        sizes = driver.execute_script(
+            "return Array.from(document.images).map(i => [i.complete, i.naturalWidth, i.naturalHeight])")
+        errors = [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
+        title = driver.title
+    finally:
+        driver.quit()
+    assert title.startswith("esnsweep:")
+    assert len(sizes) >= 3 and all(c and w > 0 and h > 0 for c, w, h in sizes)
+    assert errors == []
