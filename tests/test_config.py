@@ -58,3 +58,39 @@ def test_unknown_key_and_sweep(tmp_path):
         config.compose(["grid.spectral_radious=[0.5]"])
     with pytest.raises(config.ConfigError, match="sweep='set9' is not a sweep; available: demo"):
         config.compose(["sweep=set9"])
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+BAD_RADIUS = st.one_of(st.floats(max_value=0.0, allow_nan=False), st.just(float("nan")),
+                       st.just(float("inf")))
+
+
+@settings(max_examples=25, deadline=None)
+@given(good=st.lists(st.floats(0.01, 2.0), min_size=0, max_size=3, unique=True), bad=BAD_RADIUS)
+def test_any_bad_spectral_radius_is_named(good, bad):
+    values = [*good, bad]
+    with pytest.raises(config.ConfigError) as e:
+        config.validate({**_base(), "grid": {**_base()["grid"], "spectral_radius": values}})
+    msg = str(e.value)
+    assert msg.startswith("grid.spectral_radius value") and "\n" not in msg
+
+
+@settings(max_examples=25, deadline=None)
+@given(c=st.one_of(st.floats(max_value=0.0, allow_nan=False), st.floats(min_value=1.0001)))
+def test_any_bad_connectivity_is_named(c):
+    with pytest.raises(config.ConfigError, match="grid.connectivity value"):
+        config.validate({**_base(), "grid": {**_base()["grid"], "connectivity": [c]}})
+
+
+_BASE = {}
+
+
+def _base():
+    if not _BASE:
+        from omegaconf import OmegaConf
+
+        _BASE.update(OmegaConf.to_container(config.compose(["output_dir=/tmp/esnsweep-hyp"]),
+                                            resolve=True))
+    return _BASE
