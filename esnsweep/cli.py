@@ -92,11 +92,13 @@ def report_main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("results", help="results folder (or one part file)")
     parser.add_argument("--out", default=None, help="report folder (default reports/<sweep>)")
+    parser.add_argument("--generalisation-sample", type=int, default=100,
+                        help="below-median networks per scheme for the posture test (0 skips)")
     args = parser.parse_args(argv)
     from esnsweep.report import render
 
     try:
-        out = render.render_report(args.results, args.out)
+        out = render.render_report(args.results, args.out, args.generalisation_sample)
     except (FileNotFoundError, ValueError) as e:
         print(f"esnsweep-report: error: {e}", file=sys.stderr)
         return 2

@@ -250,6 +250,9 @@ def run_workers(cfg, store, workers: int, t_start: float) -> dict:
                 [sys.executable, "-m", "esnsweep.worker", spec.name, f"{i}/{workers}"],
                 env={**env, "ESNSWEEP_PARENT_PID": str(os.getpid())},
                 stdout=subprocess.DEVNULL, stderr=logs[i], text=True,
+                # Own session: a terminal's Ctrl-C reaches only this parent, which forwards
+                # exactly one SIGINT (a second one would abort the workers mid-chunk).
+                start_new_session=True,
             )
             for i in range(workers)
         ]

@@ -137,15 +137,18 @@ def test_sigkill_then_resume_equals_uninterrupted(uninterrupted, tmp_path, after
     assert not [f for f in os.listdir(tmp_path / "out") if f.startswith(".tmp")]
 
 
-def test_sigint_stops_after_chunk_and_says_how_to_resume(uninterrupted, tmp_path):
-    p = _cli([*KILL_ARGS, "output_dir=out"], tmp_path)
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_sigint_stops_after_chunk_and_says_how_to_resume(uninterrupted, tmp_path, workers):
+    args = [*[a for a in KILL_ARGS if not a.startswith("workers=")], f"workers={workers}"]
+    p = _cli([*args, "output_dir=out"], tmp_path)
     assert _wait_for_parts(tmp_path / "out", 1, p)
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=300)
     assert p.returncode in (0, 130)
+    assert "Traceback" not in err
     if p.returncode == 130:
-        assert "Resume with the same command" in err and "Traceback" not in err
-    r = _cli([*KILL_ARGS, "output_dir=out"], tmp_path)
+        assert "Resume with the same command" in err
+    r = _cli([*args, "output_dir=out"], tmp_path)
     r.communicate(timeout=300)
     pd.testing.assert_frame_equal(esnsweep.load_results(tmp_path / "out"), uninterrupted)
 

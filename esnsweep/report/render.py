@@ -81,8 +81,27 @@ def _trajectory_figures(df: pd.DataFrame, out: Path) -> list[tuple[str, str, str
     return figs
 
 
-def render_report(results, out=None) -> Path:
-    """Render the report of ``results`` into ``out`` (default reports/<sweep_name>/)."""
+def _generalisation(df: pd.DataFrame, out: Path, sample: int):
+    """§A8: E_shape under displaced start postures, as a figure and a table."""
+    from esnsweep import generalisation
+    from esnsweep.report.trajectories import generalisation_figure
+
+    if sample <= 0 or not (df["status"] == "ok").any():
+        return None
+    res = generalisation.study(df, sample)
+    summary = generalisation.summary(res)
+    res.to_parquet(out / "generalisation.parquet")
+    fig = generalisation_figure(summary)
+    name = "generalisation.png"
+    return name, _png(fig, out / name), summary
+
+
+def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
+    """Render the report of ``results`` into ``out`` (default reports/<sweep_name>/).
+
+    ``generalisation_sample``: below-median networks per scheme replayed from displaced
+    postures (§A8); 0 skips that section.
+    """
     df, prov = _load(results)
     sweep_name = str(df["sweep_name"].iloc[0])
     out = Path(out) if out is not None else Path("reports") / sweep_name
@@ -105,6 +124,7 @@ def render_report(results, out=None) -> Path:
             figures.append((name, ttl, _png(fig, out / name)))
 
     trajectories = _trajectory_figures(df, out)
+    gen = _generalisation(df, out, generalisation_sample)
     best = df.sort_values("nrmse").head(10)
     best_cols = [c for c in PARAM_COLUMNS + METRIC_COLUMNS if c in df.columns]
     manifest = prov.get("manifest", {})
@@ -135,6 +155,16 @@ def render_report(results, out=None) -> Path:
                      "trained posture. Right: outputs (thin) against the teacher (thick).</p>")
     if axes:
         parts.append("<h2>Best cells (lowest median NRMSE)</h2>" + _table(_cell_table(df, axes)))
+    if gen is not None:
+        name, data, summary = gen
+        parts.append("<h2>Generalisation to a changed initial arm posture (§A8)</h2>"
+                     f"<img alt='{name}' src='data:image/png;base64,{data}'>"
+                     "<p class='cap'>E_shape: mean closest-point distance of the drawn path to "
+                     "the target eight after the best translation, in % of the eight's width, "
+                     "for start postures displaced by m rad in 8 joint-space directions; "
+                     "the kinematic floor is the teacher's own joint steps integrated from the "
+                     "displaced posture. Every case is in generalisation.parquet.</p>"
+                     + _table(summary))
     from esnsweep.report import expectations
 
     checks = expectations.check(df)

@@ -30,3 +30,30 @@ def trajectory_figure(target: np.ndarray, reproduced: np.ndarray, outputs: np.nd
     fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     return fig
+
+
+def generalisation_figure(summary):
+    """E_shape (% of width) against displacement magnitude, one panel per scheme.
+
+    ``summary``: columns scheme, group, magnitude, median_pct, p90_pct, max_pct.
+    """
+    schemes = list(dict.fromkeys(summary["scheme"]))
+    fig, axs = plt.subplots(1, len(schemes), figsize=(4.2 * len(schemes), 3.2), squeeze=False)
+    styles = {"best": dict(color="black", marker="s"),
+              "below-median sample": dict(color="C0", marker="o"),
+              "kinematic floor": dict(color="0.5", marker="", ls="--")}
+    for ax, scheme in zip(axs[0], schemes):
+        sub = summary[summary["scheme"] == scheme]
+        for group, g in sub.groupby("group"):
+            st = styles.get(group, {})
+            ax.plot(g["magnitude"], g["median_pct"], label=f"{group} (median)", **st)
+            if group == "below-median sample":
+                ax.fill_between(g["magnitude"], g["median_pct"], g["p90_pct"], color="C0",
+                                alpha=0.2, label="sample 50-90 %")
+        ax.set_yscale("symlog", linthresh=0.1)
+        ax.set_xlabel("displacement m (rad)")
+        ax.set_ylabel("E_shape (% of width)")
+        ax.set_title(scheme, fontsize=9)
+        ax.legend(fontsize=6)
+    fig.tight_layout()
+    return fig
