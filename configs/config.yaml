@@ -4,6 +4,7 @@
 # Keys that do not exist here are refused. See README.md for the meaning of each key.
 defaults:
   - _self_
+  - task: motor_primitives   # configs/task/: motor_primitives | sine
   - sweep: demo
 
 # Set by the sweep file; names the default output folders results/<sweep_name>/ and
@@ -12,31 +13,21 @@ sweep_name: demo
 # Root seed: network i draws its weights from fold_in(fold_in(PRNGKey(seed), pairing), stream).
 seed: 0
 
-task:
-  name: motor_primitives
-  # task_abs | task_rel | joint_abs | joint_rel
-  scheme: task_rel
-  # default | raw | unity  (default: unity for task_*, raw for joint_*; SCIENCE.md §A4)
-  normalisation: default
-  # Samples per loop of the figure eight (P).
-  samples_per_loop: 30
-  center: [120.0, 120.0]
-  half_width: 50.0
-  half_height: 25.0
-  segment_lengths: [100.0, 80.0, 60.0]
-  end_orientation: 0.0
-  elbow: -1
-
 grid:
   spectral_radius: [0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]
   connectivity: [0.9]
   feedback_range: [0.01, 0.02, 0.03, 0.04, 0.05, 0.06, 0.07, 0.08, 0.09]
   n_units: [20]
+  # Input weights U[-s, s] (tasks with an input; the motor task has none).
+  input_scaling: [0.0]
+  # Uniform state noise on [-level/2, level/2] during washout and sampling only.
+  noise_level: [0.0]
   # Networks per grid cell.
   replicates: 20
   # independent: every network its own random reservoir (the paper).
-  # common: networks that differ only in spectral_radius / feedback_range share their raw
-  #         reservoir and feedback matrices (common random numbers, SCIENCE.md §1.2).
+  # common: networks that differ only in spectral_radius / feedback_range / input_scaling /
+  #         noise_level share their raw reservoir, feedback and input matrices (common
+  #         random numbers, SCIENCE.md §1.2).
   pairing: independent
 
 esn:
@@ -46,8 +37,6 @@ esn:
   # pinv (Moore-Penrose, MATLAB tolerance) | ridge (needs esn.ridge > 0)
   readout: pinv
   ridge: 0.0
-  # Uniform state noise on [-level/2, level/2] during washout and sampling only.
-  noise_level: 0.0
   # float64 | float32 (float32 dynamics, readout always solved in float64)
   dtype: float64
   # Repeated squarings of Gelfand's formula for the spectral radius (2^m-th root).

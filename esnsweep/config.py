@@ -26,7 +26,7 @@ SWEEP_DIR = REPO_ROOT / "sweeps"
 DTYPES = ("float64", "float32")
 READOUTS = ("pinv", "ridge")
 PAIRINGS = ("independent", "common")
-TASKS = ("motor_primitives",)
+TASKS = ("motor_primitives", "sine")
 
 
 class ConfigError(ValueError):
@@ -178,27 +178,8 @@ def validate(cfg) -> SweepConfig:
     if not _is_int(seed) or not 0 <= seed < 2**31:
         raise ConfigError(f"seed={seed!r} must be an integer in [0, 2^31)")
 
-    t = dict(raw["task"])
-    _choice("task.name", t["name"], TASKS)
-    _choice("task.scheme", t["scheme"], arm.SCHEMES)
-    _choice("task.normalisation", t["normalisation"], ("default",) + arm.NORMALISATIONS)
-    p = _int("task.samples_per_loop", t["samples_per_loop"], low=4)
-    center = _number_list("task.center", t["center"], what="two finite numbers (px)", unique=False)
-    if len(center) != 2:
-        raise ConfigError(f"task.center={t['center']!r} must have exactly 2 values (x, y)")
-    _number("task.half_width", t["half_width"], low=0, low_open=True, what="a number > 0 (px)")
-    _number("task.half_height", t["half_height"], low=0, low_open=True, what="a number > 0 (px)")
-    lengths = t["segment_lengths"]
-    if not isinstance(lengths, list) or len(lengths) != 3:
-        raise ConfigError(
-            f"task.segment_lengths={lengths!r} must be a list of 3 segment lengths (px)"
-        )
-    for v in lengths:
-        if not _is_number(v) or v <= 0:
-            raise ConfigError(f"task.segment_lengths value {v!r} must be a number > 0 (px)")
-    _number("task.end_orientation", t["end_orientation"], what="an angle in radians")
-    if t["elbow"] not in (-1, 1) or isinstance(t["elbow"], bool):
-        raise ConfigError(f"task.elbow={t['elbow']!r} must be -1 or 1")
+    t = _validate_task(dict(raw["task"]))
+    p = t.get("samples_per_loop", 0)
 
     g = dict(raw["grid"])
     g["spectral_radius"] = _number_list(
@@ -215,6 +196,11 @@ def validate(cfg) -> SweepConfig:
     )
     if max(g["n_units"]) > 4096:
         raise ConfigError(f"grid.n_units value {max(g['n_units'])} is too large; allowed: 1..4096")
+    g["input_scaling"] = _number_list(
+        "grid.input_scaling", g["input_scaling"], low=0, what="numbers >= 0"
+    )
+    g["noise_level"] = _number_list("grid.noise_level", g["noise_level"], low=0,
+                                    what="numbers >= 0")
     g["replicates"] = _int("grid.replicates", g["replicates"], low=1)
     _choice("grid.pairing", g["pairing"], PAIRINGS)
 
@@ -227,7 +213,7 @@ def validate(cfg) -> SweepConfig:
             f"esn.sampling={sampling} is shorter than the largest reservoir "
             f"(grid.n_units up to {max(g['n_units'])}); the readout needs sampling >= n_units"
         )
-    if test < p:
+    if p and test < p:
         raise ConfigError(
             f"esn.test={test} is shorter than one loop (task.samples_per_loop={p}); "
             f"allowed: test >= samples_per_loop"
@@ -238,7 +224,6 @@ def validate(cfg) -> SweepConfig:
         raise ConfigError("esn.ridge=0.0 with esn.readout=ridge; allowed: ridge > 0 (or readout=pinv)")
     if e["readout"] == "pinv" and ridge != 0:
         raise ConfigError(f"esn.ridge={ridge} is set but esn.readout=pinv; use esn.readout=ridge")
-    _number("esn.noise_level", e["noise_level"], low=0, what="a number >= 0")
     _choice("esn.dtype", e["dtype"], DTYPES)
     _int("esn.spectral_squarings", e["spectral_squarings"], low=8, what="accuracy ~ 2^-m")
     _int("esn.max_redraws", e["max_redraws"], low=0)
@@ -291,6 +276,43 @@ def validate(cfg) -> SweepConfig:
         progress=_bool("progress", raw.get("progress")),
         report=_bool("report", raw.get("report")),
     )
+
+
+def _validate_task(t: dict) -> dict:
+    name = t.get("name")
+    _choice("task.name", name, TASKS)
+    if name == "motor_primitives":
+        _choice("task.scheme", t["scheme"], arm.SCHEMES)
+        _choice("task.normalisation", t["normalisation"], ("default",) + arm.NORMALISATIONS)
+        _int("task.samples_per_loop", t["samples_per_loop"], low=4)
+        center = _number_list("task.center", t["center"], what="two finite numbers (px)",
+                              unique=False)
+        if len(center) != 2:
+            raise ConfigError(f"task.center={t['center']!r} must have exactly 2 values (x, y)")
+        _number("task.half_width", t["half_width"], low=0, low_open=True, what="a number > 0 (px)")
+        _number("task.half_height", t["half_height"], low=0, low_open=True,
+                what="a number > 0 (px)")
+        lengths = t["segment_lengths"]
+        if not isinstance(lengths, list) or len(lengths) != 3:
+            raise ConfigError(
+                f"task.segment_lengths={lengths!r} must be a list of 3 segment lengths (px)"
+            )
+        for v in lengths:
+            if not _is_number(v) or v <= 0:
+                raise ConfigError(f"task.segment_lengths value {v!r} must be a number > 0 (px)")
+        _number("task.end_orientation", t["end_orientation"], what="an angle in radians")
+        if t["elbow"] not in (-1, 1) or isinstance(t["elbow"], bool):
+            raise ConfigError(f"task.elbow={t['elbow']!r} must be -1 or 1")
+    else:
+        _number("task.divisor", t["divisor"], low=0, low_open=True, what="a number > 0")
+        _number("task.amplitude", t["amplitude"], low=0, low_open=True, what="a number > 0")
+        _int("task.power", t["power"], low=1)
+        _bool("task.recovery", t["recovery"])
+        _number("task.noise_std", t["noise_std"], low=0, what="a number >= 0")
+        _int("task.noise_steps", t["noise_steps"], low=1)
+        _int("task.clean_steps", t["clean_steps"], low=40, what="two 20-step recovery windows")
+        _int("task.jump_steps", t["jump_steps"], low=40, what="two 20-step recovery windows")
+    return t
 
 
 def _plain(obj: Any) -> Any:

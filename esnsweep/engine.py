@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import json
 import math
 import os
 import time
@@ -21,7 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
-from esnsweep import arm, esn, grid, metrics, reservoir
+from esnsweep import esn, grid, metrics, reservoir, tasks
 
 jax.config.update("jax_enable_x64", True)
 # Pinned: the per-row 1-D draws of reservoir.uniform_rows rely on partitionable threefry.
@@ -79,31 +80,25 @@ def network_keys(seed: int, pairing: str, streams) -> jax.Array:
     return jax.vmap(lambda s: jax.random.key_data(jax.random.fold_in(root, s)))(streams)
 
 
-def make_teacher(task: dict) -> arm.Teacher:
-    return arm.make_teacher(
-        task["scheme"],
-        task["normalisation"],
-        task["samples_per_loop"],
-        arm.FigureEight(tuple(task["center"]), task["half_width"], task["half_height"]),
-        arm.ArmGeometry(tuple(task["segment_lengths"]), task["end_orientation"], task["elbow"]),
-    )
-
-
-def settings_for(esn_cfg: dict, task: dict, n_pad: int, n_outputs: int) -> esn.Settings:
+def settings_for(esn_cfg: dict, task: tasks.TaskData, n_pad: int, noise: bool) -> esn.Settings:
+    """Static settings of one bucket: phases, readout, scoring windows of the task."""
     return esn.Settings(
         n_pad=n_pad,
-        n_outputs=n_outputs,
-        n_inputs=0,
+        n_outputs=task.n_outputs,
+        n_inputs=task.n_inputs,
         washout=esn_cfg["washout"],
         sampling=esn_cfg["sampling"],
-        test=esn_cfg["test"],
+        test=task.test_steps,
         readout=esn_cfg["readout"],
         ridge=float(esn_cfg["ridge"]),
-        noise_level=float(esn_cfg["noise_level"]),
+        noise=bool(noise),
         dtype=esn_cfg["dtype"],
         spectral_squarings=esn_cfg["spectral_squarings"],
         max_redraws=esn_cfg["max_redraws"],
-        samples_per_loop=task["samples_per_loop"],
+        period=task.period,
+        score=esn_cfg["test"],
+        windows=tuple((a, b) for _, a, b in task.windows),
+        recoveries=tuple((a, b) for _, _, a, b in task.recoveries),
     )
 
 
@@ -124,11 +119,10 @@ class Engine:
         self.cfg = cfg
         self.task = cfg.task
         self.esn = cfg.esn
-        self.teacher = make_teacher(cfg.task)
-        self.n_outputs = self.teacher.loop.shape[1]
-        steps = cfg.esn["washout"] + cfg.esn["sampling"] + cfg.esn["test"]
-        self.teacher_seq = jnp.asarray(self.teacher.sequence(steps + 1))
-        self.inputs = jnp.zeros((steps + 1, 0))
+        self.data = tasks.build(cfg.task, cfg.esn, cfg.seed)
+        self.noise = any(v > 0 for v in cfg.grid["noise_level"])
+        self.teacher_seq = jnp.asarray(self.data.teacher)
+        self.inputs = jnp.asarray(self.data.inputs)
         self.memory_budget = (memory_budget_mb or cfg.memory_budget_mb) * 2**20
         self.fixed_batch = batch_size if batch_size is not None else cfg.batch_size
         self.timings = Timings()
@@ -146,6 +140,7 @@ class Engine:
             spectral_radius=jax.ShapeDtypeStruct((b,), f64),
             feedback_range=jax.ShapeDtypeStruct((b,), f64),
             input_scaling=jax.ShapeDtypeStruct((b,), f64),
+            noise_level=jax.ShapeDtypeStruct((b,), f64),
         )
         return params, self.teacher_seq, self.inputs
 
@@ -174,7 +169,7 @@ class Engine:
             self._compiler = None
 
     def settings(self, n_pad: int) -> esn.Settings:
-        return settings_for(self.esn, self.task, n_pad, self.n_outputs)
+        return settings_for(self.esn, self.data, n_pad, self.noise)
 
     def batch_size(self, n_pad: int) -> int:
         """Networks per device call for a bucket: cache-sized on CPU, memory-sized on GPU,
@@ -226,7 +221,8 @@ class Engine:
             connectivity=jnp.asarray(take["connectivity"].to_numpy(np.float64)),
             spectral_radius=jnp.asarray(take["spectral_radius"].to_numpy(np.float64)),
             feedback_range=jnp.asarray(take["feedback_range"].to_numpy(np.float64)),
-            input_scaling=jnp.zeros(size),
+            input_scaling=jnp.asarray(take["input_scaling"].to_numpy(np.float64)),
+            noise_level=jnp.asarray(take["noise_level"].to_numpy(np.float64)),
         )
 
     def _run_batch(self, batch: pd.DataFrame, n_pad: int, size: int) -> pd.DataFrame:
@@ -257,25 +253,30 @@ class Engine:
         df = batch[["network_id", *grid.AXES, "replicate", "rng_stream"]].reset_index(drop=True)
         df.insert(1, "sweep_name", cfg.sweep_name)
         df.insert(2, "task", t["name"])
-        df.insert(3, "scheme", t["scheme"])
-        df.insert(4, "normalisation", self.teacher.normalisation)
+        teacher = self.data.arm_teacher
+        if teacher is not None:
+            df.insert(3, "scheme", t["scheme"])
+            df.insert(4, "normalisation", teacher.normalisation)
+        else:
+            df.insert(3, "scheme", t["name"])
         df["seed"] = np.int64(cfg.seed)
         df["pairing"] = cfg.grid["pairing"]
-        df["samples_per_loop"] = np.int64(t["samples_per_loop"])
-        df["figure_center_x"] = float(t["center"][0])
-        df["figure_center_y"] = float(t["center"][1])
-        df["figure_half_width"] = float(t["half_width"])
-        df["figure_half_height"] = float(t["half_height"])
-        df["segment_lengths"] = [list(map(float, t["segment_lengths"]))] * n
-        df["end_orientation"] = float(t["end_orientation"])
-        df["elbow"] = np.int64(t["elbow"])
+        if teacher is not None:
+            df["samples_per_loop"] = np.int64(t["samples_per_loop"])
+            df["figure_center_x"] = float(t["center"][0])
+            df["figure_center_y"] = float(t["center"][1])
+            df["figure_half_width"] = float(t["half_width"])
+            df["figure_half_height"] = float(t["half_height"])
+            df["segment_lengths"] = [list(map(float, t["segment_lengths"]))] * n
+            df["end_orientation"] = float(t["end_orientation"])
+            df["elbow"] = np.int64(t["elbow"])
+        # The whole task config, so that rebuild() needs nothing but the row.
+        df["task_config"] = json.dumps(t, sort_keys=True)
         for key in ("washout", "sampling", "test", "spectral_squarings", "max_redraws"):
             df[key] = np.int64(e[key])
         df["readout"] = e["readout"]
         df["ridge"] = float(e["ridge"])
-        df["noise_level"] = float(e["noise_level"])
         df["dtype"] = e["dtype"]
-        df["input_scaling"] = 0.0
         df["padded_units"] = np.int64(n_pad)
         df["raw_spectral_radius"] = r.raw_radius
         df["reservoir_redraws"] = r.redraws.astype(np.int64)
@@ -289,6 +290,18 @@ class Engine:
         df["nmse_per_output"] = list(r.nmse_per_output)
         df["amplitude_ratio"] = list(r.amplitude_ratio)
         df["saturation_fraction"] = r.saturation_fraction
+        df["test_mse"] = r.test_mse
+        for k, (name, _, _) in enumerate(self.data.windows):
+            df[f"mse_{name}"] = r.window_mse[:, k]
+        for k, (name, *_) in enumerate(self.data.recoveries):
+            df[f"recovery_steps_{name}"] = r.recovery_steps[:, k].astype(np.int64)
+        if self.data.recoveries:
+            threshold = np.maximum(10.0 * r.test_mse, 1e-7)
+            recovered = np.ones(n, dtype=bool)
+            for k, (name, _, _) in enumerate(self.data.windows):
+                if name != "test":
+                    recovered &= r.window_mse[:, k] <= threshold
+            df["recovered"] = recovered
         degenerate = r.raw_radius < reservoir.DEGENERATE_RADIUS
         diverged = metrics.is_diverged(r.nrmse) | np.any(
             metrics.is_diverged(r.nmse_per_output), axis=1

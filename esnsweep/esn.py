@@ -41,17 +41,27 @@ class Settings:
     test: int
     readout: str = "pinv"  # "pinv" (MATLAB tolerance) or "ridge"
     ridge: float = 0.0
-    noise_level: float = 0.0
+    noise: bool = False  # whether any network of the batch has state noise (level is per network)
     output_activation: str = "identity"  # "identity" or "tanh"
     dtype: str = "float64"  # dynamics dtype; the readout is always solved in float64
     spectral_squarings: int = 32
     max_redraws: int = 100
-    samples_per_loop: int = 30  # P, for the phase-aligned error
+    period: int = 30  # samples per loop for the phase-aligned error; 0 = none
     saturation_window: int = 100
+    # Free-run steps scored by the headline metrics (the test window); ``test`` may be longer
+    # (recovery segments). None = all of ``test``.
+    score: int | None = None
+    # Extra scored windows and recovery tests, absolute step indices (stop exclusive):
+    windows: tuple = ()  # ((start, stop), ...)
+    recoveries: tuple = ()  # ((evaluation_start, evaluation_stop), ...)
 
     @property
     def steps(self) -> int:
         return self.washout + self.sampling + self.test
+
+    @property
+    def scored(self) -> int:
+        return self.test if self.score is None else self.score
 
 
 class NetworkParams(NamedTuple):
@@ -66,6 +76,7 @@ class NetworkParams(NamedTuple):
     spectral_radius: jax.Array
     feedback_range: jax.Array
     input_scaling: jax.Array
+    noise_level: jax.Array
 
 
 class Weights(NamedTuple):
@@ -101,13 +112,13 @@ def noise_key(params: NetworkParams):
     return jax.random.fold_in(jax.random.wrap_key_data(params.key), 3)
 
 
-def state_noise(key, n, n_units, s: Settings):
+def state_noise(key, n, n_units, level, s: Settings):
     """nu(n) = level * (U[0,1)^N - 0.5) on real units (Jaeger's toolbox convention)."""
     u = jax.random.uniform(jax.random.fold_in(key, n), (s.n_pad,), jnp.float64)
-    return jnp.where(reservoir.unit_mask(n_units, s.n_pad), s.noise_level * (u - 0.5), 0.0)
+    return jnp.where(reservoir.unit_mask(n_units, s.n_pad), level * (u - 0.5), 0.0)
 
 
-def harvest(weights: Weights, teacher, inputs, n_units, key, s: Settings):
+def harvest(weights: Weights, teacher, inputs, n_units, key, s: Settings, noise_level=0.0):
     """Teacher-forced run over washout + sampling.
 
     ``teacher`` (steps + 1, L): d(0..steps); ``inputs`` (steps + 1, K): u(0..steps).
@@ -120,8 +131,8 @@ def harvest(weights: Weights, teacher, inputs, n_units, key, s: Settings):
     def step(x, n):
         pre = w @ x + w_fb @ teacher[n - 1].astype(dt) + w_in @ inputs[n].astype(dt)
         x = jnp.tanh(pre)
-        if s.noise_level > 0:
-            x = x + state_noise(key, n, n_units, s).astype(dt)
+        if s.noise:
+            x = x + state_noise(key, n, n_units, noise_level, s).astype(dt)
         return x, x
 
     x0 = jnp.zeros(s.n_pad, dt)
@@ -205,6 +216,9 @@ class Result(NamedTuple):
     nmse_per_output: jax.Array  # (L,)
     amplitude_ratio: jax.Array  # (L,)
     saturation_fraction: jax.Array
+    test_mse: jax.Array
+    window_mse: jax.Array  # (len(s.windows),)
+    recovery_steps: jax.Array  # (len(s.recoveries),), -1 = not recovered
 
 
 def run_network(params: NetworkParams, teacher, inputs, s: Settings) -> Result:
@@ -215,17 +229,26 @@ def run_network(params: NetworkParams, teacher, inputs, s: Settings) -> Result:
     """
     weights = make_weights(params, s)
     key = noise_key(params)
-    x_last, states = harvest(weights, teacher, inputs, params.n_units, key, s)
+    x_last, states = harvest(weights, teacher, inputs, params.n_units, key, s, params.noise_level)
     targets = teacher[s.washout + 1 : s.washout + s.sampling + 1]
     w_out, rank = train_readout(states, targets, params.n_units, s)
     train_pred = output(w_out, states.astype(jnp.float64).T, s).T
     ys, xs = free_run(weights, w_out, x_last, inputs, s)
     start = s.washout + s.sampling
-    d_test = teacher[start + 1 : start + s.test + 1]
-    free = metrics.free_run_metrics(ys, d_test, s.samples_per_loop)
+    d_free = teacher[start + 1 : start + s.test + 1]
+    scored = s.scored
+    free = metrics.free_run_metrics(ys[:scored], d_free[:scored], s.period)
     active = reservoir.unit_mask(params.n_units, s.n_pad)
-    window = xs[-min(s.saturation_window, s.test) :]
+    window = xs[scored - min(s.saturation_window, scored) : scored]
     saturated = (jnp.abs(window) > 0.99) & active[None, :]
+    sq = jnp.mean((ys - d_free) ** 2, axis=1)  # (test,) squared error per free-run step
+    test_mse = jnp.mean(sq[:scored])
+    window_mse = jnp.array([jnp.mean(sq[a - start - 1 : b - start - 1]) for a, b in s.windows])
+    threshold = jnp.maximum(10.0 * test_mse, 1e-7)
+    recovery = jnp.array([
+        metrics.recovery_steps(sq[a - start - 1 : b - start - 1], threshold)
+        for a, b in s.recoveries
+    ], dtype=jnp.int32)
     return Result(
         raw_radius=weights.raw_radius,
         redraws=weights.redraws,
@@ -239,4 +262,7 @@ def run_network(params: NetworkParams, teacher, inputs, s: Settings) -> Result:
         nmse_per_output=free.nmse,
         amplitude_ratio=free.amplitude_ratio,
         saturation_fraction=jnp.sum(saturated) / (window.shape[0] * params.n_units),
+        test_mse=test_mse,
+        window_mse=window_mse.reshape(len(s.windows)),
+        recovery_steps=recovery.reshape(len(s.recoveries)),
     )

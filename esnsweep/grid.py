@@ -1,7 +1,8 @@
 """The sweep grid: one row per network, in a canonical order that fixes ``network_id``.
 
 Order (outermost first): ``n_units``, ``connectivity``, ``spectral_radius``,
-``feedback_range``, ``replicate``, each in the order the config lists it. ``network_id`` is
+``feedback_range``, ``input_scaling``, ``noise_level``, ``replicate``, each in the order the
+config lists it (single-valued axes do not change the ids). ``network_id`` is
 the row index. Networks of one size are contiguous, which the engine uses to batch them.
 
 Random streams: a network's key is ``fold_in(fold_in(PRNGKey(seed), pairing_code),
@@ -17,7 +18,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-AXES = ("n_units", "connectivity", "spectral_radius", "feedback_range")
+AXES = ("n_units", "connectivity", "spectral_radius", "feedback_range", "input_scaling",
+        "noise_level")
 PAIRING_CODES = {"independent": 0, "common": 1}
 
 
@@ -36,11 +38,12 @@ def build(grid: dict) -> pd.DataFrame:
     for k, axis in enumerate(AXES):
         values = np.asarray(grid[axis], dtype=np.int64 if axis == "n_units" else np.float64)
         table[axis] = values[idx[k]]
-    table["replicate"] = idx[4].astype(np.int64)
+    rep = len(AXES)
+    table["replicate"] = idx[rep].astype(np.int64)
     if grid["pairing"] == "independent":
         table["rng_stream"] = table["network_id"]
     else:
-        group = (idx[0] * sizes[1] + idx[1]) * sizes[4] + idx[4]
+        group = (idx[0] * sizes[1] + idx[1]) * sizes[rep] + idx[rep]
         table["rng_stream"] = group.astype(np.int64)
     return table
 

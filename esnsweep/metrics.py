@@ -38,31 +38,51 @@ class FreeRunMetrics(NamedTuple):
 
 
 def free_run_metrics(y, d, period: int) -> FreeRunMetrics:
-    """Metrics of a free run ``y`` against the teacher ``d`` (both (T, L))."""
+    """Metrics of a free run ``y`` against the teacher ``d`` (both (T, L)).
+
+    ``period``: samples per loop of a periodic teacher for the aligned error (0 = not
+    periodic: ``nrmse_aligned`` is NaN).
+    """
     var = jnp.var(d, axis=0)
     mse = jnp.mean((d - y) ** 2, axis=0)
     nmse = mse / var
     total = jnp.sqrt(jnp.sum(nmse))
     pooled = jnp.sqrt(jnp.sum(mse) / jnp.sum(var))
-    window = min(2 * period, d.shape[0])
-    y_w, d_w = y[-window:], d[-window:]
-    # d is periodic with period P: shifting the reference by k steps is d(n + k).
-    shifts = jnp.arange(period)
-    index = (jnp.arange(window)[None, :] + shifts[:, None]) % period
-    # Reference loop laid out so that loop[i] = d_w[i mod P] (window starts at loop phase 0).
-    loop = d_w[:period]
-    shifted = loop[index]  # (P, window, L)
-    var_w = jnp.var(d_w, axis=0)
-    aligned = jnp.sqrt(jnp.sum(jnp.mean((shifted - y_w[None]) ** 2, axis=1) / var_w, axis=-1))
+    if period > 0:
+        window = min(2 * period, d.shape[0])
+        y_w, d_w = y[-window:], d[-window:]
+        # d is periodic with period P: shifting the reference by k steps is d(n + k); the
+        # loop is laid out so that loop[i] = d_w[i mod P].
+        shifts = jnp.arange(period)
+        index = (jnp.arange(window)[None, :] + shifts[:, None]) % period
+        shifted = d_w[:period][index]  # (P, window, L)
+        var_w = jnp.var(d_w, axis=0)
+        aligned = jnp.min(
+            jnp.sqrt(jnp.sum(jnp.mean((shifted - y_w[None]) ** 2, axis=1) / var_w, axis=-1))
+        )
+    else:
+        aligned = jnp.float64(jnp.nan)
     std_y = jnp.std(y, axis=0)
     return FreeRunMetrics(
         nrmse=total,
         nrmse_mean=total / jnp.sqrt(d.shape[1]),
         nrmse_pooled=pooled,
-        nrmse_aligned=jnp.min(aligned),
+        nrmse_aligned=aligned,
         nmse=nmse,
         amplitude_ratio=std_y / jnp.sqrt(var),
     )
+
+
+def recovery_steps(sq_err, threshold, window: int = 20):
+    """Steps from the start of ``sq_err`` until the ``window``-step running mean of the
+    squared error first falls to ``threshold`` (counting the window); -1 if it never does."""
+    if sq_err.shape[0] < window:
+        return jnp.int32(-1)
+    c = jnp.concatenate([jnp.zeros(1), jnp.cumsum(sq_err)])
+    running = (c[window:] - c[:-window]) / window  # mean over [k, k + window)
+    ok = running <= threshold
+    first = jnp.argmax(ok)
+    return jnp.where(jnp.any(ok), first + window, -1).astype(jnp.int32)
 
 
 def is_diverged(value):

@@ -10,12 +10,13 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import json
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from esnsweep import arm, engine, esn
+from esnsweep import arm, engine, esn, tasks
 
 
 @dataclasses.dataclass
@@ -40,7 +41,7 @@ class Network:
     output_activation: str
     raw_spectral_radius: float
     reservoir_redraws: int
-    task: arm.Teacher
+    task: arm.Teacher | None  # the motor task's coding (None for other tasks)
     row: dict
 
 
@@ -50,46 +51,31 @@ def _get(row, key):
 
 
 def task_config(row) -> dict:
-    return {
-        "name": _get(row, "task"),
-        "scheme": _get(row, "scheme"),
-        "normalisation": _get(row, "normalisation"),
-        "samples_per_loop": int(_get(row, "samples_per_loop")),
-        "center": [float(_get(row, "figure_center_x")), float(_get(row, "figure_center_y"))],
-        "half_width": float(_get(row, "figure_half_width")),
-        "half_height": float(_get(row, "figure_half_height")),
-        "segment_lengths": [float(v) for v in row["segment_lengths"]],
-        "end_orientation": float(_get(row, "end_orientation")),
-        "elbow": int(_get(row, "elbow")),
-    }
+    return json.loads(_get(row, "task_config"))
 
 
 def esn_config(row) -> dict:
     keys = ("washout", "sampling", "test", "spectral_squarings", "max_redraws")
     out = {k: int(_get(row, k)) for k in keys}
-    out.update(
-        readout=_get(row, "readout"),
-        ridge=float(_get(row, "ridge")),
-        noise_level=float(_get(row, "noise_level")),
-        dtype=_get(row, "dtype"),
-    )
+    out.update(readout=_get(row, "readout"), ridge=float(_get(row, "ridge")),
+               dtype=_get(row, "dtype"))
     return out
 
 
 @functools.lru_cache(maxsize=None)
 def _builder(s: esn.Settings):
-    """jit of one network's weights, trained readout and noise (compiled once per Settings)."""
+    """jit of one network's weights, trained readout, states and noise (once per Settings)."""
 
     def build(params, d, u):
         weights = esn.make_weights(params, s)
         nkey = esn.noise_key(params)
-        _, states = esn.harvest(weights, d, u, params.n_units, nkey, s)
+        _, states = esn.harvest(weights, d, u, params.n_units, nkey, s, params.noise_level)
         targets = d[s.washout + 1 : s.washout + s.sampling + 1]
         w_out, _ = esn.train_readout(states, targets, params.n_units, s)
-        if s.noise_level > 0:
-            noise = jax.vmap(lambda n: esn.state_noise(nkey, n, params.n_units, s))(
-                jnp.arange(s.steps + 1)
-            )
+        if s.noise:
+            noise = jax.vmap(
+                lambda n: esn.state_noise(nkey, n, params.n_units, params.noise_level, s)
+            )(jnp.arange(s.steps + 1))
         else:
             noise = jnp.zeros((0, s.n_pad))
         return weights, w_out, noise, states
@@ -102,11 +88,13 @@ def rebuild(row) -> Network:
     row = dict(row)
     task = task_config(row)
     ecfg = esn_config(row)
-    teacher = engine.make_teacher(task)
+    data = tasks.build(task, ecfg, int(_get(row, "seed")))
     n_units = int(_get(row, "n_units"))
     n_pad = int(_get(row, "padded_units"))
-    s = engine.settings_for(ecfg, task, n_pad, teacher.loop.shape[1])
-    key = engine.network_keys(int(_get(row, "seed")), _get(row, "pairing"), [_get(row, "rng_stream")])[0]
+    noise_level = float(_get(row, "noise_level"))
+    s = engine.settings_for(ecfg, data, n_pad, noise_level > 0)
+    key = engine.network_keys(int(_get(row, "seed")), _get(row, "pairing"),
+                              [_get(row, "rng_stream")])[0]
     params = esn.NetworkParams(
         key=key,
         n_units=jnp.int32(n_units),
@@ -114,10 +102,10 @@ def rebuild(row) -> Network:
         spectral_radius=jnp.float64(_get(row, "spectral_radius")),
         feedback_range=jnp.float64(_get(row, "feedback_range")),
         input_scaling=jnp.float64(_get(row, "input_scaling")),
+        noise_level=jnp.float64(noise_level),
     )
-    d = jnp.asarray(teacher.sequence(s.steps + 1))
-    u = jnp.zeros((s.steps + 1, 0))
-
+    d = jnp.asarray(data.teacher)
+    u = jnp.asarray(data.inputs)
     weights, w_out, noise, states = jax.tree_util.tree_map(np.asarray, _builder(s)(params, d, u))
     n = n_units
     return Network(
@@ -127,7 +115,7 @@ def rebuild(row) -> Network:
         W_out=np.asarray(w_out[:, :n], np.float64),
         teacher=np.asarray(d, np.float64),
         inputs=np.asarray(u, np.float64),
-        noise=np.asarray(noise[:, :n], np.float64) if s.noise_level > 0 else None,
+        noise=np.asarray(noise[:, :n], np.float64) if s.noise else None,
         states=np.asarray(states[:, :n], np.float64),
         washout=s.washout,
         sampling=s.sampling,
@@ -135,6 +123,6 @@ def rebuild(row) -> Network:
         output_activation=s.output_activation,
         raw_spectral_radius=float(weights.raw_radius),
         reservoir_redraws=int(weights.redraws),
-        task=teacher,
+        task=data.arm_teacher,
         row=row,
     )

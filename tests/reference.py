@@ -24,8 +24,11 @@ def teacher_forced_states(W, W_fb, W_in, d, u, washout, sampling, noise=None):
 def readout(M, T, ridge=0.0):
     if ridge > 0:
         return np.linalg.solve(M.T @ M + ridge * np.eye(M.shape[1]), M.T @ T).T
+    # pinv(M) T with MATLAB's cutoff, computed as a least-squares solve (LAPACK gelsd, the same
+    # singular-value cutoff): forming pinv(M) explicitly and multiplying loses up to
+    # eps * cond(M) of the fit, which for these state matrices (cond ~ 1e13) is visible.
     rtol = max(M.shape) * np.finfo(np.float64).eps
-    return (np.linalg.pinv(M, rcond=rtol) @ T).T
+    return np.linalg.lstsq(M, T, rcond=rtol)[0].T
 
 
 def free_run(W, W_fb, W_in, W_out, x, u, start, test):

@@ -41,7 +41,7 @@ def test_batched_row_equals_unbatched_network(cfg_factory):
         r = table.iloc[i]
         p = esn.NetworkParams(keys[i], jnp.int32(r.n_units), jnp.float64(r.connectivity),
                               jnp.float64(r.spectral_radius), jnp.float64(r.feedback_range),
-                              jnp.float64(0.0))
+                              jnp.float64(0.0), jnp.float64(0.0))
         out = single(p)
         np.testing.assert_allclose(float(out.train_nrmse), rows["train_nrmse"].iloc[i], rtol=1e-9)
         # Unbatched jit uses another matmul kernel than the vmapped one: equal to rounding.

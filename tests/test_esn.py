@@ -21,7 +21,7 @@ def _rows(cfg):
         ("task.scheme=task_rel", "grid.feedback_range=[1e-15,0.05,1.0]"),
         ("task.scheme=joint_abs", "grid.feedback_range=[0.01,1.0]", "grid.n_units=[7,13]"),
         ("task.scheme=task_abs", "grid.feedback_range=[0.1]", "esn.readout=ridge", "esn.ridge=1e-6"),
-        ("task.scheme=joint_rel", "grid.feedback_range=[0.5]", "esn.noise_level=1e-3"),
+        ("task.scheme=joint_rel", "grid.feedback_range=[0.5]", "grid.noise_level=[1e-3]"),
     ],
 )
 def test_engine_matches_numpy_reference(cfg_factory, overrides):
@@ -35,14 +35,12 @@ def test_engine_matches_numpy_reference(cfg_factory, overrides):
         # Teacher-forced part: the states the readout was trained on.
         M = ref["states"][net.washout:]
         np.testing.assert_allclose(net.states, M, rtol=1e-9, atol=1e-12 * np.abs(M).max())
-        # Readout: both fits agree to 1e-6 of the teacher's scale, or -- for state matrices
-        # so ill-conditioned (cond ~ 1e13 in the linear regime, r = 1e-15) that least squares
-        # itself cannot resolve more -- to within the residual both leave.
+        # Readout: the fits agree to 1e-6 of the teacher's scale, also for the ill-conditioned
+        # state matrices of the linear regime (cond ~ 1e13 at r = 1e-15).
         T = net.teacher[net.washout + 1 : net.washout + net.sampling + 1]
         fit_engine = M @ net.W_out.T
         fit_ref = M @ ref["W_out"].T
-        residual = np.sqrt(np.mean((fit_ref - T) ** 2))
-        assert np.abs(fit_engine - fit_ref).max() <= 1e-6 * np.abs(T).max() + 2 * residual
+        assert np.abs(fit_engine - fit_ref).max() <= 1e-6 * np.abs(T).max()
         # NRMSE is in units of the teacher's std, so this is a 1e-6 relative agreement of the fit.
         assert abs(row["train_nrmse"] - ref["train_nrmse"]) <= 1e-6 * (1 + ref["train_nrmse"])
         # A free run amplifies readout differences by |W_out| (up to 1e18 in the linear
@@ -86,7 +84,8 @@ def test_divergence_is_a_status_not_a_crash(cfg_factory):
     r = engine.esn.Result(*[np.asarray(v) for v in (
         [1.0, 1.0, 0.5], [0, 0, 100], [20, 20, 20], [1.0, 1e20, 1.0], [0.1, 0.1, 0.1],
         [np.inf, 1e31, 0.5], [np.inf, 1e31, 0.3], [1.0, 1.0, 0.4], [1.0, 1.0, 0.4],
-        [[np.nan, 1.0], [1e62, 1.0], [0.1, 0.2]], [[1.0, 1.0]] * 3, [0.0, 0.0, 0.0])])
+        [[np.nan, 1.0], [1e62, 1.0], [0.1, 0.2]], [[1.0, 1.0]] * 3, [0.0, 0.0, 0.0],
+        [1.0, 1.0, 0.1])], np.zeros((3, 0)), np.zeros((3, 0), dtype=np.int32))
     r = r._replace(raw_radius=np.array([1.0, 1.0, 1e-12]))
     out = eng._rows(rows.iloc[:3], r, 20)
     assert list(out["status"]) == ["diverged", "diverged", "degenerate"]

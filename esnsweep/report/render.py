@@ -18,11 +18,13 @@ import pandas as pd
 
 from esnsweep.report import boxplot as bp
 
-SWEPT_AXES = ("spectral_radius", "connectivity", "feedback_range", "n_units")
+SWEPT_AXES = ("spectral_radius", "connectivity", "feedback_range", "n_units", "input_scaling",
+              "noise_level")
 PARAM_COLUMNS = ("network_id", "scheme", "n_units", "connectivity", "spectral_radius",
-                 "feedback_range", "replicate", "seed", "pairing", "rng_stream")
-METRIC_COLUMNS = ("nrmse", "nrmse_aligned", "nrmse_pooled", "train_nrmse", "max_abs_w_out",
-                  "saturation_fraction", "fb_stable", "status")
+                 "feedback_range", "input_scaling", "noise_level", "replicate", "seed",
+                 "pairing", "rng_stream")
+METRIC_COLUMNS = ("nrmse", "nrmse_aligned", "nrmse_pooled", "train_nrmse", "test_mse",
+                  "max_abs_w_out", "saturation_fraction", "fb_stable", "recovered", "status")
 
 
 def _load(results) -> tuple[pd.DataFrame, dict]:
@@ -96,6 +98,43 @@ def _generalisation(df: pd.DataFrame, out: Path, sample: int):
     return name, _png(fig, out / name), summary
 
 
+def _sine_checks(df):
+    from esnsweep.report import sine
+
+    return sine.check(df)
+
+
+def _sine_sections(df: pd.DataFrame, out: Path) -> list[str]:
+    from esnsweep.report import sine
+
+    parts = []
+    if "recovered" not in df.columns:
+        parts.append("<h2>Warm-up test MSE by feedback scale and training noise (§C1)</h2>"
+                     + _table(sine.warmup_table(df)))
+        return parts
+    parts.append("<h2>Perturbation recovery by feedback scale and training noise (§C2)</h2>"
+                 "<p class='cap'>recovered = MSE over the second half of the clean segment and"
+                 " of the phase-jumped segment both <= max(10 x test MSE, 1e-7); 95 % Wilson "
+                 "intervals; steps = until the 20-step running MSE first falls to that level."
+                 " The paper: 96/100.</p>" + _table(sine.recovery_table(df)))
+    ok = df[(df["status"] == "ok") & (df["feedback_range"] > 0)]
+    if len(ok):
+        row = ok.loc[ok["test_mse"].idxmin()] if not ok["recovered"].any() else \
+            ok[ok["recovered"]].iloc[0]
+        task = json.loads(row["task_config"])
+        y, d, u, start = sine.replay(row)
+        title = (f"network #{int(row['network_id'])} (feedback {row['feedback_range']:g}, noise "
+                 f"{row['noise_level']:g}): recovered={bool(row['recovered'])}")
+        fig = sine.recovery_figure(y, d, u, start, int(row["test"]), task["noise_steps"],
+                                   task["clean_steps"], title)
+        name = "recovery.png"
+        data = _png(fig, out / name)
+        parts.append(f"<h2>{html.escape(title)}</h2><img alt='{name}' "
+                     f"src='data:image/png;base64,{data}'><p class='cap'>Like the paper's Fig. 7: "
+                     "red band = noise on the input, dashed line = half-period phase jump.</p>")
+    return parts
+
+
 def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
     """Render the report of ``results`` into ``out`` (default reports/<sweep_name>/).
 
@@ -112,20 +151,24 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
     status_counts = df["status"].value_counts().rename_axis("status").reset_index(name="networks")
     n_ok = int((df["status"] == "ok").sum())
 
+    is_motor = (df["task"] == "motor_primitives").all()
+    value = "nrmse" if is_motor else "test_mse"
     for scheme, sub in df.groupby("scheme"):
-        title = f"{sweep_name} — {scheme}: NRMSE (eq. 4) of {len(sub):,} networks"
-        fig = bp.boxplot_panels(sub, axes, "nrmse", title=title)
+        what = "NRMSE (eq. 4)" if is_motor else "test MSE"
+        title = f"{sweep_name} — {scheme}: {what} of {len(sub):,} networks"
+        fig = bp.boxplot_panels(sub, axes, value, title=title)
         if fig is not None:
             name = f"boxplots_{scheme}.png"
             figures.append((name, title, _png(fig, out / name)))
             ttl = f"{sweep_name} — {scheme}: lower range (10^5) of the error distributions"
-            fig = bp.boxplot_panels(sub, axes, "nrmse", decades=5, title=ttl)
+            fig = bp.boxplot_panels(sub, axes, value, decades=5, title=ttl)
             name = f"boxplots_{scheme}_range1e5.png"
             figures.append((name, ttl, _png(fig, out / name)))
 
-    trajectories = _trajectory_figures(df, out)
-    gen = _generalisation(df, out, generalisation_sample)
-    best = df.sort_values("nrmse").head(10)
+    trajectories = _trajectory_figures(df, out) if is_motor else []
+    gen = _generalisation(df, out, generalisation_sample) if is_motor else None
+    sine_parts = [] if is_motor else _sine_sections(df, out)
+    best = df.sort_values(value).head(10)
     best_cols = [c for c in PARAM_COLUMNS + METRIC_COLUMNS if c in df.columns]
     manifest = prov.get("manifest", {})
     runs = manifest.get("runs", [])
@@ -165,11 +208,12 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
                      "the kinematic floor is the teacher's own joint steps integrated from the "
                      "displaced posture. Every case is in generalisation.parquet.</p>"
                      + _table(summary))
+    parts += sine_parts
     from esnsweep.report import expectations
 
-    checks = expectations.check(df)
+    checks = expectations.check(df) if is_motor else _sine_checks(df)
     if checks:
-        parts.append("<h2>Expectations from the paper (SCIENCE.md §A11)</h2>"
+        parts.append("<h2>Expectations from the papers (SCIENCE.md §A11, §C9)</h2>"
                      + _table(expectations.table(checks)))
     prov_rows = {
         "device": json.dumps(prov.get("device")),

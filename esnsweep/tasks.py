@@ -1,0 +1,105 @@
+"""The tasks a sweep can train on: teacher and input sequences plus how to score them.
+
+Host-side NumPy; the result is shared by every network of a sweep.
+
+- ``motor_primitives`` (SCIENCE.md §A): no input; the teacher is the arm's figure eight in
+  one of four codings (``esnsweep.arm``).
+- ``sine`` (SCIENCE.md §C1-C2): input u(n) = sin(n / divisor), teacher
+  d(n) = amplitude * sin(n / divisor)^power, with output feedback. With ``recovery: true``
+  the free run continues after the test window with ``noise_steps`` of white noise
+  N(0, noise_std^2) added to the input, ``clean_steps`` clean steps, then a half-period
+  phase jump (u(n) = sin((n + pi * divisor) / divisor) = -sin(n / divisor)) for
+  ``jump_steps``, and the teacher jumps with it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from esnsweep import arm
+
+TASKS = ("motor_primitives", "sine")
+# Running-MSE window (steps) of the recovery time.
+RECOVERY_WINDOW = 20
+
+
+@dataclasses.dataclass(frozen=True)
+class TaskData:
+    """Sequences over n = 0..steps (index n is time step n).
+
+    ``teacher`` (steps + 1, L), ``inputs`` (steps + 1, K). ``period``: samples per loop for
+    the phase-aligned error (0 = none). ``windows``: named (start, stop) step ranges of the
+    free run scored separately (absolute n, stop exclusive), ``recoveries``: (name,
+    perturbation_start, evaluation_start, evaluation_stop) of the recovery test.
+    ``arm_teacher``: the motor task's coding (for replay on the arm), else None.
+    """
+
+    name: str
+    teacher: np.ndarray
+    inputs: np.ndarray
+    period: int
+    test_steps: int
+    windows: tuple = ()
+    recoveries: tuple = ()
+    arm_teacher: arm.Teacher | None = None
+
+    @property
+    def n_outputs(self) -> int:
+        return self.teacher.shape[1]
+
+    @property
+    def n_inputs(self) -> int:
+        return self.inputs.shape[1]
+
+
+def motor_teacher(task: dict) -> arm.Teacher:
+    return arm.make_teacher(
+        task["scheme"],
+        task["normalisation"],
+        task["samples_per_loop"],
+        arm.FigureEight(tuple(task["center"]), task["half_width"], task["half_height"]),
+        arm.ArmGeometry(tuple(task["segment_lengths"]), task["end_orientation"], task["elbow"]),
+    )
+
+
+def free_run_steps(task: dict, esn: dict) -> int:
+    """Steps of the free run: the test window, plus the recovery segments if any."""
+    extra = 0
+    if task["name"] == "sine" and task.get("recovery"):
+        extra = task["noise_steps"] + task["clean_steps"] + task["jump_steps"]
+    return esn["test"] + extra
+
+
+def build(task: dict, esn: dict, seed: int) -> TaskData:
+    """The task's sequences for phases ``esn`` (washout, sampling, test)."""
+    teach_end = esn["washout"] + esn["sampling"]
+    steps = teach_end + free_run_steps(task, esn)
+    n = np.arange(steps + 1, dtype=np.float64)
+    if task["name"] == "motor_primitives":
+        t = motor_teacher(task)
+        return TaskData("motor_primitives", t.sequence(steps + 1), np.zeros((steps + 1, 0)),
+                        task["samples_per_loop"], esn["test"], arm_teacher=t)
+    if task["name"] != "sine":
+        raise ValueError(f"task.name={task['name']!r} is not one of {', '.join(TASKS)}")
+    div, amp, power = task["divisor"], task["amplitude"], task["power"]
+    phase = np.zeros_like(n)
+    u = np.sin(n / div)
+    windows = [("test", teach_end + 1, teach_end + esn["test"] + 1)]
+    recoveries = []
+    if task.get("recovery"):
+        a = teach_end + esn["test"] + 1  # first perturbed step
+        b = a + task["noise_steps"]  # first clean step
+        c = b + task["clean_steps"]  # first jumped step
+        rng = np.random.default_rng(np.random.SeedSequence([seed, 0x5EED]))
+        u[a:b] = u[a:b] + rng.normal(0.0, task["noise_std"], b - a)
+        phase[c:] = np.pi * div
+        u[c:] = np.sin((n[c:] + phase[c:]) / div)
+        half = task["clean_steps"] // 2
+        windows += [("noise_recovery", b + half, c), ("jump_recovery", c + task["jump_steps"] // 2,
+                                                     c + task["jump_steps"])]
+        recoveries = [("noise", a, b, c), ("jump", c, c, c + task["jump_steps"])]
+    d = amp * np.sin((n + phase) / div) ** power
+    return TaskData("sine", d[:, None], u[:, None], 0, free_run_steps(task, esn),
+                    tuple(windows), tuple(recoveries))
