@@ -15,10 +15,10 @@ import tempfile
 import time
 from pathlib import Path
 
-import esnsweep  # noqa: F401  (process set-up before jax loads)
 import jax
 import numpy as np
 
+import esnsweep  # noqa: F401  (process set-up before jax loads)
 from esnsweep import config, sweep
 from esnsweep.store import load_results
 

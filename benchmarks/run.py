@@ -32,12 +32,12 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "tests"))
 
-import esnsweep  # noqa: E402  (sets OpenBLAS threading before numpy loads)
 import jax  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
-
 import reference  # noqa: E402
+
+import esnsweep  # noqa: E402  (sets OpenBLAS threading before numpy loads)
 from esnsweep import config, engine, esn, grid, sweep  # noqa: E402
 
 SETS = ("motor_primitives/set1", "motor_primitives/set2", "motor_primitives/set3")

@@ -205,7 +205,7 @@ def validate(cfg) -> SweepConfig:
     _choice("grid.pairing", g["pairing"], PAIRINGS)
 
     e = dict(raw["esn"])
-    washout = _int("esn.washout", e["washout"], low=0)
+    _int("esn.washout", e["washout"], low=0)
     sampling = _int("esn.sampling", e["sampling"], low=1)
     test = _int("esn.test", e["test"], low=1)
     if sampling < max(g["n_units"]):

@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-
 import reference
+
 import esnsweep
 from esnsweep import engine, sweep
 

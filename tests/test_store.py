@@ -10,9 +10,9 @@ import time
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
+from conftest import FAST
 
 import esnsweep
-from conftest import FAST
 from esnsweep import store, sweep
 
 SMALL = ("grid.spectral_radius=[0.6,0.9]", "grid.feedback_range=[1e-15,0.05]",

@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
+import reference
 
 import esnsweep
-import reference
 from esnsweep import config, sweep, tasks
 
 
