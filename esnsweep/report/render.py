@@ -18,6 +18,15 @@ import pandas as pd
 
 from esnsweep.report import boxplot as bp
 
+# The paper's box-plot figures: (sweep, scheme) -> figure number (Fig. 9 = Fig. 8's data
+# restricted to 5 decades).
+PAPER_FIGURES = {
+    ("motor_primitives/set1", "task_rel"): 2,
+    ("motor_primitives/set2", "task_rel"): 3,
+    ("motor_primitives/set2", "joint_rel"): 5,
+    ("motor_primitives/set2", "joint_abs"): 6,
+    ("motor_primitives/set3", "joint_abs"): 8,
+}
 SWEPT_AXES = ("spectral_radius", "connectivity", "feedback_range", "n_units", "input_scaling",
               "noise_level")
 PARAM_COLUMNS = ("network_id", "scheme", "n_units", "connectivity", "spectral_radius",
@@ -155,14 +164,17 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
     value = "nrmse" if is_motor else "test_mse"
     for scheme, sub in df.groupby("scheme"):
         what = "NRMSE (eq. 4)" if is_motor else "test MSE"
-        title = f"{sweep_name} — {scheme}: {what} of {len(sub):,} networks"
+        paper = PAPER_FIGURES.get((sweep_name, scheme))
+        tag = f" (the paper's Fig. {paper})" if paper else ""
+        title = f"{sweep_name} — {scheme}: {what} of {len(sub):,} networks{tag}"
         fig = bp.boxplot_panels(sub, axes, value, title=title)
         if fig is not None:
-            name = f"boxplots_{scheme}.png"
+            name = (f"fig{paper}_" if paper else "") + f"boxplots_{scheme}.png"
             figures.append((name, title, _png(fig, out / name)))
-            ttl = f"{sweep_name} — {scheme}: lower range (10^5) of the error distributions"
+            tag = " (the paper's Fig. 9)" if paper == 8 else ""
+            ttl = f"{sweep_name} — {scheme}: lower range (10^5) of the error distributions{tag}"
             fig = bp.boxplot_panels(sub, axes, value, decades=5, title=ttl)
-            name = f"boxplots_{scheme}_range1e5.png"
+            name = ("fig9_" if paper == 8 else "") + f"boxplots_{scheme}_range1e5.png"
             figures.append((name, ttl, _png(fig, out / name)))
 
     trajectories = _trajectory_figures(df, out) if is_motor else []
@@ -205,8 +217,9 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
                      "<p class='cap'>E_shape: mean closest-point distance of the drawn path to "
                      "the target eight after the best translation, in % of the eight's width, "
                      "for start postures displaced by m rad in 8 joint-space directions; "
-                     "the kinematic floor is the teacher's own joint steps integrated from the "
-                     "displaced posture. Every case is in generalisation.parquet.</p>"
+                     "the kinematic floor is a perfect network of the same coding (the "
+                     "teacher's own outputs) replayed from the displaced posture. Every case "
+                     "is in generalisation.parquet.</p>"
                      + _table(summary))
     parts += sine_parts
     from esnsweep.report import expectations
