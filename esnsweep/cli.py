@@ -90,7 +90,8 @@ def report_main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="esnsweep-report", description="Render the HTML + PNG report of a results folder."
     )
-    parser.add_argument("results", help="results folder (or one part file)")
+    parser.add_argument("results", nargs="+",
+                        help="results folder(s) (or part files); several render one report")
     parser.add_argument("--out", default=None, help="report folder (default reports/<sweep>)")
     parser.add_argument("--generalisation-sample", type=int, default=100,
                         help="below-median networks per scheme for the posture test (0 skips)")
@@ -98,7 +99,8 @@ def report_main(argv: list[str] | None = None) -> int:
     from esnsweep.report import render
 
     try:
-        out = render.render_report(args.results, args.out, args.generalisation_sample)
+        results = args.results[0] if len(args.results) == 1 else args.results
+        out = render.render_report(results, args.out, args.generalisation_sample)
     except (FileNotFoundError, ValueError) as e:
         print(f"esnsweep-report: error: {e}", file=sys.stderr)
         return 2

@@ -42,3 +42,35 @@ def test_report_renders_from_parquet(cfg_factory, tmp_path):
     assert (tmp_path / "rep" / "boxplots_task_rel.png").stat().st_size > 1000
     with pytest.raises(FileNotFoundError, match="does not exist"):
         render.render_report(tmp_path / "nothing", tmp_path / "rep2")
+
+
+def test_all_diverged_still_renders_and_says_so(cfg_factory, tmp_path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    import esnsweep
+
+    cfg = cfg_factory("grid.spectral_radius=[0.6,0.9]", "grid.feedback_range=[0.05]",
+                      "grid.replicates=2")
+    sweep.run(cfg, log=lambda *_: None)
+    df = esnsweep.load_results(cfg.output_dir)
+    df["nrmse"] = np.inf
+    df["status"] = "diverged"
+    df["diverged"] = True
+    (tmp_path / "bad").mkdir()
+    pq.write_table(pa.Table.from_pandas(df), tmp_path / "bad" / "part-0000000-0000003.parquet")
+    html = render.render_report(tmp_path / "bad", tmp_path / "rep").read_text()
+    assert "Every network diverged or was degenerate" in html
+
+
+def test_two_results_folders_in_one_report(cfg_factory, tmp_path):
+    a = cfg_factory("grid.spectral_radius=[0.6,0.9]", "grid.feedback_range=[1e-15]",
+                    "grid.replicates=2", "task.scheme=task_rel", f"output_dir={tmp_path}/a")
+    b = cfg_factory("grid.spectral_radius=[0.6,0.9]", "grid.feedback_range=[1e-15]",
+                    "grid.replicates=2", "task.scheme=joint_rel", f"output_dir={tmp_path}/b")
+    for c in (a, b):
+        sweep.run(c, log=lambda *_: None)
+    html = render.render_report([a.output_dir, b.output_dir], tmp_path / "both",
+                                generalisation_sample=2).read_text()
+    assert "demo — task_rel" in html and "demo — joint_rel" in html
+    assert html.count("<h2>Generalisation") == 1 and (tmp_path / "both" / "generalisation.png").exists()

@@ -37,10 +37,14 @@ METRIC_COLUMNS = ("nrmse", "nrmse_aligned", "nrmse_pooled", "train_nrmse", "test
 
 
 def _load(results) -> tuple[pd.DataFrame, dict]:
+    """One results folder, or several (a list) rendered together: each sweep keeps its own
+    box plots, and the generalisation test compares the schemes side by side."""
     from esnsweep.store import load_results, read_provenance
 
-    df = load_results(results)
-    return df, read_provenance(results)
+    paths = list(results) if isinstance(results, (list, tuple)) else [results]
+    frames = [load_results(p) for p in paths]
+    df = pd.concat(frames, ignore_index=True) if len(frames) > 1 else frames[0]
+    return df, read_provenance(paths[0])
 
 
 def _png(fig, path: Path) -> str:
@@ -151,8 +155,12 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
     postures (§A8); 0 skips that section.
     """
     df, prov = _load(results)
-    sweep_name = str(df["sweep_name"].iloc[0])
-    out = Path(out) if out is not None else Path("reports") / sweep_name
+    names = list(dict.fromkeys(df["sweep_name"].astype(str)))
+    sweep_name = names[0] if len(names) == 1 else " + ".join(names)
+    if out is None:
+        out = Path("reports") / ("+".join(n.replace("/", "_") for n in names)
+                                 if len(names) > 1 else sweep_name)
+    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     axes = [a for a in SWEPT_AXES if df[a].nunique() > 1]
     figures: list[tuple[str, str, str]] = []
@@ -162,19 +170,21 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
 
     is_motor = (df["task"] == "motor_primitives").all()
     value = "nrmse" if is_motor else "test_mse"
-    for scheme, sub in df.groupby("scheme"):
+    for (name_of_sweep, scheme), sub in df.groupby(["sweep_name", "scheme"], sort=False):
         what = "NRMSE (eq. 4)" if is_motor else "test MSE"
-        paper = PAPER_FIGURES.get((sweep_name, scheme))
+        paper = PAPER_FIGURES.get((name_of_sweep, scheme))
         tag = f" (the paper's Fig. {paper})" if paper else ""
-        title = f"{sweep_name} — {scheme}: {what} of {len(sub):,} networks{tag}"
+        title = f"{name_of_sweep} — {scheme}: {what} of {len(sub):,} networks{tag}"
         fig = bp.boxplot_panels(sub, axes, value, title=title)
         if fig is not None:
-            name = (f"fig{paper}_" if paper else "") + f"boxplots_{scheme}.png"
+            stem = f"{name_of_sweep.replace('/', '_')}_" if len(names) > 1 else ""
+            name = (f"fig{paper}_" if paper else "") + f"{stem}boxplots_{scheme}.png"
             figures.append((name, title, _png(fig, out / name)))
             tag = " (the paper's Fig. 9)" if paper == 8 else ""
-            ttl = f"{sweep_name} — {scheme}: lower range (10^5) of the error distributions{tag}"
+            ttl = (f"{name_of_sweep} — {scheme}: lower range (10^5) of the error "
+                   f"distributions{tag}")
             fig = bp.boxplot_panels(sub, axes, value, decades=5, title=ttl)
-            name = ("fig9_" if paper == 8 else "") + f"boxplots_{scheme}_range1e5.png"
+            name = ("fig9_" if paper == 8 else "") + f"{stem}boxplots_{scheme}_range1e5.png"
             figures.append((name, ttl, _png(fig, out / name)))
 
     trajectories = _trajectory_figures(df, out) if is_motor else []
@@ -187,7 +197,7 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
     parts = []
     parts.append(f"<h1>esnsweep report: {html.escape(sweep_name)}</h1>")
     parts.append(f"<p>{total:,} networks, {n_ok:,} ok. Results: "
-                 f"<code>{html.escape(str(Path(results).resolve()))}</code></p>")
+                 f"<code>{html.escape(', '.join(str(Path(p).resolve()) for p in (results if isinstance(results, (list, tuple)) else [results])))}</code></p>")
     if n_ok == 0:
         parts.append("<p class='warn'><b>Every network diverged or was degenerate</b>; "
                      "the box plots show them at the 1e30 sentinel.</p>")
