@@ -1,0 +1,82 @@
+"""The simulated arena and the scripted teacher of the navigation study (SCIENCE.md §C3-C4)."""
+
+import colorsys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from esnsweep import arena, demonstrations
+
+
+def _state(x, y, th, bx, by):
+    return arena.State(jnp.array([x, y, th]), jnp.array([bx, by]), jnp.zeros(2))
+
+
+def test_target_coordinate_and_visibility():
+    key = jax.random.PRNGKey(0)
+    ahead = _state(0.6, 0.6, 0.0, 0.9, 0.6)
+    x, vis = arena.target_x(key, ahead)
+    assert bool(vis) and abs(float(x)) < 0.1
+    left = _state(0.6, 0.6, 0.0, 0.9, 0.7)
+    assert float(arena.target_x(key, left)[0]) < -0.3  # left of centre is negative
+    behind = _state(0.6, 0.6, 0.0, 0.3, 0.6)
+    x, vis = arena.target_x(key, behind)
+    assert not bool(vis) and float(x) == arena.INVISIBLE_X
+
+
+def test_camera_sees_the_red_ball_where_it_is():
+    s = _state(0.6, 0.6, 0.0, 0.75, 0.6)
+    rgb, hsv, vec = arena.camera(jax.random.PRNGKey(1), s)
+    assert rgb.shape == (6, 8, 3) and vec.shape == (144,)
+    red = np.asarray(rgb[..., 0] - rgb[..., 1])
+    row, col = np.unravel_index(np.argmax(red), red.shape)
+    assert col in (3, 4) and red.max() > 0.2  # centred ball, clearly red
+    assert np.all((np.asarray(vec) >= 0) & (np.asarray(vec) <= 1))
+
+
+def test_hsv_matches_colorsys():
+    rng = np.random.default_rng(0)
+    rgb = rng.uniform(size=(50, 3))
+    ours = np.asarray(arena.rgb_to_hsv(jnp.asarray(rgb)))
+    ref = np.array([colorsys.rgb_to_hsv(*c) for c in rgb])
+    np.testing.assert_allclose(ours, ref, atol=1e-12)
+
+
+def test_drive_and_walls():
+    key = jax.random.PRNGKey(2)
+    s = _state(0.6, 0.6, 0.0, 1.0, 1.0)
+    for _ in range(10):
+        s = arena.drive(key, s, jnp.array([1.0, 1.0]))
+    assert float(s.robot[0]) == pytest.approx(0.6 + 0.08, abs=0.01)  # 1 s at 80 mm/s
+    s = _state(1.1, 0.6, 0.0, 0.5, 0.5)
+    for _ in range(40):
+        s = arena.drive(key, s, jnp.array([1.0, 1.0]))
+    assert float(s.robot[0]) <= arena.SIZE - arena.ROBOT_RADIUS + 1e-12
+    spin = arena.drive(key, _state(0.6, 0.6, 0.0, 1, 1), jnp.array([-0.5, 0.5]))
+    assert float(spin.robot[2]) > 0  # right wheel faster: turns left
+
+
+def test_infrared_near_and_far():
+    near = arena.infrared(jax.random.PRNGKey(3), _state(0.05, 0.6, np.pi, 0.9, 0.9))
+    far = arena.infrared(jax.random.PRNGKey(3), _state(0.6, 0.6, 0.0, 0.9, 0.9))
+    assert float(near[2]) > 400 and float(near[3]) > 400  # front sensors facing the wall
+    assert float(far.max()) < 60
+
+
+def test_demonstrations_are_reproducible_and_teach_the_task(tmp_path):
+    a = demonstrations.demonstration(1, 300)
+    b = demonstrations.demonstration(1, 300)
+    assert demonstrations.checksum(a) == demonstrations.checksum(b)
+    assert a["hsv"].shape == (300, 144) and a["command"].shape == (300, 2)
+    assert a["episode_end"].sum() >= 3  # the teacher reaches the ball again and again
+    hist = demonstrations.target_histogram(a)
+    assert hist[3:5].sum() > 0.5 * hist.sum()  # Fig. 6: mostly centred
+    digest = demonstrations.save(a, tmp_path / "log.npz")
+    assert demonstrations.checksum(demonstrations.load(tmp_path / "log.npz")) == digest
+    data = dict(np.load(tmp_path / "log.npz"))
+    data["x"] = data["x"] + 1.0
+    np.savez(tmp_path / "bad.npz", **data)
+    with pytest.raises(ValueError, match="does not match its checksum"):
+        demonstrations.load(tmp_path / "bad.npz")
