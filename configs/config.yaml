@@ -36,6 +36,8 @@ esn:
   test: 300
   # pinv (Moore-Penrose, MATLAB tolerance) | ridge (needs esn.ridge > 0)
   readout: pinv
+  # false: no recurrent weights (W = 0), the navigation paper's "ESN without recurrences".
+  recurrent: true
   ridge: 0.0
   # float64 | float32 (float32 dynamics, readout always solved in float64)
   dtype: float64

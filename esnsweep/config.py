@@ -26,7 +26,7 @@ SWEEP_DIR = REPO_ROOT / "sweeps"
 DTYPES = ("float64", "float32")
 READOUTS = ("pinv", "ridge")
 PAIRINGS = ("independent", "common")
-TASKS = ("motor_primitives", "sine")
+TASKS = ("motor_primitives", "sine", "navigation")
 
 
 class ConfigError(ValueError):
@@ -208,7 +208,7 @@ def validate(cfg) -> SweepConfig:
     _int("esn.washout", e["washout"], low=0)
     sampling = _int("esn.sampling", e["sampling"], low=1)
     test = _int("esn.test", e["test"], low=1)
-    if sampling < max(g["n_units"]):
+    if t["name"] != "navigation" and sampling < max(g["n_units"]):
         raise ConfigError(
             f"esn.sampling={sampling} is shorter than the largest reservoir "
             f"(grid.n_units up to {max(g['n_units'])}); the readout needs sampling >= n_units"
@@ -219,6 +219,7 @@ def validate(cfg) -> SweepConfig:
             f"allowed: test >= samples_per_loop"
         )
     _choice("esn.readout", e["readout"], READOUTS)
+    _bool("esn.recurrent", e["recurrent"])
     ridge = _number("esn.ridge", e["ridge"], low=0, what="a number >= 0")
     if e["readout"] == "ridge" and ridge <= 0:
         raise ConfigError("esn.ridge=0.0 with esn.readout=ridge; allowed: ridge > 0 (or readout=pinv)")
@@ -303,6 +304,11 @@ def _validate_task(t: dict) -> dict:
         _number("task.end_orientation", t["end_orientation"], what="an angle in radians")
         if t["elbow"] not in (-1, 1) or isinstance(t["elbow"], bool):
             raise ConfigError(f"task.elbow={t['elbow']!r} must be -1 or 1")
+    elif name == "navigation":
+        _choice("task.inputs", t["inputs"], ("img", "x"))
+        if t["train_log"] not in (1, 2) or isinstance(t["train_log"], bool):
+            raise ConfigError(f"task.train_log={t['train_log']!r} must be 1 or 2 (tested on the other)")
+        _int("task.presentations", t["presentations"], low=1)
     else:
         _number("task.divisor", t["divisor"], low=0, low_open=True, what="a number > 0")
         _number("task.amplitude", t["amplitude"], low=0, low_open=True, what="a number > 0")

@@ -82,12 +82,14 @@ def network_keys(seed: int, pairing: str, streams) -> jax.Array:
 
 def settings_for(esn_cfg: dict, task: tasks.TaskData, n_pad: int, noise: bool) -> esn.Settings:
     """Static settings of one bucket: phases, readout, scoring windows of the task."""
+    washout, sampling, score = task.phases or (esn_cfg["washout"], esn_cfg["sampling"],
+                                               esn_cfg["test"])
     return esn.Settings(
         n_pad=n_pad,
         n_outputs=task.n_outputs,
         n_inputs=task.n_inputs,
-        washout=esn_cfg["washout"],
-        sampling=esn_cfg["sampling"],
+        washout=washout,
+        sampling=sampling,
         test=task.test_steps,
         readout=esn_cfg["readout"],
         ridge=float(esn_cfg["ridge"]),
@@ -96,9 +98,12 @@ def settings_for(esn_cfg: dict, task: tasks.TaskData, n_pad: int, noise: bool) -
         spectral_squarings=esn_cfg["spectral_squarings"],
         max_redraws=esn_cfg["max_redraws"],
         period=task.period,
-        score=esn_cfg["test"],
+        score=score,
         windows=tuple((a, b) for _, a, b in task.windows),
         recoveries=tuple((a, b) for _, _, a, b in task.recoveries),
+        reset_before_test=task.reset_before_test,
+        recurrent=bool(esn_cfg.get("recurrent", True)),
+        output_activation=task.output_activation,
     )
 
 
@@ -275,6 +280,7 @@ class Engine:
         for key in ("washout", "sampling", "test", "spectral_squarings", "max_redraws"):
             df[key] = np.int64(e[key])
         df["readout"] = e["readout"]
+        df["recurrent"] = bool(e.get("recurrent", True))
         df["ridge"] = float(e["ridge"])
         df["dtype"] = e["dtype"]
         df["padded_units"] = np.int64(n_pad)
@@ -291,6 +297,7 @@ class Engine:
         df["amplitude_ratio"] = list(r.amplitude_ratio)
         df["saturation_fraction"] = r.saturation_fraction
         df["test_mse"] = r.test_mse
+        df["train_mse"] = r.train_mse
         for k, (name, _, _) in enumerate(self.data.windows):
             df[f"mse_{name}"] = r.window_mse[:, k]
         for k, (name, *_) in enumerate(self.data.recoveries):

@@ -54,6 +54,10 @@ class Settings:
     # Extra scored windows and recovery tests, absolute step indices (stop exclusive):
     windows: tuple = ()  # ((start, stop), ...)
     recoveries: tuple = ()  # ((evaluation_start, evaluation_stop), ...)
+    # The free run starts from x = 0 (a separate test sequence) instead of the last state.
+    reset_before_test: bool = False
+    # False: no recurrent weights (W = 0), the "ESN without recurrences" of the navigation paper.
+    recurrent: bool = True
 
     @property
     def steps(self) -> int:
@@ -102,6 +106,8 @@ def make_weights(params: NetworkParams, s: Settings) -> Weights:
     )
     ok = rho >= reservoir.DEGENERATE_RADIUS
     scale = jnp.where(ok, params.spectral_radius / jnp.where(ok, rho, 1.0), 0.0)
+    if not s.recurrent:
+        scale = jnp.zeros_like(scale)
     w = w0 * scale
     w_fb = params.feedback_range * reservoir.draw_dense(k_fb, params.n_units, s.n_outputs, s.n_pad)
     w_in = params.input_scaling * reservoir.draw_dense(k_in, params.n_units, s.n_inputs, s.n_pad)
@@ -188,6 +194,8 @@ def free_run(weights: Weights, w_out, x_start, inputs, s: Settings):
     dt = jnp.dtype(s.dtype)
     w, w_fb, w_in = (a.astype(dt) for a in weights[:3])
     w_out_dt = w_out.astype(dt)
+    if s.reset_before_test:
+        x_start = jnp.zeros_like(x_start)
     y0 = output(w_out_dt, x_start, s)
     start = s.washout + s.sampling
 
@@ -217,6 +225,7 @@ class Result(NamedTuple):
     amplitude_ratio: jax.Array  # (L,)
     saturation_fraction: jax.Array
     test_mse: jax.Array
+    train_mse: jax.Array
     window_mse: jax.Array  # (len(s.windows),)
     recovery_steps: jax.Array  # (len(s.recoveries),), -1 = not recovered
 
@@ -263,6 +272,7 @@ def run_network(params: NetworkParams, teacher, inputs, s: Settings) -> Result:
         amplitude_ratio=free.amplitude_ratio,
         saturation_fraction=jnp.sum(saturated) / (window.shape[0] * params.n_units),
         test_mse=test_mse,
+        train_mse=jnp.mean((train_pred - targets) ** 2),
         window_mse=window_mse.reshape(len(s.windows)),
         recovery_steps=recovery.reshape(len(s.recoveries)),
     )

@@ -58,7 +58,7 @@ def esn_config(row) -> dict:
     keys = ("washout", "sampling", "test", "spectral_squarings", "max_redraws")
     out = {k: int(_get(row, k)) for k in keys}
     out.update(readout=_get(row, "readout"), ridge=float(_get(row, "ridge")),
-               dtype=_get(row, "dtype"))
+               dtype=_get(row, "dtype"), recurrent=bool(row.get("recurrent", True)))
     return out
 
 

@@ -20,7 +20,7 @@ import numpy as np
 
 from esnsweep import arm
 
-TASKS = ("motor_primitives", "sine")
+TASKS = ("motor_primitives", "sine", "navigation")
 # Running-MSE window (steps) of the recovery time.
 RECOVERY_WINDOW = 20
 
@@ -44,6 +44,10 @@ class TaskData:
     windows: tuple = ()
     recoveries: tuple = ()
     arm_teacher: arm.Teacher | None = None
+    reset_before_test: bool = False
+    output_activation: str = "identity"
+    # (washout, sampling, test) fixed by the task itself (navigation: the logs), else None.
+    phases: tuple | None = None
 
     @property
     def n_outputs(self) -> int:
@@ -72,8 +76,53 @@ def free_run_steps(task: dict, esn: dict) -> int:
     return esn["test"] + extra
 
 
+def navigation_logs() -> dict:
+    """The two demonstration logs (generated once, cached on disk with their checksums)."""
+    import os
+    from pathlib import Path
+
+    from esnsweep import demonstrations
+
+    cache = Path(os.environ.get("ESNSWEEP_CACHE_DIR", os.path.expanduser("~/.cache/esnsweep")))
+    folder = cache / "demonstrations"
+    logs = {}
+    for seed, steps in demonstrations.LOG_STEPS.items():
+        path = folder / f"log{seed}.npz"
+        try:
+            logs[seed] = demonstrations.load(path)
+        except (OSError, ValueError):
+            folder.mkdir(parents=True, exist_ok=True)
+            logs[seed] = demonstrations.demonstration(seed, steps)
+            demonstrations.save(logs[seed], path)
+    return logs
+
+
+def navigation(task: dict) -> TaskData:
+    """Train on log ``train_log`` presented ``presentations`` times, test on the other log
+    from x(0) = 0 (SCIENCE.md §C6.1). Inputs: the 144 HSV values (img) or the target x
+    coordinate (x); outputs: the two wheel commands, tanh output units."""
+    logs = navigation_logs()
+    train, test = logs[task["train_log"]], logs[3 - task["train_log"]]
+    key = "hsv" if task["inputs"] == "img" else "x"
+
+    def inputs(log):
+        v = np.asarray(log[key], np.float64)
+        return v.reshape(len(v), -1)
+
+    reps = task["presentations"]
+    u = np.concatenate([np.zeros((1, inputs(train).shape[1])),
+                        np.tile(inputs(train), (reps, 1)), inputs(test)])
+    d = np.concatenate([np.zeros((1, 2)), np.tile(train["command"], (reps, 1)),
+                        test["command"]]).astype(np.float64)
+    n_train, n_test = reps * len(train["command"]), len(test["command"])
+    return TaskData("navigation", d, u, 0, n_test, reset_before_test=True,
+                    output_activation="tanh", phases=(0, n_train, n_test))
+
+
 def build(task: dict, esn: dict, seed: int) -> TaskData:
     """The task's sequences for phases ``esn`` (washout, sampling, test)."""
+    if task["name"] == "navigation":
+        return navigation(task)
     teach_end = esn["washout"] + esn["sampling"]
     steps = teach_end + free_run_steps(task, esn)
     n = np.arange(steps + 1, dtype=np.float64)

@@ -80,3 +80,31 @@ def test_demonstrations_are_reproducible_and_teach_the_task(tmp_path):
     np.savez(tmp_path / "bad.npz", **data)
     with pytest.raises(ValueError, match="does not match its checksum"):
         demonstrations.load(tmp_path / "bad.npz")
+
+
+def test_offline_learners_fit_a_learnable_mapping():
+    from esnsweep import navigation
+
+    rng = np.random.default_rng(0)
+    u = rng.uniform(size=(300, 144))
+    d = np.tanh(np.stack([u[:, :3].sum(1) - 1.5, u[:, 3:6].sum(1) - 1.5], 1)) * 0.5
+    train, test = (u[:200], d[:200]), (u[200:], d[200:])
+    base = float(np.mean((d[200:] - d[:200].mean(0)) ** 2))
+    tr, te = navigation.perceptron(jax.random.PRNGKey(0), train, test, epochs=30)
+    assert te < 0.5 * base
+    tr, te = navigation.mpl_approx(np.random.default_rng(1), train, test)
+    assert np.isfinite(tr) and np.isfinite(te) and tr < base
+
+
+def test_navigation_task_sequences(monkeypatch, tmp_path):
+    from esnsweep import tasks
+
+    monkeypatch.setenv("ESNSWEEP_CACHE_DIR", str(tmp_path))
+    small = {1: demonstrations.demonstration(1, 40), 2: demonstrations.demonstration(2, 60)}
+    monkeypatch.setattr(tasks, "navigation_logs", lambda: small)
+    data = tasks.build({"name": "navigation", "inputs": "img", "train_log": 1,
+                        "presentations": 4}, {}, 0)
+    assert data.phases == (0, 160, 60) and data.inputs.shape == (221, 144)
+    np.testing.assert_array_equal(data.inputs[1:41], data.inputs[41:81])
+    np.testing.assert_array_equal(data.teacher[161:], small[2]["command"])
+    assert data.reset_before_test and data.output_activation == "tanh"

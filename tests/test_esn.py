@@ -85,7 +85,7 @@ def test_divergence_is_a_status_not_a_crash(cfg_factory):
         [1.0, 1.0, 0.5], [0, 0, 100], [20, 20, 20], [1.0, 1e20, 1.0], [0.1, 0.1, 0.1],
         [np.inf, 1e31, 0.5], [np.inf, 1e31, 0.3], [1.0, 1.0, 0.4], [1.0, 1.0, 0.4],
         [[np.nan, 1.0], [1e62, 1.0], [0.1, 0.2]], [[1.0, 1.0]] * 3, [0.0, 0.0, 0.0],
-        [1.0, 1.0, 0.1])], np.zeros((3, 0)), np.zeros((3, 0), dtype=np.int32))
+        [1.0, 1.0, 0.1], [0.1, 0.1, 0.1])], np.zeros((3, 0)), np.zeros((3, 0), dtype=np.int32))
     r = r._replace(raw_radius=np.array([1.0, 1.0, 1e-12]))
     out = eng._rows(rows.iloc[:3], r, 20)
     assert list(out["status"]) == ["diverged", "diverged", "degenerate"]

@@ -1,0 +1,186 @@
+"""The off-line validation of the navigation study (SCIENCE.md §C6-C7), all learners.
+
+    python -m esnsweep.navigation [OUT_DIR]
+
+trains, for both input setups (img: 144 HSV inputs; x: the target coordinate) and both
+directions (log 1 -> log 2, log 2 -> log 1), 11 instances each of
+
+- the navigation ESN and the ESN without recurrences (W = 0), through the engine
+  (the ``navigation/offline`` sweep with ``task.inputs``, ``task.train_log``,
+  ``esn.recurrent`` set);
+- a perceptron with one hidden layer of 10 tanh units and tanh outputs, per-example online
+  back-propagation (lr 0.05, 100 epochs, shuffled; init U[-1, 1] / sqrt(fan_in));
+- MPL-approx (img only): random-pixel correlation rules, an approximation of the paper's
+  MPL, whose reference could not be identified (SCIENCE.md §C6.4) -- always labelled so,
+
+and writes ``offline.parquet`` (one row per trained instance) and ``offline.md``, the
+table laid out like the paper's Fig. 4 with the paper's numbers beside it.
+"""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pandas as pd
+
+from esnsweep import tasks
+
+REPEATS = 11
+
+# SCIENCE.md §C7, copied from the paper's Fig. 4: (setup, method) -> (demo 1 learning,
+# demo 2 testing, demo 2 learning, demo 1 testing), mean MSE over 11 runs.
+PAPER = {
+    ("x", "perceptron"): (1.9e-2, 1.8e-2, 1.9e-2, 1.6e-2),
+    ("x", "esn"): (0.9e-2, 1.1e-2, 0.7e-2, 2.1e-2),
+    ("img", "perceptron"): (2.0e-2, 2.2e-2, 2.2e-2, 1.8e-2),
+    ("img", "mpl-approx"): (4.0e-3, 0.9e-2, 6.0e-3, 0.6e-2),
+    ("img", "esn"): (4.0e-4, 0.6e-2, 6.1e-4, 0.4e-2),
+    ("img", "esn-norec"): (3.9e-4, 0.5e-2, 5.2e-4, 0.4e-2),
+}
+
+
+def _data(setup: str, train_log: int):
+    logs = tasks.navigation_logs()
+    key = "hsv" if setup == "img" else "x"
+
+    def xy(log):
+        u = np.asarray(log[key], np.float64)
+        return u.reshape(len(u), -1), np.asarray(log["command"], np.float64)
+
+    return xy(logs[train_log]), xy(logs[3 - train_log])
+
+
+def perceptron(key, train, test, hidden=10, lr=0.05, epochs=100):
+    """Train/test MSE of a one-hidden-layer tanh perceptron trained by online backprop."""
+    (u, d), (ut, dt) = train, test
+    k1, k2, k3 = jax.random.split(key, 3)
+    n_in = u.shape[1]
+    params = (jax.random.uniform(k1, (n_in, hidden), minval=-1, maxval=1) / np.sqrt(n_in),
+              jnp.zeros(hidden),
+              jax.random.uniform(k2, (hidden, 2), minval=-1, maxval=1) / np.sqrt(hidden),
+              jnp.zeros(2))
+
+    def forward(p, x):
+        w1, b1, w2, b2 = p
+        return jnp.tanh(jnp.tanh(x @ w1 + b1) @ w2 + b2)
+
+    def loss(p, x, y):
+        return jnp.mean((forward(p, x) - y) ** 2)
+
+    grad = jax.grad(loss)
+    u, d = jnp.asarray(u), jnp.asarray(d)
+
+    def epoch(p, k):
+        order = jax.random.permutation(k, u.shape[0])
+
+        def one(p, i):
+            g = grad(p, u[i], d[i])
+            return jax.tree_util.tree_map(lambda a, b: a - lr * b, p, g), None
+
+        return jax.lax.scan(one, p, order)[0], None
+
+    params, _ = jax.lax.scan(epoch, params, jax.random.split(k3, epochs))
+    return float(loss(params, u, d)), float(loss(params, jnp.asarray(ut), jnp.asarray(dt)))
+
+
+def mpl_approx(rng, train, test, pixels=4, sigma=0.1):
+    """Train/test MSE of MPL-approx (SCIENCE.md §C6.4): one rule per training frame on 4
+    random pixels (12 HSV features), Gaussian activation, correlation-weighted vote."""
+    (u, d), (ut, dt) = train, test
+    n = len(u)
+    cols = np.stack([rng.choice(48, pixels, replace=False) for _ in range(n)])
+    feat = (cols[:, :, None] * 3 + np.arange(3)).reshape(n, -1)  # (rules, 12) feature indices
+    proto = u[np.arange(n)[:, None], feat]  # (rules, 12)
+
+    def activation(z):
+        # s[r, t] = exp(-mean_j (z_t[feat_r, j] - proto_r, j)^2 / (2 sigma^2))
+        zf = z[:, feat]  # (T, rules, 12)
+        return np.exp(-np.mean((zf - proto[None]) ** 2, -1) / (2 * sigma**2)).T
+
+    s_train = activation(u)  # (rules, T)
+    agree = -np.sum((d[None, :, :] - d[:, None, :]) ** 2, -1)  # (rules, T): -||a_t - a_r||^2
+    sc = s_train - s_train.mean(1, keepdims=True)
+    ac = agree - agree.mean(1, keepdims=True)
+    den = np.sqrt((sc**2).sum(1) * (ac**2).sum(1))
+    w = np.maximum(0.0, np.where(den > 0, (sc * ac).sum(1) / np.where(den > 0, den, 1), 0.0))
+
+    def predict(z):
+        s = activation(z) * w[:, None]  # (rules, T)
+        tot = s.sum(0)
+        y = (s.T @ d) / (tot[:, None] + 1e-12)
+        return np.where(tot[:, None] < 1e-9, d.mean(0), y)
+
+    return float(np.mean((predict(u) - d) ** 2)), float(np.mean((predict(ut) - dt) ** 2))
+
+
+def esn_runs(setup: str, train_log: int, recurrent: bool, workdir: Path) -> pd.DataFrame:
+    from esnsweep import config, store, sweep
+
+    out = workdir / f"esn_{setup}_{train_log}_{int(recurrent)}"
+    cfg = config.validate(config.compose([
+        "sweep=navigation/offline", f"task.inputs={setup}", f"task.train_log={train_log}",
+        f"esn.recurrent={str(recurrent).lower()}", f"output_dir={out}", "report=false",
+        "progress=false", "workers=1", f"grid.replicates={REPEATS}"]))
+    sweep.run(cfg, log=lambda *_: None)
+    return store.load_results(out)
+
+
+def offline_study(out: Path) -> pd.DataFrame:
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for setup in ("x", "img"):
+            for train_log in (1, 2):
+                train, test = _data(setup, train_log)
+                for recurrent in ((True, False) if setup == "img" else (True,)):
+                    df = esn_runs(setup, train_log, recurrent, Path(tmp))
+                    name = "esn" if recurrent else "esn-norec"
+                    rows += [{"setup": setup, "method": name, "train_log": train_log,
+                              "repeat": int(r.replicate), "train_mse": r.train_mse,
+                              "test_mse": r.test_mse} for r in df.itertuples()]
+                for rep in range(REPEATS):
+                    tr, te = perceptron(jax.random.PRNGKey(1000 * train_log + rep), train, test)
+                    rows.append({"setup": setup, "method": "perceptron", "train_log": train_log,
+                                 "repeat": rep, "train_mse": tr, "test_mse": te})
+                    if setup == "img":
+                        tr, te = mpl_approx(np.random.default_rng([train_log, rep]), train, test)
+                        rows.append({"setup": setup, "method": "mpl-approx",
+                                     "train_log": train_log, "repeat": rep, "train_mse": tr,
+                                     "test_mse": te})
+    result = pd.DataFrame(rows)
+    out.mkdir(parents=True, exist_ok=True)
+    result.to_parquet(out / "offline.parquet")
+    (out / "offline.md").write_text(table(result))
+    return result
+
+
+def table(result: pd.DataFrame) -> str:
+    """Markdown laid out like the paper's Fig. 4: mean +- SD, with the paper's mean beside."""
+    lines = ["| setup | method | demo 1 learning | demo 2 testing | demo 2 learning | "
+             "demo 1 testing |", "|---|---|---|---|---|---|"]
+    for (setup, method), g in result.groupby(["setup", "method"], sort=False):
+        cells = []
+        paper = PAPER.get((setup, method))
+        for k, (log, col) in enumerate(((1, "train_mse"), (1, "test_mse"), (2, "train_mse"),
+                                        (2, "test_mse"))):
+            v = g[g["train_log"] == log][col]
+            ref = f" (paper {paper[k]:.1e})" if paper else ""
+            cells.append(f"{v.mean():.2e} ± {v.std():.1e}{ref}")
+        lines.append(f"| {setup} | {method} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    out = Path(argv[0] if argv else "results/navigation/offline_study")
+    print(table(offline_study(out)), end="")
+    print(f"-> {out / 'offline.parquet'}, {out / 'offline.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
