@@ -13,7 +13,6 @@ import tempfile
 import time
 from importlib import metadata as importlib_metadata
 
-import numpy as np
 import pandas as pd
 
 from esnsweep import config as config_mod
@@ -337,14 +336,3 @@ def _supervise(cfg, store, procs, progress, rows_done, start_done, total, t_star
 
         store.update_manifest(finish)
     return summary
-
-
-def missing_ids(cfg) -> np.ndarray:
-    """Network ids of ``cfg`` (all shards) not yet in its results folder."""
-    table = grid_mod.build(cfg.grid)
-    try:
-        df = store_mod.load_results(cfg.output_dir)
-        have = set(df["network_id"])
-    except FileNotFoundError:
-        have = set()
-    return table["network_id"][~table["network_id"].isin(have)].to_numpy()

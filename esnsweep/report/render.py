@@ -13,7 +13,6 @@ import json
 from pathlib import Path
 
 import matplotlib.pyplot as plt
-import numpy as np
 import pandas as pd
 
 from esnsweep.report import boxplot as bp
@@ -263,8 +262,3 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
             "<body>" + "\n".join(parts) + "</body></html>")
     (out / "index.html").write_text(page, encoding="utf-8")
     return out / "index.html"
-
-
-def summary_numbers(df: pd.DataFrame) -> dict:
-    v = df["nrmse"].to_numpy()
-    return {"networks": len(df), "median_nrmse": float(np.nanmedian(v)), "min_nrmse": float(np.nanmin(v))}
