@@ -15,6 +15,10 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 # bits of results with the machine's core count; single-threaded programs are bit-identical
 # everywhere and were no slower on these small per-network programs (both cores are used by
 # worker processes instead). Only takes effect if jax has not initialised its backend yet.
+# Every entry point (sweeps, demonstrations, rebuild) computes in float64: the study's
+# numbers depend on it (SCIENCE.md §1.3), and a module imported alone must not silently
+# produce float32 results.
+os.environ.setdefault("JAX_ENABLE_X64", "1")
 _PIN = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
 if "xla_cpu_multi_thread_eigen" not in os.environ.get("XLA_FLAGS", ""):
     os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + _PIN).strip()

@@ -29,6 +29,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+# The simulator runs in float64 whichever module imported JAX first (logs are compared by
+# checksum across entry points).
+jax.config.update("jax_enable_x64", True)
+
 SIZE = 1.2
 ROBOT_RADIUS = 0.035
 WHEEL_BASE = 0.053

@@ -108,3 +108,13 @@ def test_navigation_task_sequences(monkeypatch, tmp_path):
     np.testing.assert_array_equal(data.inputs[1:41], data.inputs[41:81])
     np.testing.assert_array_equal(data.teacher[161:], small[2]["command"])
     assert data.reset_before_test and data.output_activation == "tanh"
+
+
+def test_logs_are_the_same_from_any_entry_point():
+    import subprocess
+    import sys
+
+    code = ("from esnsweep import demonstrations as d; "
+            "print(d.checksum(d.demonstration(1, 50)))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.stdout.strip() == demonstrations.checksum(demonstrations.demonstration(1, 50))

@@ -74,3 +74,19 @@ def test_two_results_folders_in_one_report(cfg_factory, tmp_path):
                                 generalisation_sample=2).read_text()
     assert "demo — task_rel" in html and "demo — joint_rel" in html
     assert html.count("<h2>Generalisation") == 1 and (tmp_path / "both" / "generalisation.png").exists()
+
+
+def test_navigation_report_sections(tmp_path, monkeypatch):
+    import conftest
+
+    from esnsweep import demonstrations, tasks
+
+    small = {1: demonstrations.demonstration(1, 40), 2: demonstrations.demonstration(2, 60)}
+    monkeypatch.setattr(tasks, "navigation_logs", lambda: small)
+    cfg = conftest.make_cfg(tmp_path, "sweep=navigation/offline", "grid.replicates=2",
+                            "grid.n_units=[20]")
+    sweep.run(cfg, log=lambda *_: None)
+    html = render.render_report(cfg.output_dir, tmp_path / "rep").read_text()
+    assert "Off-line errors: inputs img" in html and "E-C8" in html
+    assert (tmp_path / "rep" / "arena_paths.png").exists()
+    assert "Warm-up" not in html and "E-C1" not in html

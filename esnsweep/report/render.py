@@ -110,6 +110,49 @@ def _generalisation(df: pd.DataFrame, out: Path, sample: int):
     return name, _png(fig, out / name), summary
 
 
+def _navigation_logs():
+    from esnsweep import tasks
+
+    return {f"log{k}": v for k, v in tasks.navigation_logs().items()}
+
+
+def _navigation_sections(df: pd.DataFrame, out: Path) -> list[str]:
+    """The demonstration logs (arena paths, Fig. 6) and the off-line errors of the sweep."""
+    from esnsweep import demonstrations
+
+    parts = []
+    cfg = json.loads(df["task_config"].iloc[0])
+    g = df.groupby([a for a in SWEPT_AXES if df[a].nunique() > 1] or ["task"])
+    table = pd.DataFrame({"networks": g.size(), "train_mse": g["train_mse"].mean(),
+                          "train_mse_sd": g["train_mse"].std(), "test_mse": g["test_mse"].mean(),
+                          "test_mse_sd": g["test_mse"].std()}).reset_index()
+    parts.append(f"<h2>Off-line errors: inputs {html.escape(str(cfg['inputs']))}, trained on log "
+                 f"{cfg['train_log']} x {cfg['presentations']}, tested on log "
+                 f"{3 - cfg['train_log']} (mean and SD over the networks)</h2>" + _table(table)
+                 + "<p class='cap'>The whole table of the paper's Fig. 4 (all learners, both "
+                 "directions): <code>python -m esnsweep.navigation</code>.</p>")
+    for path in demonstrations.figures(_navigation_logs(), out):
+        data = base64.b64encode(path.read_bytes()).decode()
+        parts.append(f"<h2>{html.escape(path.stem.replace('_', ' '))}</h2>"
+                     f"<img alt='{path.name}' src='data:image/png;base64,{data}'>")
+    return parts
+
+
+def _navigation_checks():
+    from esnsweep import demonstrations
+    from esnsweep.report.expectations import Expectation
+
+    out = []
+    for name, log in _navigation_logs().items():
+        h = demonstrations.target_histogram(log)
+        share = h[3:5].sum() / max(h.sum(), 1)
+        out.append(Expectation(
+            "E-C8", f"{name}: the demonstrations mostly show the target centred (Fig. 6)",
+            f"{share:.0%} of visible steps in the two central of 8 bins; histogram {h.tolist()}",
+            bool(share > 0.5)))
+    return out
+
+
 def _sine_checks(df):
     from esnsweep.report import sine
 
@@ -188,7 +231,10 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
 
     trajectories = _trajectory_figures(df, out) if is_motor else []
     gen = _generalisation(df, out, generalisation_sample) if is_motor else None
-    sine_parts = [] if is_motor else _sine_sections(df, out)
+    is_sine = (df["task"] == "sine").all()
+    is_navigation = (df["task"] == "navigation").all()
+    sine_parts = (_sine_sections(df, out) if is_sine
+                  else _navigation_sections(df, out) if is_navigation else [])
     best = df.sort_values(value).head(10)
     best_cols = [c for c in PARAM_COLUMNS + METRIC_COLUMNS if c in df.columns]
     manifest = prov.get("manifest", {})
@@ -233,7 +279,8 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
     parts += sine_parts
     from esnsweep.report import expectations
 
-    checks = expectations.check(df) if is_motor else _sine_checks(df)
+    checks = (expectations.check(df) if is_motor else _sine_checks(df) if is_sine
+              else _navigation_checks() if is_navigation else [])
     if checks:
         parts.append("<h2>Expectations from the papers (SCIENCE.md §A11, §C9)</h2>"
                      + _table(expectations.table(checks)))
