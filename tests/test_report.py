@@ -77,14 +77,13 @@ def test_two_results_folders_in_one_report(cfg_factory, tmp_path):
 
 
 def test_navigation_report_sections(tmp_path, monkeypatch):
-    import conftest
-
-    from esnsweep import demonstrations, tasks
+    from esnsweep import config, demonstrations, tasks
 
     small = {1: demonstrations.demonstration(1, 40), 2: demonstrations.demonstration(2, 60)}
     monkeypatch.setattr(tasks, "navigation_logs", lambda: small)
-    cfg = conftest.make_cfg(tmp_path, "sweep=navigation/offline", "grid.replicates=2",
-                            "grid.n_units=[20]")
+    cfg = config.validate(config.compose([
+        "sweep=navigation/offline", "grid.replicates=2", "grid.n_units=[20]", "workers=1",
+        "progress=false", "report=false", f"output_dir={tmp_path}/r"]))
     sweep.run(cfg, log=lambda *_: None)
     html = render.render_report(cfg.output_dir, tmp_path / "rep").read_text()
     assert "Off-line errors: inputs img" in html and "E-C8" in html
