@@ -55,8 +55,14 @@ def _data(setup: str, train_log: int):
     return xy(logs[train_log]), xy(logs[3 - train_log])
 
 
-def perceptron(key, train, test, hidden=10, lr=0.05, epochs=100):
-    """Train/test MSE of a one-hidden-layer tanh perceptron trained by online backprop."""
+def perceptron_forward(p, x):
+    w1, b1, w2, b2 = p
+    return jnp.tanh(jnp.tanh(x @ w1 + b1) @ w2 + b2)
+
+
+def perceptron(key, train, test, hidden=10, lr=0.05, epochs=100, return_params=False):
+    """Train/test MSE of a one-hidden-layer tanh perceptron trained by online backprop
+    (and its parameters ``(w1, b1, w2, b2)`` with ``return_params``)."""
     (u, d), (ut, dt) = train, test
     k1, k2, k3 = jax.random.split(key, 3)
     n_in = u.shape[1]
@@ -65,12 +71,8 @@ def perceptron(key, train, test, hidden=10, lr=0.05, epochs=100):
               jax.random.uniform(k2, (hidden, 2), minval=-1, maxval=1) / np.sqrt(hidden),
               jnp.zeros(2))
 
-    def forward(p, x):
-        w1, b1, w2, b2 = p
-        return jnp.tanh(jnp.tanh(x @ w1 + b1) @ w2 + b2)
-
     def loss(p, x, y):
-        return jnp.mean((forward(p, x) - y) ** 2)
+        return jnp.mean((perceptron_forward(p, x) - y) ** 2)
 
     grad = jax.grad(loss)
     u, d = jnp.asarray(u), jnp.asarray(d)
@@ -85,12 +87,14 @@ def perceptron(key, train, test, hidden=10, lr=0.05, epochs=100):
         return jax.lax.scan(one, p, order)[0], None
 
     params, _ = jax.lax.scan(epoch, params, jax.random.split(k3, epochs))
-    return float(loss(params, u, d)), float(loss(params, jnp.asarray(ut), jnp.asarray(dt)))
+    errors = float(loss(params, u, d)), float(loss(params, jnp.asarray(ut), jnp.asarray(dt)))
+    return (*errors, params) if return_params else errors
 
 
-def mpl_approx(rng, train, test, pixels=4, sigma=0.1):
+def mpl_approx(rng, train, test, pixels=4, sigma=0.1, return_rules=False):
     """Train/test MSE of MPL-approx (SCIENCE.md §C6.4): one rule per training frame on 4
-    random pixels (12 HSV features), Gaussian activation, correlation-weighted vote."""
+    random pixels (12 HSV features), Gaussian activation, correlation-weighted vote. With
+    ``return_rules`` also the rules ``(feature indices, prototypes, weights, actions)``."""
     (u, d), (ut, dt) = train, test
     n = len(u)
     cols = np.stack([rng.choice(48, pixels, replace=False) for _ in range(n)])
@@ -115,7 +119,8 @@ def mpl_approx(rng, train, test, pixels=4, sigma=0.1):
         y = (s.T @ d) / (tot[:, None] + 1e-12)
         return np.where(tot[:, None] < 1e-9, d.mean(0), y)
 
-    return float(np.mean((predict(u) - d) ** 2)), float(np.mean((predict(ut) - dt) ** 2))
+    errors = float(np.mean((predict(u) - d) ** 2)), float(np.mean((predict(ut) - dt) ** 2))
+    return (*errors, (feat, proto, w, d)) if return_rules else errors
 
 
 def esn_runs(setup: str, train_log: int, recurrent: bool, workdir: Path) -> pd.DataFrame:

@@ -118,3 +118,29 @@ def test_logs_are_the_same_from_any_entry_point():
             "print(d.checksum(d.demonstration(1, 50)))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.stdout.strip() == demonstrations.checksum(demonstrations.demonstration(1, 50))
+
+
+def test_teacher_controller_reaches_the_ball_in_closed_loop():
+    from esnsweep import online
+
+    ctrl = online.teacher_controller(2)
+    e1 = online.find_and_reach(ctrl, jax.random.PRNGKey(0), tries=2)
+    assert len(e1) == 4 and (e1["outcome"] == 1).mean() >= 0.75
+    assert (e1["seconds"] <= online.TRY_STEPS * arena.DT).all()
+    text = online.summary(e1)
+    assert "| teacher |" in text
+
+
+def test_esn_controller_runs_batched():
+    from esnsweep import online
+
+    class Net:
+        def __init__(self, seed):
+            rng = np.random.default_rng(seed)
+            self.W = rng.uniform(-0.1, 0.1, (10, 10))
+            self.W_in = rng.uniform(-0.5, 0.5, (10, 144))
+            self.W_out = rng.uniform(-0.5, 0.5, (2, 10))
+
+    ctrl = online.esn_controller("esn", [Net(0), Net(1)])
+    e1 = online.find_and_reach(ctrl, jax.random.PRNGKey(1), tries=1)
+    assert set(e1["outcome"]) <= {1, 0, -1, -2} and len(e1) == 2
