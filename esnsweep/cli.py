@@ -64,6 +64,10 @@ def main(argv: list[str] | None = None) -> int:
         summary = sweep.run(cfg, argv=argv)
     except (store.StoreError, MemoryError) as e:
         return _fail(str(e))
+    except KeyboardInterrupt:
+        print(f"esnsweep: aborted; completed parts in {cfg.output_dir} are intact. Resume with "
+              f"the same command: esnsweep {' '.join(argv)}", file=sys.stderr)
+        return 130
     if summary["interrupted"]:
         print(
             f"esnsweep: interrupted after {summary['computed']:,} networks; completed parts are "
