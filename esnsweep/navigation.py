@@ -159,7 +159,7 @@ def offline_study(out: Path) -> pd.DataFrame:
     result = pd.DataFrame(rows)
     out.mkdir(parents=True, exist_ok=True)
     result.to_parquet(out / "offline.parquet")
-    (out / "offline.md").write_text(table(result))
+    (out / "offline.md").write_text(table(result) + "\n" + expectation_lines(expectations(result)))
     return result
 
 
@@ -179,10 +179,45 @@ def table(result: pd.DataFrame) -> str:
     return "\n".join(lines) + "\n"
 
 
+def expectations(result: pd.DataFrame) -> list[tuple[str, str, str, bool]]:
+    """SCIENCE.md §C9 E-C3 / E-C4 on the off-line results: (id, text, measured, held)."""
+    m = result.groupby(["setup", "method"])[["train_mse", "test_mse"]].mean()
+    out = []
+
+    def get(setup, method, col):
+        return float(m.loc[(setup, method), col]) if (setup, method) in m.index else float("nan")
+
+    if ("img", "esn") in m.index:
+        tr = {k: get("img", k, "train_mse") for k in ("esn", "esn-norec", "mpl-approx", "perceptron")}
+        te = {k: get("img", k, "test_mse") for k in ("esn", "esn-norec", "mpl-approx", "perceptron")}
+        out.append(("E-C3a", "IMG training MSE: ESN ~ ESN-norec < MPL-approx < perceptron",
+                    ", ".join(f"{k} {v:.2e}" for k, v in tr.items()),
+                    max(tr["esn"], tr["esn-norec"]) < tr["mpl-approx"] < tr["perceptron"]))
+        out.append(("E-C3b", "IMG test MSE: ESN ~ ESN-norec <= MPL-approx < perceptron",
+                    ", ".join(f"{k} {v:.2e}" for k, v in te.items()),
+                    max(te["esn"], te["esn-norec"]) <= te["mpl-approx"] < te["perceptron"]))
+        gap = abs(te["esn"] - te["esn-norec"])
+        spread = max(te.values()) - min(te.values())
+        out.append(("E-C3c", "|ESN - ESN-norec| small against the gaps between methods",
+                    f"|ESN - ESN-norec| = {gap:.1e}, spread over methods {spread:.1e}",
+                    gap < 0.25 * spread))
+    if ("x", "esn") in m.index:
+        a, b = get("x", "esn", "train_mse"), get("x", "perceptron", "train_mse")
+        out.append(("E-C4", "X training MSE: ESN < perceptron", f"ESN {a:.2e}, perceptron {b:.2e}",
+                    a < b))
+    return out
+
+
+def expectation_lines(rows) -> str:
+    return "".join(f"- {i}: {t} -- {m} -- {'reproduced' if ok else 'not reproduced'}\n"
+                   for i, t, m, ok in rows)
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     out = Path(argv[0] if argv else "results/navigation/offline_study")
-    print(table(offline_study(out)), end="")
+    result = offline_study(out)
+    print(table(result) + "\n" + expectation_lines(expectations(result)), end="")
     print(f"-> {out / 'offline.parquet'}, {out / 'offline.md'}")
     return 0
 

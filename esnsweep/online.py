@@ -266,6 +266,32 @@ def summary(results: pd.DataFrame) -> str:
     return "\n".join(lines) + "\n"
 
 
+def expectations(results: pd.DataFrame) -> list[tuple[str, str, str, bool]]:
+    """SCIENCE.md §C9 E-C6 / E-C7 on the on-line results: (id, text, measured, held)."""
+    e1 = results[results["experiment"] == "find_and_reach"]
+    rate = e1.groupby("method")["outcome"].apply(lambda o: float((o == 1).mean()))
+    out = []
+    if {"esn", "esn-norec", "mpl-approx", "perceptron"} <= set(rate.index):
+        held = rate["esn"] >= rate["esn-norec"] >= rate["mpl-approx"] > rate["perceptron"] + 0.2
+        out.append(("E-C6", "success ESN >= ESN-norec >= MPL-approx >> perceptron",
+                    ", ".join(f"{k} {v:.0%}" for k, v in rate.items()), bool(held)))
+    e2 = results[(results["experiment"] == "time_to_reach") & (results["outcome"] == 1)]
+    if len(e2):
+        med = e2.groupby(["method", "position"])["seconds"].median().unstack()
+        left_fastest = bool((med.idxmin(axis=1) == "left").all())
+        out.append(("E-C7a", "left is the fastest position for every method",
+                    "; ".join(f"{k}: " + ", ".join(f"{p} {v:.0f}s" for p, v in r.dropna().items())
+                              for k, r in med.iterrows()), left_fastest))
+        reached = results[results["experiment"] == "time_to_reach"].groupby(
+            ["method", "position"])["outcome"].apply(lambda o: float((o == 1).mean())).unstack()
+        if "mpl-approx" in reached.index:
+            r = reached.loc["mpl-approx"]
+            out.append(("E-C7b", "MPL-approx fails or is slow on the rear/right positions",
+                        ", ".join(f"{p} {v:.0%} reached" for p, v in r.items()),
+                        bool(min(r.get("rear", 1), r.get("right", 1)) < 0.5)))
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("out", nargs="?", default="results/navigation/online")
@@ -283,7 +309,9 @@ def main(argv=None) -> int:
             frames.append(time_to_reach(ctrl, jax.random.fold_in(key, 1), args.repeats))
     results = pd.concat(frames, ignore_index=True)
     results.to_parquet(out / "online.parquet")
-    text = summary(results)
+    from esnsweep.navigation import expectation_lines
+
+    text = summary(results) + "\n" + expectation_lines(expectations(results))
     (out / "online.md").write_text(text)
     print(text, end="")
     return 0
