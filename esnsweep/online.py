@@ -33,6 +33,7 @@ import numpy as np
 import pandas as pd
 
 from esnsweep import arena, demonstrations
+from esnsweep.report.sine import wilson
 
 TRY_STEPS = 300  # 30 s
 REACH_STEPS = 1200  # 120 s
@@ -233,19 +234,13 @@ def controllers(count: int, workdir: Path) -> list[Controller]:
     return out
 
 
-def wilson(k, n, z=1.96):
-    from esnsweep.report.sine import wilson as w
-
-    return w(k, n, z)
-
-
 def summary(results: pd.DataFrame) -> str:
     lines = ["| method | exp. 1 success | 95 % CI | paper | rear | left | right |",
              "|---|---|---|---|---|---|---|"]
     for method, g in results.groupby("method", sort=False):
         e1 = g[g["experiment"] == "find_and_reach"]
         k, n = int((e1["outcome"] == 1).sum()), len(e1)
-        lo, hi = wilson(k, n)
+        lo, hi = wilson(k, n) if n else (float("nan"), float("nan"))
         cells = []
         e2 = g[g["experiment"] == "time_to_reach"]
         for pos in POSITIONS:
@@ -261,7 +256,7 @@ def summary(results: pd.DataFrame) -> str:
             cells.append(f"{len(ok) / len(p):.0%} reached, median {ok['seconds'].median():.0f}s, "
                          f"{per.min():.0f}s to {per.max():.0f}s")
         paper = PAPER_SUCCESS.get(method)
-        lines.append(f"| {method} | {k}/{n} = {k / n:.0%} | [{lo:.2f}, {hi:.2f}] | "
+        lines.append(f"| {method} | {k}/{max(n, 1)} = {k / max(n, 1):.0%} | [{lo:.2f}, {hi:.2f}] | "
                      f"{'' if paper is None else f'{paper:.0%}'} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
