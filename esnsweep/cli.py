@@ -60,6 +60,8 @@ def main(argv: list[str] | None = None) -> int:
 
     from esnsweep import store
 
+    if cfg.task["name"] == "navigation" and cfg.task["evaluation"] == "online":
+        return _online(cfg)
     try:
         summary = sweep.run(cfg, argv=argv)
     except (store.StoreError, MemoryError) as e:
@@ -87,6 +89,22 @@ def main(argv: list[str] | None = None) -> int:
         except (FileNotFoundError, OSError) as e:
             return _fail(f"report: {e}")
         print(f"esnsweep: report -> {out}")
+    return 0
+
+
+def _online(cfg) -> int:
+    """``sweep=navigation/online``: the closed-loop study (not a grid of networks)."""
+    from esnsweep import online
+
+    t = cfg.task
+    if cfg.output_dir.exists() and any(cfg.output_dir.iterdir()) and not cfg.overwrite:
+        return _fail(f"output_dir={str(cfg.output_dir)!r} is not empty; use another output_dir "
+                     f"or overwrite=true")
+    results = online.run_study(cfg.output_dir, t["controllers"], t["tries"], t["repeats"])
+    print((cfg.output_dir / "online.md").read_text(), end="")
+    print(f"esnsweep: {len(results):,} tries -> {cfg.output_dir / 'online.parquet'}")
+    if cfg.report:
+        print(f"esnsweep: report -> {online.render(cfg.report_dir, results, cfg.sweep_name)}")
     return 0
 
 

@@ -309,6 +309,9 @@ def _validate_task(t: dict) -> dict:
         if t["train_log"] not in (1, 2) or isinstance(t["train_log"], bool):
             raise ConfigError(f"task.train_log={t['train_log']!r} must be 1 or 2 (tested on the other)")
         _int("task.presentations", t["presentations"], low=1)
+        _choice("task.evaluation", t["evaluation"], ("offline", "online"))
+        for k in ("controllers", "tries", "repeats"):
+            _int(f"task.{k}", t[k], low=1)
     else:
         _number("task.divisor", t["divisor"], low=0, low_open=True, what="a number > 0")
         _number("task.amplitude", t["amplitude"], low=0, low_open=True, what="a number > 0")

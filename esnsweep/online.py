@@ -287,6 +287,52 @@ def expectations(results: pd.DataFrame) -> list[tuple[str, str, str, bool]]:
     return out
 
 
+def run_study(out: Path, n_controllers: int, tries: int, repeats: int) -> pd.DataFrame:
+    """Both experiments for every learner; ``online.parquet`` and ``online.md`` in ``out``."""
+    from esnsweep import store
+    from esnsweep.navigation import expectation_lines
+
+    out.mkdir(parents=True, exist_ok=True)
+    frames = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for i, ctrl in enumerate(controllers(n_controllers, Path(tmp))):
+            key = jax.random.PRNGKey(7 + i)
+            frames.append(find_and_reach(ctrl, key, tries))
+            frames.append(time_to_reach(ctrl, jax.random.fold_in(key, 1), repeats))
+    results = pd.concat(frames, ignore_index=True)
+    buf = results.to_parquet()
+    store.atomic_write_bytes(out / "online.parquet", buf)
+    text = summary(results) + "\n" + expectation_lines(expectations(results))
+    store.atomic_write_bytes(out / "online.md", text.encode())
+    return results
+
+
+def render(out: Path, results: pd.DataFrame, title: str) -> Path:
+    """A small self-contained HTML page with the tables and the expectations."""
+    import html
+
+    from esnsweep.navigation import expectation_lines
+
+    out.mkdir(parents=True, exist_ok=True)
+    rows = [r.strip("|").split("|") for r in summary(results).strip().splitlines()]
+    head, body = rows[0], rows[2:]
+    table = ("<table class='tbl'><tr>" + "".join(f"<th>{html.escape(h.strip())}</th>" for h in head)
+             + "</tr>" + "".join("<tr>" + "".join(f"<td>{html.escape(c.strip())}</td>" for c in r)
+                                 + "</tr>" for r in body) + "</table>")
+    exp = "".join(f"<li>{html.escape(line[2:])}</li>"
+                  for line in expectation_lines(expectations(results)).splitlines())
+    page = ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>esnsweep: "
+            f"{html.escape(title)}</title><style>body{{font-family:sans-serif;max-width:1100px;"
+            "margin:1em auto}.tbl{border-collapse:collapse;font-size:13px}.tbl td,.tbl th"
+            "{padding:3px 8px;border-bottom:1px solid #eee}</style></head><body>"
+            f"<h1>esnsweep report: {html.escape(title)}</h1><p>On-line validation (SCIENCE.md §C8): "
+            "find-and-reach success (exp. 1) and time to reach from three start positions (exp. 2; "
+            "x-y s = range of per-controller mean times). The teacher row calibrates the "
+            f"simulator.</p>{table}<h2>Expectations (§C9)</h2><ul>{exp}</ul></body></html>")
+    (out / "index.html").write_text(page, encoding="utf-8")
+    return out / "index.html"
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("out", nargs="?", default="results/navigation/online")
@@ -295,20 +341,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args(argv)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    frames = []
-    with tempfile.TemporaryDirectory() as tmp:
-        for i, ctrl in enumerate(controllers(args.controllers, Path(tmp))):
-            key = jax.random.PRNGKey(7 + i)
-            frames.append(find_and_reach(ctrl, key, args.tries))
-            frames.append(time_to_reach(ctrl, jax.random.fold_in(key, 1), args.repeats))
-    results = pd.concat(frames, ignore_index=True)
-    results.to_parquet(out / "online.parquet")
-    from esnsweep.navigation import expectation_lines
-
-    text = summary(results) + "\n" + expectation_lines(expectations(results))
-    (out / "online.md").write_text(text)
-    print(text, end="")
+    run_study(out, args.controllers, args.tries, args.repeats)
+    print((out / "online.md").read_text(), end="")
     return 0
 
 

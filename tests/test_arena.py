@@ -165,3 +165,22 @@ def test_online_and_offline_expectations_are_computed():
                                           ("mpl-approx", 4e-3, 9e-3), ("perceptron", 2e-2, 2e-2))])
     ex = {e[0]: e[3] for e in navigation.expectations(off)}
     assert ex["E-C3a"] and ex["E-C3b"] and ex["E-C3c"]
+
+
+def test_navigation_online_sweep_writes_parquet_and_report(tmp_path, monkeypatch):
+    import pandas as pd
+
+    from esnsweep import cli, navigation, tasks
+
+    small = {1: demonstrations.demonstration(1, 40), 2: demonstrations.demonstration(2, 60)}
+    monkeypatch.setattr(tasks, "navigation_logs", lambda: small)
+    monkeypatch.setattr(navigation, "REPEATS", 2)
+    monkeypatch.setattr("esnsweep.online.TRY_STEPS", 60)
+    monkeypatch.setattr("esnsweep.online.REACH_STEPS", 60)
+    rc = cli.main(["sweep=navigation/online", "task.controllers=2", "task.tries=1",
+                   "task.repeats=1", f"output_dir={tmp_path}/res", f"report_dir={tmp_path}/rep"])
+    assert rc == 0
+    df = pd.read_parquet(tmp_path / "res" / "online.parquet")
+    assert set(df["method"]) == {"teacher", "esn", "esn-norec", "perceptron", "mpl-approx"}
+    assert "E-C6" in (tmp_path / "rep" / "index.html").read_text()
+    assert cli.main(["sweep=navigation/online", f"output_dir={tmp_path}/res"]) == 2  # not empty

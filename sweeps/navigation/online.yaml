@@ -1,0 +1,19 @@
+# @package _global_
+# The on-line validation of the navigation study (SCIENCE.md §C8): the teacher, the ESN, the
+# ESN without recurrences, the perceptron and MPL-approx (IMG setup, trained on log 2) drive
+# the simulated robot in closed loop: 11 controllers x 11 find-and-reach tries, and time to
+# reach from the rear, left and right (3 repeats each); about 6 minutes on 2 CPU cores.
+defaults:
+  - override /task: navigation
+sweep_name: navigation/online
+task:
+  evaluation: online
+  train_log: 2
+grid:
+  spectral_radius: [0.8]
+  connectivity: [0.05]
+  feedback_range: [0.0]
+  n_units: [100]
+  input_scaling: [0.5]
+  noise_level: [0.1]
+  replicates: 11
