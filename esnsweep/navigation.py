@@ -13,8 +13,9 @@ directions (log 1 -> log 2, log 2 -> log 1), 11 instances each of
 - MPL-approx (img only): random-pixel correlation rules, an approximation of the paper's
   MPL, whose reference could not be identified (SCIENCE.md §C6.4) -- always labelled so,
 
-and writes ``offline.parquet`` (one row per trained instance) and ``offline.md``, the
-table laid out like the paper's Fig. 4 with the paper's numbers beside it.
+and writes ``offline.parquet`` (one row per trained instance), ``offline.md`` and an HTML
+report ``index.html``: the table laid out like the paper's Fig. 4 with the paper's numbers
+beside it, and the §C9 expectations E-C3 / E-C4.
 """
 
 from __future__ import annotations
@@ -217,7 +218,14 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     out = Path(argv[0] if argv else "results/navigation/offline_study")
     result = offline_study(out)
-    print(table(result) + "\n" + expectation_lines(expectations(result)), end="")
+    from esnsweep.report.tables import page
+
+    lines = expectation_lines(expectations(result))
+    page(out, "navigation off-line (Fig. 4)", "Mean +- SD of the MSE over 11 trained instances "
+         "per method, setup and direction, the paper's mean in brackets (SCIENCE.md §C7). "
+         "MPL-approx is an approximation of MPL (§C6.4).", table(result), lines)
+    print(table(result) + "\n" + lines, end="")
+    print(f"-> {out / 'index.html'}")
     print(f"-> {out / 'offline.parquet'}, {out / 'offline.md'}")
     return 0
 

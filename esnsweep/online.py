@@ -308,29 +308,14 @@ def run_study(out: Path, n_controllers: int, tries: int, repeats: int) -> pd.Dat
 
 
 def render(out: Path, results: pd.DataFrame, title: str) -> Path:
-    """A small self-contained HTML page with the tables and the expectations."""
-    import html
-
+    """The HTML report of the on-line study (tables and §C9 expectations)."""
     from esnsweep.navigation import expectation_lines
+    from esnsweep.report.tables import page
 
-    out.mkdir(parents=True, exist_ok=True)
-    rows = [r.strip("|").split("|") for r in summary(results).strip().splitlines()]
-    head, body = rows[0], rows[2:]
-    table = ("<table class='tbl'><tr>" + "".join(f"<th>{html.escape(h.strip())}</th>" for h in head)
-             + "</tr>" + "".join("<tr>" + "".join(f"<td>{html.escape(c.strip())}</td>" for c in r)
-                                 + "</tr>" for r in body) + "</table>")
-    exp = "".join(f"<li>{html.escape(line[2:])}</li>"
-                  for line in expectation_lines(expectations(results)).splitlines())
-    page = ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>esnsweep: "
-            f"{html.escape(title)}</title><style>body{{font-family:sans-serif;max-width:1100px;"
-            "margin:1em auto}.tbl{border-collapse:collapse;font-size:13px}.tbl td,.tbl th"
-            "{padding:3px 8px;border-bottom:1px solid #eee}</style></head><body>"
-            f"<h1>esnsweep report: {html.escape(title)}</h1><p>On-line validation (SCIENCE.md §C8): "
-            "find-and-reach success (exp. 1) and time to reach from three start positions (exp. 2; "
-            "x-y s = range of per-controller mean times). The teacher row calibrates the "
-            f"simulator.</p>{table}<h2>Expectations (§C9)</h2><ul>{exp}</ul></body></html>")
-    (out / "index.html").write_text(page, encoding="utf-8")
-    return out / "index.html"
+    intro = ("On-line validation (SCIENCE.md §C8): find-and-reach success (exp. 1) and time to "
+             "reach from three start positions (exp. 2; x-y s = range of per-controller mean "
+             "times). The teacher row calibrates the simulator.")
+    return page(out, title, intro, summary(results), expectation_lines(expectations(results)))
 
 
 def main(argv=None) -> int:
