@@ -197,7 +197,6 @@ def main(argv=None) -> int:
                        "reservoirpy_per_s": rp_rate})
         lines.append(f"{n:>5}{eng_rate:>16,.0f}{np_rate:>13,.1f}{rp_rate:>19,.1f}"
                      f"{eng_rate / np_rate:>9.1f}{eng_rate / rp_rate:>8.1f}")
-    np_study = total_net * base["numpy_s"].mean() if len(base) else np.nan
     # Whole-study baselines: per-size sample means weighted by each size's network count.
     counts = pd.Series({n: v[0] for n, v in per_size.items()})
     np_mean = base.groupby("n_units")["numpy_s"].mean().reindex(counts.index)

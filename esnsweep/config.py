@@ -232,9 +232,10 @@ def validate(cfg) -> SweepConfig:
     shard = raw.get("shard")
     try:
         si, sn = (int(x) for x in str(shard).split("/"))
-        assert 0 <= si < sn
-    except Exception:
-        raise ConfigError(f"shard={shard!r} must be 'i/n' with 0 <= i < n, e.g. shard=0/4") from None
+    except ValueError:
+        si, sn = -1, 0
+    if not 0 <= si < sn:
+        raise ConfigError(f"shard={shard!r} must be 'i/n' with 0 <= i < n, e.g. shard=0/4")
 
     out = raw.get("output_dir")
     if out is not None and not isinstance(out, str):

@@ -42,7 +42,6 @@ PAD_LADDER = (4, 8, 12, 16, 20, 24, 32, 40, 48, 64, 80, 100, 128, 160, 200, 256)
 # The per-step working set (the batch's reservoir matrices) should stay in the per-core L2
 # on CPU; measured best around 1-2 MiB (issue 5).
 CPU_CACHE_BYTES = 1 << 20
-STATUS_VALUES = ("ok", "diverged", "degenerate")
 
 
 def padded_size(n_units: int) -> int:

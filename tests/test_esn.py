@@ -5,7 +5,7 @@ import pytest
 import reference
 
 import esnsweep
-from esnsweep import engine, sweep
+from esnsweep import engine
 
 
 def _rows(cfg):
@@ -70,7 +70,6 @@ def test_float32_dynamics_close_to_float64(cfg_factory):
     _, r32 = _rows(cfg_factory(*base, "esn.dtype=float32"))
     np.testing.assert_allclose(r32["train_nrmse"], r64["train_nrmse"], rtol=0.05)
     assert list(r32["status"]) == list(r64["status"])
-    assert sweep  # module imports cleanly alongside the engine
 
 
 def test_divergence_is_a_status_not_a_crash(cfg_factory):
@@ -81,12 +80,16 @@ def test_divergence_is_a_status_not_a_crash(cfg_factory):
     eng, rows = _rows(cfg)
     assert len(rows) == 6 and set(rows["status"]) <= {"ok", "diverged"}
     # Non-finite or > 1e30 metrics are flagged, not raised: feed the row builder such values.
-    r = engine.esn.Result(*[np.asarray(v) for v in (
-        [1.0, 1.0, 0.5], [0, 0, 100], [20, 20, 20], [1.0, 1e20, 1.0], [0.1, 0.1, 0.1],
-        [np.inf, 1e31, 0.5], [np.inf, 1e31, 0.3], [1.0, 1.0, 0.4], [1.0, 1.0, 0.4],
-        [[np.nan, 1.0], [1e62, 1.0], [0.1, 0.2]], [[1.0, 1.0]] * 3, [0.0, 0.0, 0.0],
-        [1.0, 1.0, 0.1], [0.1, 0.1, 0.1])], np.zeros((3, 0)), np.zeros((3, 0), dtype=np.int32))
-    r = r._replace(raw_radius=np.array([1.0, 1.0, 1e-12]))
+    a = np.asarray
+    r = engine.esn.Result(
+        raw_radius=a([1.0, 1.0, 1e-12]), redraws=a([0, 0, 100]), readout_rank=a([20, 20, 20]),
+        max_abs_w_out=a([1.0, 1e20, 1.0]), train_nrmse=a([0.1, 0.1, 0.1]),
+        nrmse=a([np.inf, 1e31, 0.5]), nrmse_mean=a([np.inf, 1e31, 0.3]),
+        nrmse_pooled=a([1.0, 1.0, 0.4]), nrmse_aligned=a([1.0, 1.0, 0.4]),
+        nmse_per_output=a([[np.nan, 1.0], [1e62, 1.0], [0.1, 0.2]]),
+        amplitude_ratio=a([[1.0, 1.0]] * 3), saturation_fraction=a([0.0, 0.0, 0.0]),
+        test_mse=a([1.0, 1.0, 0.1]), train_mse=a([0.1, 0.1, 0.1]),
+        window_mse=np.zeros((3, 0)), recovery_steps=np.zeros((3, 0), dtype=np.int32))
     out = eng._rows(rows.iloc[:3], r, 20)
     assert list(out["status"]) == ["diverged", "diverged", "degenerate"]
     assert list(out["diverged"]) == [True, True, False]

@@ -153,12 +153,6 @@ def _navigation_checks():
     return out
 
 
-def _sine_checks(df):
-    from esnsweep.report import sine
-
-    return sine.check(df)
-
-
 def _sine_sections(df: pd.DataFrame, out: Path) -> list[str]:
     from esnsweep.report import sine
 
@@ -233,6 +227,8 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
     gen = _generalisation(df, out, generalisation_sample) if is_motor else None
     is_sine = (df["task"] == "sine").all()
     is_navigation = (df["task"] == "navigation").all()
+    from esnsweep.report.sine import check as sine_checks
+
     sine_parts = (_sine_sections(df, out) if is_sine
                   else _navigation_sections(df, out) if is_navigation else [])
     best = df.sort_values(value).head(10)
@@ -279,7 +275,7 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
     parts += sine_parts
     from esnsweep.report import expectations
 
-    checks = (expectations.check(df) if is_motor else _sine_checks(df) if is_sine
+    checks = (expectations.check(df) if is_motor else sine_checks(df) if is_sine
               else _navigation_checks() if is_navigation else [])
     if checks:
         parts.append("<h2>Expectations from the papers (SCIENCE.md §A11, §C9)</h2>"
