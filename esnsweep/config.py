@@ -29,6 +29,12 @@ PAIRINGS = ("independent", "common")
 TASKS = ("motor_primitives", "sine", "navigation")
 
 
+def cache_dir() -> Path:
+    """Where esnsweep keeps compiled programs and generated demonstration logs:
+    ``$ESNSWEEP_CACHE_DIR`` or ``~/.cache/esnsweep``."""
+    return Path(os.environ.get("ESNSWEEP_CACHE_DIR", os.path.expanduser("~/.cache/esnsweep")))
+
+
 class ConfigError(ValueError):
     """A user mistake in the configuration; the message is one line."""
 

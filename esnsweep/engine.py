@@ -23,16 +23,14 @@ import numpy as np
 import pandas as pd
 
 from esnsweep import esn, grid, metrics, reservoir, tasks
+from esnsweep.config import cache_dir
 
 jax.config.update("jax_enable_x64", True)
 # Pinned: the per-row 1-D draws of reservoir.uniform_rows rely on partitionable threefry.
 jax.config.update("jax_threefry_partitionable", True)
 # Compiled programs persist across runs (a rerun or resume skips most compile time).
 if os.environ.get("ESNSWEEP_COMPILATION_CACHE", "1") != "0":
-    jax.config.update(
-        "jax_compilation_cache_dir",
-        os.environ.get("ESNSWEEP_CACHE_DIR", os.path.expanduser("~/.cache/esnsweep/jax")),
-    )
+    jax.config.update("jax_compilation_cache_dir", str(cache_dir() / "jax"))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
 
 # Reservoir sizes are padded up to the next rung, so a sweep over many sizes compiles a few

@@ -58,11 +58,14 @@ def _sha256(path: Path) -> str:
     return h.hexdigest()
 
 
-def atomic_write_bytes(path: Path, data: bytes) -> None:
+def atomic_write(path: Path, write) -> None:
+    """Create ``path`` atomically: ``write(file)`` into a temporary in the same folder, flush,
+    fsync, rename, fsync the folder. On any error the temporary is removed and nothing of
+    ``path`` changes."""
     tmp = path.parent / f".tmp-{path.name}-{os.getpid()}"
     try:
         with open(tmp, "wb") as f:
-            f.write(data)
+            write(f)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
@@ -71,6 +74,10 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
             tmp.unlink()
         raise
     _fsync_dir(path.parent)
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    atomic_write(path, lambda f: f.write(data))
 
 
 def part_name(first_id: int, last_id: int) -> str:
@@ -224,17 +231,9 @@ class ResultStore:
         meta = dict(table.schema.metadata or {})
         meta[b"esnsweep"] = json.dumps(metadata, sort_keys=True, default=str).encode()
         table = table.replace_schema_metadata(meta)
-        tmp = self.folder / f".tmp-{name}-{os.getpid()}"
         try:
-            with open(tmp, "wb") as f:
-                pq.write_table(table, f, compression="zstd")
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, path)
-            _fsync_dir(self.folder)
+            atomic_write(path, lambda f: pq.write_table(table, f, compression="zstd"))
         except OSError as e:
-            with contextlib.suppress(FileNotFoundError):
-                tmp.unlink()
             raise _io_error(e, f"part {name}") from None
         self._record(path, len(df))
         return path

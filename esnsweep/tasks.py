@@ -15,6 +15,7 @@ Host-side NumPy; the result is shared by every network of a sweep.
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 
@@ -76,15 +77,14 @@ def free_run_steps(task: dict, esn: dict) -> int:
     return esn["test"] + extra
 
 
+@functools.lru_cache(maxsize=1)
 def navigation_logs() -> dict:
-    """The two demonstration logs (generated once, cached on disk with their checksums)."""
-    import os
-    from pathlib import Path
-
+    """The two demonstration logs (generated once, cached on disk with their checksums, and
+    kept in memory: rebuilding or training many networks reads them once)."""
     from esnsweep import demonstrations
+    from esnsweep.config import cache_dir
 
-    cache = Path(os.environ.get("ESNSWEEP_CACHE_DIR", os.path.expanduser("~/.cache/esnsweep")))
-    folder = cache / "demonstrations"
+    folder = cache_dir() / "demonstrations"
     logs = {}
     for seed, steps in demonstrations.LOG_STEPS.items():
         path = folder / f"log{seed}.npz"
