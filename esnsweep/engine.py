@@ -1,11 +1,15 @@
 """Batched execution: the one ``jit``/``vmap`` boundary around ``esn.run_network``.
 
 Networks are grouped by padded size (``padded_size``), so one compiled program serves every
-reservoir size that pads to the same bucket, and are run in device batches of a fixed size
-(the last batch of a group is filled up with copies of its first network and the copies are
-dropped), so shapes never change within a bucket and nothing recompiles. A network's result
-depends only on its own parameters, key and padded size -- not on the batch it runs in, its
-position in it, the chunking or the shard (tested bit for bit).
+reservoir size that pads to the same bucket. Within a bucket they run in *micro-batches* of
+a fixed size that depends only on the padded size and the backend (``micro_batch``): XLA's
+code for a vmapped program (its fusion and the order of its reductions) changes with the
+batch size, so a network's last bits would otherwise depend on how many networks run beside
+it. A device call is ``lax.map`` over ``k`` micro-batches (``k`` from ``batch_size`` or the
+memory budget), which leaves every micro-batch's code unchanged. The last call of a bucket
+is filled up with copies of its first network and the copies are dropped. So a network's
+result depends only on its own parameters, key and padded size -- not on the batch size,
+its position, the chunking, the order or the shard (tested bit for bit).
 """
 
 from __future__ import annotations
@@ -37,9 +41,11 @@ if os.environ.get("ESNSWEEP_COMPILATION_CACHE", "1") != "0":
 # programs instead of one per size; above the last rung, to a multiple of 64.
 PAD_LADDER = (4, 8, 12, 16, 20, 24, 32, 40, 48, 64, 80, 100, 128, 160, 200, 256)
 
-# The per-step working set (the batch's reservoir matrices) should stay in the per-core L2
-# on CPU; measured best around 1-2 MiB (issue 5).
-CPU_CACHE_BYTES = 1 << 20
+# On CPU a micro-batch's reservoir matrices (the per-step working set) should stay in the
+# per-core L2 with room for the states streamed beside them: measured best at ~0.5 MiB
+# (benchmarks/run.py; 2 MiB L2 per core here). On GPU a micro-batch fills the device.
+CPU_CACHE_BYTES = 1 << 19
+GPU_MICRO_BATCH = 4096
 
 
 def padded_size(n_units: int) -> int:
@@ -50,13 +56,15 @@ def padded_size(n_units: int) -> int:
 
 
 def bytes_per_network(s: esn.Settings) -> int:
-    """Peak device bytes one network needs in a batch (states, SVD workspace, weights)."""
+    """Peak device bytes one network needs in a batch (states, drive, SVD workspace,
+    weights)."""
     n, L = s.n_pad, max(s.n_outputs, 1)
     item = 8
-    states = s.sampling * n * item * 4  # states, float64 copy, U and a temporary of SVD
+    states = s.sampling * n * item * 4  # states, float64 copy, [M | T] and its QR
+    drive = s.steps * n * item  # the precomputed feedback/input drive of every step
     free = s.test * (n + L) * item * 2
     weights = n * (n + L + s.n_inputs) * item * 6  # W0, W, Gelfand temporaries
-    return states + free + weights + (s.steps + 1) * L * item
+    return states + drive + free + weights + (s.steps + 1) * L * item
 
 
 @dataclasses.dataclass
@@ -104,14 +112,25 @@ def settings_for(esn_cfg: dict, task: tasks.TaskData, n_pad: int, noise: bool) -
     )
 
 
+def micro_batch(n_pad: int, backend: str | None = None) -> int:
+    """Networks per micro-batch: a function of the padded size and backend only."""
+    if (backend or jax.default_backend()) == "cpu":
+        return int(min(max(CPU_CACHE_BYTES // (n_pad * n_pad * 8), 8), 1024))
+    return GPU_MICRO_BATCH
+
+
 @functools.lru_cache(maxsize=None)
-def batched_runner(s: esn.Settings):
-    """jit(vmap(run_network)) for one static Settings (cached: compiled once per bucket)."""
+def batched_runner(s: esn.Settings, micro: int, calls: int):
+    """jit of ``lax.map`` over ``calls`` micro-batches of ``vmap(run_network)`` (cached:
+    compiled once per bucket). Takes and returns ``calls * micro`` networks."""
+    per_batch = jax.vmap(lambda p, d, u: esn.run_network(p, d, u, s), in_axes=(0, None, None))
 
     def run(params, teacher, inputs):
-        return esn.run_network(params, teacher, inputs, s)
+        split = jax.tree_util.tree_map(lambda a: a.reshape((calls, micro) + a.shape[1:]), params)
+        out = jax.lax.map(lambda p: per_batch(p, teacher, inputs), split)
+        return jax.tree_util.tree_map(lambda a: a.reshape((calls * micro,) + a.shape[2:]), out)
 
-    return jax.jit(jax.vmap(run, in_axes=(0, None, None)))
+    return jax.jit(run)
 
 
 class Engine:
@@ -161,8 +180,9 @@ class Engine:
             if s in self._executables:
                 continue
             args = self._abstract_args(int(n_pad))
+            shape = self.batch_shape(int(n_pad))
             self._executables[s] = self._compiler.submit(
-                lambda s=s, args=args: batched_runner(s).lower(*args).compile()
+                lambda s=s, shape=shape, args=args: batched_runner(s, *shape).lower(*args).compile()
             )
 
     def close(self) -> None:
@@ -173,25 +193,29 @@ class Engine:
     def settings(self, n_pad: int) -> esn.Settings:
         return settings_for(self.esn, self.data, n_pad, self.noise)
 
-    def batch_size(self, n_pad: int) -> int:
-        """Networks per device call for a bucket: cache-sized on CPU, memory-sized on GPU,
-        never above the memory budget."""
+    def batch_shape(self, n_pad: int) -> tuple[int, int]:
+        """``(micro, calls)``: networks per micro-batch (fixed per bucket) and micro-batches
+        per device call (from ``batch_size``, else 1 on CPU and the memory budget on GPU)."""
         s = self.settings(n_pad)
+        micro = micro_batch(n_pad)
         per = bytes_per_network(s)
-        fit = int(self.memory_budget // per)
+        fit = int(self.memory_budget // (per * micro))
         if fit < 1:
             raise MemoryError(
-                f"memory_budget_mb={self.memory_budget / 2**20:g} is too small for one network "
-                f"of {n_pad} units ({per / 2**20:.1f} MiB needed); raise memory_budget_mb"
+                f"memory_budget_mb={self.memory_budget / 2**20:g} is too small for one batch of "
+                f"{micro} networks of {n_pad} units ({per * micro / 2**20:.1f} MiB needed); "
+                "raise memory_budget_mb"
             )
         if self.fixed_batch is not None:
-            return max(1, min(self.fixed_batch, fit))
+            return micro, max(1, min(-(-self.fixed_batch // micro), fit))
         if jax.default_backend() == "cpu":
-            want = CPU_CACHE_BYTES // (n_pad * n_pad * 8)
-            want = int(min(max(want, 8), 1024))
-        else:
-            want = 8192
-        return max(1, min(want, fit))
+            return micro, 1
+        return micro, max(1, min(fit, 64))
+
+    def batch_size(self, n_pad: int) -> int:
+        """Networks per device call of a bucket."""
+        micro, calls = self.batch_shape(n_pad)
+        return micro * calls
 
     def check_budget(self, sizes) -> None:
         for n in sizes:
@@ -203,51 +227,68 @@ class Engine:
         parts = []
         for n_pad in sorted(set(pads)):
             sub = rows[pads == n_pad]
-            b = self.batch_size(int(n_pad))
-            for start in range(0, len(sub), b):
-                batch = sub.iloc[start : start + b]
-                parts.append(self._run_batch(batch, int(n_pad), b))
-                if progress is not None:
-                    progress(len(batch))
+            parts.append(self._run_bucket(sub, int(n_pad), progress))
         out = pd.concat(parts, ignore_index=True)
         return out.set_index("network_id").loc[rows["network_id"].to_numpy()].reset_index()
 
     def params(self, batch: pd.DataFrame, size: int) -> esn.NetworkParams:
-        """Per-network parameters of ``batch``, filled up to ``size`` with its first network."""
+        """Per-network parameters of ``batch`` (NumPy), filled up to ``size`` networks with
+        copies of its first network."""
         n = len(batch)
         fill = np.concatenate([np.arange(n), np.zeros(size - n, dtype=np.int64)])
         take = batch.iloc[fill]
+        keys = network_keys(self.cfg.seed, self.cfg.grid["pairing"], take["rng_stream"])
         return esn.NetworkParams(
-            key=network_keys(self.cfg.seed, self.cfg.grid["pairing"], take["rng_stream"]),
-            n_units=jnp.asarray(take["n_units"].to_numpy(np.int32)),
-            connectivity=jnp.asarray(take["connectivity"].to_numpy(np.float64)),
-            spectral_radius=jnp.asarray(take["spectral_radius"].to_numpy(np.float64)),
-            feedback_range=jnp.asarray(take["feedback_range"].to_numpy(np.float64)),
-            input_scaling=jnp.asarray(take["input_scaling"].to_numpy(np.float64)),
-            noise_level=jnp.asarray(take["noise_level"].to_numpy(np.float64)),
+            key=np.asarray(keys),
+            n_units=take["n_units"].to_numpy(np.int32),
+            connectivity=take["connectivity"].to_numpy(np.float64),
+            spectral_radius=take["spectral_radius"].to_numpy(np.float64),
+            feedback_range=take["feedback_range"].to_numpy(np.float64),
+            input_scaling=take["input_scaling"].to_numpy(np.float64),
+            noise_level=take["noise_level"].to_numpy(np.float64),
         )
 
-    def _run_batch(self, batch: pd.DataFrame, n_pad: int, size: int) -> pd.DataFrame:
+    def _run_bucket(self, sub: pd.DataFrame, n_pad: int, progress) -> pd.DataFrame:
+        """All networks of one padded size: device batches of a fixed size, dispatched
+        without waiting (XLA runs them back to back while Python prepares the next), then
+        one result table."""
         s = self.settings(n_pad)
-        n = len(batch)
-        params = self.params(batch, size)
-        t0 = time.perf_counter()
+        b = self.batch_size(n_pad)
+        n = len(sub)
+        calls = -(-n // b)
+        params = self.params(sub, calls * b)
         future = self._executables.get(s)
-        runner = future.result() if future is not None else batched_runner(s)
-        result = runner(params, self.teacher_seq, self.inputs)
-        result = jax.tree_util.tree_map(lambda a: np.asarray(a)[:n], result)
-        dt = time.perf_counter() - t0
-        if s not in self._compiled:
-            self._compiled.add(s)
-            self.timings.compile_s += dt
+        t0 = time.perf_counter()
+        if future is not None:
+            runner = future.result()
         else:
-            self.timings.compute_s += dt
-            for size, count in batch["n_units"].value_counts().items():
+            runner = batched_runner(s, *self.batch_shape(n_pad))
+        compiles = s not in self._compiled
+        pending = []
+        for k in range(calls):
+            batch_params = jax.tree_util.tree_map(lambda a: a[k * b : (k + 1) * b], params)
+            pending.append(runner(batch_params, self.teacher_seq, self.inputs))
+            if compiles and k == 0:  # the first call of a bucket compiles: timed apart
+                jax.block_until_ready(pending[0])
+                self._compiled.add(s)
+                self.timings.compile_s += time.perf_counter() - t0
+                t0 = time.perf_counter()
+        done = []
+        for k, result in enumerate(pending):
+            done.append(jax.tree_util.tree_map(np.asarray, result))
+            if progress is not None:
+                progress(min(b, n - k * b))
+        dt = time.perf_counter() - t0
+        result = jax.tree_util.tree_map(lambda *a: np.concatenate(a)[:n], *done)
+        self.timings.compute_s += dt
+        timed = n - min(n, b) if compiles else n  # networks of the non-compiling calls
+        if timed > 0:
+            for size, count in sub["n_units"].iloc[n - timed :].value_counts().items():
                 slot = self.timings.per_size.setdefault(int(size), [0, 0.0])
                 slot[0] += int(count)
-                slot[1] += dt * count / n
+                slot[1] += dt * count / timed
         self.timings.networks += n
-        return self._rows(batch, result, n_pad)
+        return self._rows(sub, result, n_pad)
 
     def _rows(self, batch: pd.DataFrame, r: esn.Result, n_pad: int) -> pd.DataFrame:
         t, e, cfg = self.task, self.esn, self.cfg

@@ -130,20 +130,29 @@ def harvest(weights: Weights, teacher, inputs, n_units, key, s: Settings, noise_
     ``teacher`` (steps + 1, L): d(0..steps); ``inputs`` (steps + 1, K): u(0..steps).
     Returns ``(x_last, states)``: x(washout+sampling) (n_pad,) and the sampling states
     (sampling, n_pad) in the dynamics dtype.
+
+    The teacher-forced drive ``W_fb d(n-1) + W_in u(n)`` does not depend on the state, so it
+    is one GEMM before the loop; each step is then one (n_pad x n_pad) matvec and a tanh.
     """
     dt = jnp.dtype(s.dtype)
-    w, w_fb, w_in = (a.astype(dt) for a in weights[:3])
+    w = weights.w.astype(dt)
+    forced = s.washout + s.sampling
+    drive = reservoir.shared_matmul(teacher[:forced], weights.w_fb) + reservoir.shared_matmul(
+        inputs[1 : forced + 1], weights.w_in
+    )
+    drive = drive.astype(dt)  # row n-1 drives step n
 
-    def step(x, n):
-        pre = w @ x + w_fb @ teacher[n - 1].astype(dt) + w_in @ inputs[n].astype(dt)
-        x = jnp.tanh(pre)
+    def step(x, inp):
+        n, b = inp
+        x = jnp.tanh(w @ x + b)
         if s.noise:
             x = x + state_noise(key, n, n_units, noise_level, s).astype(dt)
         return x, x
 
     x0 = jnp.zeros(s.n_pad, dt)
-    x, _ = jax.lax.scan(step, x0, jnp.arange(1, s.washout + 1))
-    x, states = jax.lax.scan(step, x, jnp.arange(s.washout + 1, s.washout + s.sampling + 1))
+    steps = jnp.arange(1, forced + 1)
+    x, _ = jax.lax.scan(step, x0, (steps[: s.washout], drive[: s.washout]))
+    x, states = jax.lax.scan(step, x, (steps[s.washout :], drive[s.washout :]))
     return x, states
 
 
@@ -190,22 +199,38 @@ def free_run(weights: Weights, w_out, x_start, inputs, s: Settings):
     """Free-running generation over the test window, feeding back y(n-1).
 
     Returns ``(outputs, states)``: (test, L) float64 and (test, n_pad) dynamics dtype.
+
+    With a linear readout the fed-back output is ``W_fb y(n-1) = W_fb W_out x(n-1)``, so the
+    loop runs on ``W + W_fb W_out`` (one matvec per step) and the outputs are one GEMM after
+    it; a tanh readout keeps the explicit output in the loop.
     """
     dt = jnp.dtype(s.dtype)
-    w, w_fb, w_in = (a.astype(dt) for a in weights[:3])
+    w, w_fb = weights.w.astype(dt), weights.w_fb.astype(dt)
     w_out_dt = w_out.astype(dt)
     if s.reset_before_test:
         x_start = jnp.zeros_like(x_start)
-    y0 = output(w_out_dt, x_start, s)
     start = s.washout + s.sampling
+    drive = reservoir.shared_matmul(inputs[start + 1 : start + s.test + 1], weights.w_in).astype(dt)
 
-    def step(carry, n):
+    if s.output_activation == "identity":
+        w_loop = (weights.w + weights.w_fb @ w_out).astype(dt)
+
+        def step(x, b):
+            x = jnp.tanh(w_loop @ x + b)
+            return x, x
+
+        _, xs = jax.lax.scan(step, x_start, drive)
+        ys = xs.astype(jnp.float64) @ w_out.T
+        return ys, xs
+
+    def step_tanh(carry, b):
         x, y = carry
-        x = jnp.tanh(w @ x + w_fb @ y + w_in @ inputs[n].astype(dt))
+        x = jnp.tanh(w @ x + w_fb @ y + b)
         y = output(w_out_dt, x, s)
         return (x, y), (y, x)
 
-    _, (ys, xs) = jax.lax.scan(step, (x_start, y0), jnp.arange(start + 1, start + s.test + 1))
+    y0 = output(w_out_dt, x_start, s)
+    _, (ys, xs) = jax.lax.scan(step_tanh, (x_start, y0), drive)
     return ys.astype(jnp.float64), xs
 
 

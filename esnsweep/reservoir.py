@@ -8,16 +8,30 @@ units is the same network whether it runs padded to 40, 64 or unpadded, which is
 ``esnsweep.rebuild`` and the tests rebuild it exactly.
 
 Spectral radius (SCIENCE.md §1.2): ``W = spectral_radius * W0 / rho(W0)``. ``rho`` is
-computed on the device by Gelfand's formula with repeated squaring,
-``rho(A) = lim_k ||A^k||^(1/k)`` with ``k = 2^m``:
+computed on the device, batched, without LAPACK ``geev`` on the big matrix, in two stages:
 
-    B_0 = A / ||A||,  B_{j+1} = B_j^2 / ||B_j^2||,
-    log rho ~= log ||A|| + sum_j log ||B_j^2|| / 2^(j+1)
+1. Gelfand's formula with repeated squaring amplifies the dominant eigen-directions,
+   ``rho(A) = lim_k ||A^k||^(1/k)`` with ``k = 2^m``::
 
-The error is ``log(C) / 2^m`` where ``C = ||A^k|| / rho^k`` is bounded by the eigenvector
-condition (and, for nearly defective matrices, grows only polynomially in ``k``); with the
-default ``m = 48`` it is far below the 1e-6 the study needs (checked against
-``numpy.linalg.eigvals`` in the tests). Unlike LAPACK ``geev`` this batches on any device.
+       B_0 = A / ||A||,  B_{j+1} = B_j^2 / ||B_j^2||,
+       log U_m = log ||A|| + sum_j log ||B_j^2|| / 2^(j+1)
+
+   ``U_m = ||A^(2^m)||_F^(1/2^m) >= rho`` is an upper bound with relative error
+   ``log(C) / 2^m`` (``C`` from the eigenvector conditioning): ~1e-3 after 10 squarings,
+   ~1e-9 after 32.
+2. Rayleigh-Ritz on the amplified subspace: ``Q = orth(B_m V)`` for a fixed (p = 8)-column
+   ``V``, ``H = Q^T A Q``, Ritz pairs ``(lambda_i, Q y_i)`` of ``H``. ``B_m V`` spans the
+   dominant p-dimensional invariant subspace up to ``(|lambda_(p+1)| / rho)^(2^m)``, so after
+   ``RITZ_SQUARINGS = 10`` squarings the dominant Ritz pair is an eigenpair to rounding. Only
+   pairs whose residual ``||A Q y - lambda Q y|| / (||A|| ||Q y||)`` is below ``RITZ_TOLERANCE``
+   count (directions lost to rounding in ``B_m`` give spurious, unconverged pairs); ``rho``
+   is the largest accepted ``|lambda_i|``, capped by ``U_m``.
+
+A matrix with no accepted pair (near-ties of more than p moduli; ~0.3 % of the study's
+N = 100 draws) goes on squaring up to ``spectral_squarings`` and takes the Gelfand value.
+Against ``numpy.linalg.eigvals`` on 10,000 study-like draws (N = 10..100, connectivity
+0.1..0.9) the largest relative error was 4e-11 (the tests assert <= 1e-6); the cost is 10
+squarings instead of 32. Unlike ``geev`` this batches on any device.
 """
 
 from __future__ import annotations
@@ -37,6 +51,18 @@ def uniform_rows(key, n_rows: int, n_cols: int, dtype=jnp.float64) -> jax.Array:
     )
 
 
+def shared_matmul(a, b) -> jax.Array:
+    """``a @ b.T`` for ``a`` (T, K) shared by every network of a batch and ``b`` (N, K) per
+    network, as a multiply-reduce.
+
+    Under ``vmap`` a plain matmul with one unbatched operand becomes one GEMM over the whole
+    batch, whose blocking (and so rounding) depends on a network's position and the batch
+    size; the multiply-reduce rounds every network alike, keeping results bit-identical
+    whatever the batching.
+    """
+    return jnp.sum(a[:, None, :] * b[None, :, :], axis=-1)
+
+
 def unit_mask(n_units, n_pad: int) -> jax.Array:
     """Boolean (n_pad,): True for the first ``n_units`` (real) units."""
     return jnp.arange(n_pad) < n_units
@@ -52,24 +78,65 @@ def draw_raw_reservoir(key, n_units, connectivity, n_pad: int) -> jax.Array:
     return jnp.where(keep, values, 0.0)
 
 
-def spectral_radius(a: jax.Array, squarings: int = 48) -> jax.Array:
-    """Spectral radius of a square matrix by Gelfand's formula (module docstring)."""
+# Stage 2 of the spectral radius (module docstring): squarings before Rayleigh-Ritz, subspace
+# dimension, residual below which a Ritz pair counts as converged.
+RITZ_SQUARINGS = 10
+RITZ_DIM = 8
+RITZ_TOLERANCE = 1e-10
+
+
+def _square(j, carry):
+    """One Gelfand step: B <- B^2 / ||B^2||, log U += log ||B^2|| / 2^(j+1)."""
+    b, log_rho = carry
+    b2 = b @ b
+    s = jnp.sqrt(jnp.sum(b2 * b2))
+    positive = s > 0
+    safe = jnp.where(positive, s, 1.0)
+    log_rho = jnp.where(positive, log_rho + jnp.log(safe) * 0.5 ** (j + 1.0), -jnp.inf)
+    return jnp.where(positive, b2 / safe, 0.0), log_rho
+
+
+def _ritz_radius(a, b, norm_a):
+    """Largest |lambda| over the converged Ritz pairs of ``a`` on ``orth(b V)``; -1 if none."""
+    n = a.shape[0]
+    p = min(RITZ_DIM, n)
+    # Rows of V depend only on their index, so a padded network sees the same V.
+    v = uniform_rows(jax.random.PRNGKey(0x5EED), n, p) - 0.5
+    q, _ = jnp.linalg.qr(shared_matmul(b, v.T))
+    aq = a @ q
+    lam, y = jnp.linalg.eig(q.T @ aq)
+    qy = q.astype(lam.dtype) @ y
+    residual = jnp.sqrt(jnp.sum(jnp.abs(aq.astype(lam.dtype) @ y - qy * lam[None, :]) ** 2, 0))
+    scale = norm_a * jnp.sqrt(jnp.sum(jnp.abs(qy) ** 2, axis=0))
+    converged = residual <= RITZ_TOLERANCE * scale
+    return jnp.max(jnp.where(converged, jnp.abs(lam), -1.0))
+
+
+def spectral_radius(a: jax.Array, squarings: int = 32) -> jax.Array:
+    """Spectral radius of a square matrix: Gelfand squarings + Rayleigh-Ritz (module
+    docstring); ``squarings`` caps the Gelfand fallback."""
     norm0 = jnp.sqrt(jnp.sum(a * a))
     safe0 = jnp.where(norm0 > 0, norm0, 1.0)
     b = a / safe0
     log_rho = jnp.where(norm0 > 0, jnp.log(safe0), -jnp.inf)
+    first = min(RITZ_SQUARINGS, squarings)
+    b, log_rho = jax.lax.fori_loop(0, first, _square, (b, log_rho))
+    bound = jnp.exp(log_rho)
+    ritz = jnp.minimum(_ritz_radius(a, b, safe0), bound)
+    accepted = (ritz >= 0) & (bound > 0)
 
-    def body(j, carry):
-        b, log_rho = carry
-        b2 = b @ b
-        s = jnp.sqrt(jnp.sum(b2 * b2))
-        positive = s > 0
-        safe = jnp.where(positive, s, 1.0)
-        log_rho = jnp.where(positive, log_rho + jnp.log(safe) * 0.5 ** (j + 1.0), -jnp.inf)
-        return jnp.where(positive, b2 / safe, 0.0), log_rho
+    def more(carry):
+        j, b, log_rho = carry
+        return (~accepted) & (j < squarings)
 
-    _, log_rho = jax.lax.fori_loop(0, squarings, body, (b, log_rho))
-    return jnp.exp(log_rho)
+    def square(carry):
+        j, b, log_rho = carry
+        b, log_rho = _square(j, (b, log_rho))
+        return j + 1, b, log_rho
+
+    # Under vmap the loop runs while any network of the batch still needs it.
+    _, _, log_rho = jax.lax.while_loop(more, square, (jnp.int32(first), b, log_rho))
+    return jnp.where(accepted, ritz, jnp.exp(log_rho))
 
 
 def draw_reservoir(key, n_units, connectivity, n_pad: int, squarings: int, max_redraws: int):

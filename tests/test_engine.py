@@ -25,8 +25,8 @@ def test_batch_size_and_order_invariance(cfg_factory):
     a = engine.Engine(cfg, batch_size=64).run(table)
     b = engine.Engine(cfg, batch_size=5).run(table.sample(frac=1.0, random_state=1))
     c = engine.Engine(cfg, batch_size=1).run(table.iloc[::-1])
-    pd.testing.assert_frame_equal(_frame(a), _frame(b))
-    pd.testing.assert_frame_equal(_frame(a), _frame(c))
+    pd.testing.assert_frame_equal(_frame(a), _frame(b), check_exact=True)
+    pd.testing.assert_frame_equal(_frame(a), _frame(c), check_exact=True)
 
 
 def test_batched_row_equals_unbatched_network(cfg_factory):
@@ -60,17 +60,17 @@ def test_common_random_numbers_share_raw_reservoirs(cfg_factory):
 
 
 def test_memory_budget_bounds_batch_and_refuses_too_small(cfg_factory):
-    cfg = cfg_factory("memory_budget_mb=1")
-    eng = engine.Engine(cfg)
-    per = engine.bytes_per_network(eng.settings(20))
-    assert eng.batch_size(20) * per <= 2**20
-    tiny = engine.Engine(cfg_factory("memory_budget_mb=0.001"))
+    eng = engine.Engine(cfg_factory())
+    need = engine.bytes_per_network(eng.settings(20)) * engine.micro_batch(20)
+    fits = engine.Engine(cfg_factory(f"memory_budget_mb={need / 2**20}"))
+    assert fits.batch_size(20) == engine.micro_batch(20)
+    tiny = engine.Engine(cfg_factory(f"memory_budget_mb={0.9 * need / 2**20}"))
     try:
         tiny.batch_size(20)
     except MemoryError as e:
-        assert "memory_budget_mb=0.001" in str(e)
+        assert "too small for one batch" in str(e) and "memory_budget_mb=" in str(e)
     else:
-        raise AssertionError("a budget below one network must be refused")
+        raise AssertionError("a budget below one micro-batch must be refused")
 
 
 def test_padding_ladder():

@@ -20,6 +20,33 @@ def test_spectral_radius_matches_lapack(n, c):
     assert np.all(rho[~live] < reservoir.DEGENERATE_RADIUS)
 
 
+def _radius(w, squarings=32):
+    return np.asarray(jax.jit(jax.vmap(lambda a: reservoir.spectral_radius(a, squarings)))(w))
+
+
+def test_gelfand_fallback_when_ritz_cannot_converge():
+    """A 12-cycle has 12 eigenvalues of equal modulus: no 8-dimensional subspace is invariant,
+    so no Ritz pair converges and the Gelfand value (to 32 squarings) is used."""
+    n = 20
+    perm = np.zeros((n, n))
+    for i in range(12):
+        perm[(i + 1) % 12, i] = 0.7
+    perm[12:, 12:] = np.diag(np.linspace(0.1, 0.5, n - 12))
+    rho = _radius(perm[None])[0]
+    assert abs(rho / 0.7 - 1) < 1e-8
+    # Ten squarings alone would leave Gelfand's bias log(12) / 2 / 2^10 ~ 1e-3.
+    assert abs(_radius(perm[None], squarings=10)[0] / 0.7 - 1) > 1e-4
+
+
+def test_nilpotent_and_padded_radius():
+    upper = np.triu(np.random.default_rng(0).uniform(-1, 1, (15, 15)), 1)
+    assert _radius(upper[None])[0] == 0.0
+    a = np.asarray(_raw(13, 0.5, 13, count=20))
+    padded = np.zeros((20, 32, 32))
+    padded[:, :13, :13] = a
+    np.testing.assert_allclose(_radius(padded), _radius(a), rtol=1e-12)
+
+
 @pytest.mark.parametrize("c", [0.1, 0.5, 0.9])
 def test_density(c):
     w = np.asarray(_raw(40, c, 40, count=50))

@@ -15,6 +15,11 @@ from conftest import FAST
 import esnsweep
 from esnsweep import store, sweep
 
+
+def assert_same(a, b):
+    """Bit for bit: determinism is exact, not approximate."""
+    pd.testing.assert_frame_equal(a, b, check_exact=True)
+
 SMALL = ("grid.spectral_radius=[0.6,0.9]", "grid.feedback_range=[1e-15,0.05]",
          "grid.n_units=[6,10,18]", "grid.replicates=3")
 
@@ -33,7 +38,7 @@ def test_roundtrip_and_provenance(cfg_factory):
                 "scheme", "nrmse", "train_nrmse", "status", "seed", "rng_stream"):
         assert col in df.columns
     # Any parquet reader sees the same rows (hidden _manifest/_lock are skipped).
-    pd.testing.assert_frame_equal(_sorted(pd.read_parquet(cfg.output_dir)), df)
+    assert_same(_sorted(pd.read_parquet(cfg.output_dir)), df)
     meta = json.loads(pq.read_schema(next(cfg.output_dir.glob("part-*.parquet"))).metadata[b"esnsweep"])
     assert meta["config"]["grid"]["n_units"] == [6, 10, 18] and meta["versions"]["jax"]
     assert meta["device"]["backend"] == "cpu"
@@ -47,14 +52,14 @@ def test_chunk_size_and_resume_give_identical_rows(cfg_factory, tmp_path):
     ref = esnsweep.load_results(full.output_dir)
     other = cfg_factory(*SMALL, "chunk_size=4", "batch_size=3", f"output_dir={tmp_path}/b")
     sweep.run(other, log=lambda *_: None)
-    pd.testing.assert_frame_equal(esnsweep.load_results(other.output_dir), ref)
+    assert_same(esnsweep.load_results(other.output_dir), ref)
     # Remove some parts (as if the run had died), then resume: only those are recomputed.
     parts = sorted(other.output_dir.glob("part-*.parquet"))
     for p in parts[::3]:
         p.unlink()
     s = sweep.run(other, log=lambda *_: None)
     assert 0 < s["computed"] < 36
-    pd.testing.assert_frame_equal(esnsweep.load_results(other.output_dir), ref)
+    assert_same(esnsweep.load_results(other.output_dir), ref)
 
 
 def test_corrupt_part_is_detected_and_recomputed(cfg_factory):
@@ -68,7 +73,7 @@ def test_corrupt_part_is_detected_and_recomputed(cfg_factory):
     s = sweep.run(cfg, log=messages.append)
     assert any(victim.name in m and "corrupt" in m for m in messages)
     assert s["computed"] == 6
-    pd.testing.assert_frame_equal(esnsweep.load_results(cfg.output_dir), ref)
+    assert_same(esnsweep.load_results(cfg.output_dir), ref)
 
 
 def test_disk_full_leaves_completed_parts(cfg_factory, monkeypatch):
@@ -133,7 +138,7 @@ def test_sigkill_then_resume_equals_uninterrupted(uninterrupted, tmp_path, after
     r = _cli([*KILL_ARGS, "output_dir=out"], tmp_path)
     _, err = r.communicate(timeout=300)
     assert r.returncode == 0, err
-    pd.testing.assert_frame_equal(esnsweep.load_results(tmp_path / "out"), uninterrupted)
+    assert_same(esnsweep.load_results(tmp_path / "out"), uninterrupted)
     assert not [f for f in os.listdir(tmp_path / "out") if f.startswith(".tmp")]
 
 
@@ -150,7 +155,7 @@ def test_sigint_stops_after_chunk_and_says_how_to_resume(uninterrupted, tmp_path
         assert "Resume with the same command" in err
     r = _cli([*args, "output_dir=out"], tmp_path)
     r.communicate(timeout=300)
-    pd.testing.assert_frame_equal(esnsweep.load_results(tmp_path / "out"), uninterrupted)
+    assert_same(esnsweep.load_results(tmp_path / "out"), uninterrupted)
 
 
 def test_two_shard_processes_equal_one_process(uninterrupted, tmp_path):
@@ -158,7 +163,7 @@ def test_two_shard_processes_equal_one_process(uninterrupted, tmp_path):
     for p in procs:
         _, err = p.communicate(timeout=300)
         assert p.returncode == 0, err
-    pd.testing.assert_frame_equal(esnsweep.load_results(tmp_path / "out"), uninterrupted)
+    assert_same(esnsweep.load_results(tmp_path / "out"), uninterrupted)
     manifest = json.loads((tmp_path / "out" / "_manifest.json").read_text())
     assert manifest["complete"] and len(manifest["runs"]) == 2
 
@@ -175,7 +180,7 @@ def test_workers_give_identical_rows_and_die_with_parent(uninterrupted, tmp_path
     r = _cli([*args, "output_dir=out", "workers=2"], tmp_path)
     _, err = r.communicate(timeout=300)
     assert r.returncode == 0, err
-    pd.testing.assert_frame_equal(esnsweep.load_results(tmp_path / "out"), uninterrupted)
+    assert_same(esnsweep.load_results(tmp_path / "out"), uninterrupted)
 
 
 def test_two_jax_devices_give_identical_rows(uninterrupted, tmp_path):
@@ -183,4 +188,4 @@ def test_two_jax_devices_give_identical_rows(uninterrupted, tmp_path):
     p = _cli([*KILL_ARGS, "output_dir=out"], tmp_path, env=env)
     _, err = p.communicate(timeout=300)
     assert p.returncode == 0, err
-    pd.testing.assert_frame_equal(esnsweep.load_results(tmp_path / "out"), uninterrupted)
+    assert_same(esnsweep.load_results(tmp_path / "out"), uninterrupted)
