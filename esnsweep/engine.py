@@ -41,10 +41,13 @@ if os.environ.get("ESNSWEEP_COMPILATION_CACHE", "1") != "0":
 # programs instead of one per size; above the last rung, to a multiple of 64.
 PAD_LADDER = (4, 8, 12, 16, 20, 24, 32, 40, 48, 64, 80, 100, 128, 160, 200, 256)
 
-# On CPU a micro-batch's reservoir matrices (the per-step working set) should stay in the
-# per-core L2 with room for the states streamed beside them: measured best at ~0.5 MiB
-# (benchmarks/run.py; 2 MiB L2 per core here). On GPU a micro-batch fills the device.
-CPU_CACHE_BYTES = 1 << 19
+# On CPU a micro-batch's reservoir matrices (the per-step working set) should stay well
+# inside the per-core L2 (2 MiB here), leaving room for the states streamed beside them, and
+# small reservoirs gain nothing beyond 64 networks. Measured on this machine (networks/s by
+# micro-batch): N=12 16:2,026 32:3,187 64:3,034 128:2,397; N=40 8:464 16:668 32:593;
+# N=64 4:266 8:333 16:273; N=100 4:115 8:161 16:140. On GPU a micro-batch fills the device.
+CPU_CACHE_BYTES = 1 << 18
+CPU_MICRO_BATCH_MAX = 64
 GPU_MICRO_BATCH = 4096
 
 
@@ -78,11 +81,27 @@ class Timings:
     per_size: dict = dataclasses.field(default_factory=dict)
 
 
-def network_keys(seed: int, pairing: str, streams) -> jax.Array:
-    """Key data (n, 2) uint32: fold_in(fold_in(PRNGKey(seed), pairing_code), stream)."""
-    root = jax.random.fold_in(jax.random.PRNGKey(seed), grid.PAIRING_CODES[pairing])
-    streams = jnp.asarray(np.asarray(streams, dtype=np.uint32))
+KEY_BLOCK = 4096
+
+
+@jax.jit
+def _fold_streams(root, streams):
     return jax.vmap(lambda s: jax.random.key_data(jax.random.fold_in(root, s)))(streams)
+
+
+def network_keys(seed: int, pairing: str, streams) -> np.ndarray:
+    """Key data (n, 2) uint32: fold_in(fold_in(PRNGKey(seed), pairing_code), stream).
+
+    Streams go through one compiled program in blocks of ``KEY_BLOCK`` (a new length per
+    chunk would otherwise compile a new program every time)."""
+    root = jax.random.fold_in(jax.random.PRNGKey(seed), grid.PAIRING_CODES[pairing])
+    streams = np.asarray(streams, dtype=np.uint32)
+    n = len(streams)
+    padded = np.zeros(-(-max(n, 1) // KEY_BLOCK) * KEY_BLOCK, dtype=np.uint32)
+    padded[:n] = streams
+    blocks = [np.asarray(_fold_streams(root, padded[i : i + KEY_BLOCK]))
+              for i in range(0, len(padded), KEY_BLOCK)]
+    return np.concatenate(blocks)[:n]
 
 
 def settings_for(esn_cfg: dict, task: tasks.TaskData, n_pad: int, noise: bool) -> esn.Settings:
@@ -115,7 +134,7 @@ def settings_for(esn_cfg: dict, task: tasks.TaskData, n_pad: int, noise: bool) -
 def micro_batch(n_pad: int, backend: str | None = None) -> int:
     """Networks per micro-batch: a function of the padded size and backend only."""
     if (backend or jax.default_backend()) == "cpu":
-        return int(min(max(CPU_CACHE_BYTES // (n_pad * n_pad * 8), 8), 1024))
+        return int(min(max(CPU_CACHE_BYTES // (n_pad * n_pad * 8), 8), CPU_MICRO_BATCH_MAX))
     return GPU_MICRO_BATCH
 
 

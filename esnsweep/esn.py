@@ -143,7 +143,7 @@ def harvest(weights: Weights, teacher, inputs, n_units, key, s: Settings, noise_
     drive = drive.astype(dt)  # row n-1 drives step n
 
     def step(x, inp):
-        n, b = inp
+        n, b = inp if s.noise else (None, inp)
         x = jnp.tanh(w @ x + b)
         if s.noise:
             x = x + state_noise(key, n, n_units, noise_level, s).astype(dt)
@@ -151,8 +151,12 @@ def harvest(weights: Weights, teacher, inputs, n_units, key, s: Settings, noise_
 
     x0 = jnp.zeros(s.n_pad, dt)
     steps = jnp.arange(1, forced + 1)
-    x, _ = jax.lax.scan(step, x0, (steps[: s.washout], drive[: s.washout]))
-    x, states = jax.lax.scan(step, x, (steps[s.washout :], drive[s.washout :]))
+
+    def inputs_of(a, b):
+        return (steps[a:b], drive[a:b]) if s.noise else drive[a:b]
+
+    x, _ = jax.lax.scan(step, x0, inputs_of(0, s.washout))
+    x, states = jax.lax.scan(step, x, inputs_of(s.washout, forced))
     return x, states
 
 

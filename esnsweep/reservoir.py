@@ -53,13 +53,22 @@ def uniform_rows(key, n_rows: int, n_cols: int, dtype=jnp.float64) -> jax.Array:
 
 def shared_matmul(a, b) -> jax.Array:
     """``a @ b.T`` for ``a`` (T, K) shared by every network of a batch and ``b`` (N, K) per
-    network, as a multiply-reduce.
+    network, written elementwise.
 
     Under ``vmap`` a plain matmul with one unbatched operand becomes one GEMM over the whole
     batch, whose blocking (and so rounding) depends on a network's position and the batch
-    size; the multiply-reduce rounds every network alike, keeping results bit-identical
-    whatever the batching.
+    size; elementwise products round every network alike. Few columns (the outputs fed
+    back, a few inputs) are an unrolled sum of outer products, which XLA fuses into one
+    loop; many (camera inputs) a multiply-reduce.
     """
+    t, k = a.shape
+    if k == 0:
+        return jnp.zeros((t, b.shape[0]), jnp.result_type(a, b))
+    if k <= 16:
+        out = a[:, 0:1] * b[None, :, 0]
+        for j in range(1, k):
+            out = out + a[:, j : j + 1] * b[None, :, j]
+        return out
     return jnp.sum(a[:, None, :] * b[None, :, :], axis=-1)
 
 

@@ -55,11 +55,20 @@ def device_info() -> dict:
     }
 
 
-def plan_chunks(pending: pd.DataFrame, chunk_size: int) -> list[pd.DataFrame]:
-    """Chunks of at most ``chunk_size`` networks, each within one padded-size bucket."""
+def plan_chunks(pending: pd.DataFrame, chunk_size: int, shard_index: int = 0,
+                shard_count: int = 1) -> list[pd.DataFrame]:
+    """Chunks of at most ``chunk_size`` networks, each within one padded-size bucket.
+
+    Shard ``i`` of ``n`` takes the buckets ``i, i+n, ...`` first and the others after them:
+    the parallel workers of a sweep then compile different programs first, and find the
+    others in the persistent compilation cache by the time they reach them.
+    """
     pads = pending["n_units"].map(engine_mod.padded_size).to_numpy()
+    buckets = sorted(set(pads))
+    own = buckets[shard_index % max(shard_count, 1) :: max(shard_count, 1)]
+    order = own + [b for b in buckets if b not in own]
     chunks = []
-    for n_pad in sorted(set(pads)):
+    for n_pad in order:
         sub = pending[pads == n_pad]
         chunks += [sub.iloc[i : i + chunk_size] for i in range(0, len(sub), chunk_size)]
     return chunks
@@ -155,7 +164,7 @@ def run(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=print) -
     if done_ids:
         log(f"esnsweep: resuming {cfg.sweep_name}: {len(table) - len(pending):,} of "
             f"{len(table):,} networks already done in {cfg.output_dir}")
-    chunks = plan_chunks(pending, cfg.chunk_size)
+    chunks = plan_chunks(pending, cfg.chunk_size, cfg.shard_index, cfg.shard_count)
     prov = {
         "identity": cfg.identity(),
         "config": cfg.raw,
