@@ -147,6 +147,8 @@ def main(argv=None) -> int:
     ap.add_argument("--sample", type=int, default=None,
                     help="baseline networks per reservoir size (default 3 quick, 10 full)")
     ap.add_argument("--out", default=str(HERE / "out"))
+    ap.add_argument("--cold-cache", action="store_true",
+                    help="compile into an empty persistent cache (a user's first run)")
     args = ap.parse_args(argv)
     sample = args.sample or (3 if args.quick else 10)
     out = Path(args.out)
@@ -154,6 +156,8 @@ def main(argv=None) -> int:
     t_all = time.perf_counter()
     results = []
     with tempfile.TemporaryDirectory() as tmp:
+        if args.cold_cache:  # the worker processes read it when they start
+            os.environ["ESNSWEEP_CACHE_DIR"] = str(Path(tmp) / "cache")
         for name in SETS:
             results.append(run_set(name, args.quick, sample, Path(tmp)))
     wall_all = time.perf_counter() - t_all
@@ -162,7 +166,8 @@ def main(argv=None) -> int:
     workers = results[0]["summary"].get("workers", 1)
     lines = [f"esnsweep benchmark ({'quick' if args.quick else 'full study'}) on "
              f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-             f"backend {jax.default_backend()}, float64, {workers} worker process(es)", ""]
+             f"backend {jax.default_backend()}, float64, {workers} worker process(es), "
+             f"{'empty' if args.cold_cache else 'warm'} compilation cache", ""]
     lines.append(f"{'set':<24}{'networks':>9}{'wall s':>9}{'compile':>9}{'weights':>9}"
                  f"{'sim+ro':>9}{'write':>8}{'net/s':>9}")
     total_net, total_wall = 0, 0.0
@@ -210,10 +215,13 @@ def main(argv=None) -> int:
               f"benchmark wall {wall_all:.0f} s"]
     same_status = (base["status"] == base["numpy_status"]).mean()
     tracked = base[base["status"] == "ok"]
+    above = tracked[tracked["numpy_train_nrmse"] >= 1e-6]
     lines += ["", f"agreement on {len(base)} sampled networks: same status {same_status:.1%}; "
               f"teacher-forced error |delta train_nrmse| median {tracked['train_nrmse_abs_diff'].median():.1e}, "
               f"max {tracked['train_nrmse_abs_diff'].max():.1e}; relative <= 1e-6 for "
-              f"{(tracked['train_nrmse_rel_diff'] <= 1e-6).mean():.1%}"]
+              f"{(tracked['train_nrmse_rel_diff'] <= 1e-6).mean():.1%} "
+              f"({(above['train_nrmse_rel_diff'] <= 1e-6).mean():.1%} of the {len(above)} whose "
+              f"error is above the float64 fitting floor, train_nrmse >= 1e-6)"]
     text = "\n".join(lines)
     print(text)
     stamp = time.strftime("%Y%m%d-%H%M%S")

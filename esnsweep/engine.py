@@ -48,7 +48,7 @@ PAD_LADDER = (4, 8, 12, 16, 20, 24, 32, 40, 48, 64, 80, 100, 128, 160, 200, 256)
 # N=64 4:266 8:333 16:273; N=100 4:115 8:161 16:140. On GPU a micro-batch fills the device.
 CPU_CACHE_BYTES = 1 << 18
 CPU_MICRO_BATCH_MAX = 64
-GPU_MICRO_BATCH = 4096
+GPU_MICRO_BATCH = 2048
 
 
 def padded_size(n_units: int) -> int:
@@ -131,11 +131,19 @@ def settings_for(esn_cfg: dict, task: tasks.TaskData, n_pad: int, noise: bool) -
     )
 
 
-def micro_batch(n_pad: int, backend: str | None = None) -> int:
-    """Networks per micro-batch: a function of the padded size and backend only."""
+def micro_batch(n_pad: int, backend: str | None = None, fit: int | None = None) -> int:
+    """Networks per micro-batch.
+
+    CPU: a function of the padded size only (cache-sized). GPU: up to ``GPU_MICRO_BATCH``
+    networks, as many as fit the memory budget (``fit``), so on a GPU the last bits are
+    reproducible for the same ``memory_budget_mb``. Always a power of two.
+    """
     if (backend or jax.default_backend()) == "cpu":
-        return int(min(max(CPU_CACHE_BYTES // (n_pad * n_pad * 8), 8), CPU_MICRO_BATCH_MAX))
-    return GPU_MICRO_BATCH
+        want = min(max(CPU_CACHE_BYTES // (n_pad * n_pad * 8), 8), CPU_MICRO_BATCH_MAX)
+    else:
+        want = GPU_MICRO_BATCH if fit is None else max(1, min(fit, GPU_MICRO_BATCH))
+    # A power of two: the default chunk size (2048) is then whole micro-batches.
+    return 1 << int(math.floor(math.log2(want)))
 
 
 @functools.lru_cache(maxsize=None)
@@ -214,10 +222,9 @@ class Engine:
 
     def batch_shape(self, n_pad: int) -> tuple[int, int]:
         """``(micro, calls)``: networks per micro-batch (fixed per bucket) and micro-batches
-        per device call (from ``batch_size``, else 1 on CPU and the memory budget on GPU)."""
-        s = self.settings(n_pad)
-        micro = micro_batch(n_pad)
-        per = bytes_per_network(s)
+        per device call (from ``batch_size``, else 1)."""
+        per = bytes_per_network(self.settings(n_pad))
+        micro = micro_batch(n_pad, fit=int(self.memory_budget // per))
         fit = int(self.memory_budget // (per * micro))
         if fit < 1:
             raise MemoryError(
@@ -227,9 +234,7 @@ class Engine:
             )
         if self.fixed_batch is not None:
             return micro, max(1, min(-(-self.fixed_batch // micro), fit))
-        if jax.default_backend() == "cpu":
-            return micro, 1
-        return micro, max(1, min(fit, 64))
+        return micro, 1
 
     def batch_size(self, n_pad: int) -> int:
         """Networks per device call of a bucket."""

@@ -114,6 +114,26 @@ class Progress:
         )
 
 
+class WorkerProgress:
+    """A worker's progress for its parent: ``progress N`` lines on stdout (N = networks
+    computed so far), at most every 0.3 s, so the parent's bar moves within a micro-batch
+    instead of a part file."""
+
+    def __init__(self):
+        self.done = 0
+        self.last = 0.0
+
+    def message(self, text: str) -> None:
+        pass
+
+    def __call__(self, n: int) -> None:
+        self.done += n
+        now = time.perf_counter()
+        if now - self.last >= 0.3:
+            self.last = now
+            print(f"progress {self.done}", flush=True)
+
+
 class _StopAfterChunk:
     """SIGINT handler: the first Ctrl-C asks to stop after the current chunk."""
 
@@ -173,7 +193,10 @@ def run(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=print) -
         "git_revision": git_revision(),
         "command": argv,
     }
-    progress = Progress(len(table), len(table) - len(pending), cfg.progress, cfg.sweep_name)
+    if os.environ.get("ESNSWEEP_WORKER_PROGRESS") == "stdout":
+        progress = WorkerProgress()
+    else:
+        progress = Progress(len(table), len(table) - len(pending), cfg.progress, cfg.sweep_name)
     computed = 0
     write_s = 0.0
     interrupted = False
@@ -256,8 +279,9 @@ def run_workers(cfg, store, workers: int, t_start: float) -> dict:
         procs = [
             subprocess.Popen(
                 [sys.executable, "-m", "esnsweep.worker", spec.name, f"{i}/{workers}"],
-                env={**env, "ESNSWEEP_PARENT_PID": str(os.getpid())},
-                stdout=subprocess.DEVNULL, stderr=logs[i], text=True,
+                env={**env, "ESNSWEEP_PARENT_PID": str(os.getpid()),
+                     "ESNSWEEP_WORKER_PROGRESS": "stdout"},
+                stdout=subprocess.PIPE, stderr=logs[i],
                 # Own session: a terminal's Ctrl-C reaches only this parent, which forwards
                 # exactly one SIGINT (a second one would abort the workers mid-chunk).
                 start_new_session=True,
@@ -266,6 +290,7 @@ def run_workers(cfg, store, workers: int, t_start: float) -> dict:
         ]
         for p, f in zip(procs, logs):
             p.log = f
+            os.set_blocking(p.stdout.fileno(), False)
         return _supervise(cfg, store, procs, progress, rows_done, start_done, total, t_start,
                           workers)
     finally:
@@ -288,8 +313,21 @@ def die_with_parent() -> None:
         os._exit(137)
 
 
+def _worker_counts(procs, counts: list) -> None:
+    """Latest ``progress N`` line of each worker's stdout (non-blocking)."""
+    for i, p in enumerate(procs):
+        try:
+            data = os.read(p.stdout.fileno(), 1 << 16)
+        except (BlockingIOError, OSError, ValueError):
+            continue
+        for line in data.decode(errors="replace").splitlines():
+            if line.startswith("progress ") and line.split()[1].isdigit():
+                counts[i] = int(line.split()[1])
+
+
 def _supervise(cfg, store, procs, progress, rows_done, start_done, total, t_start, workers):
     interrupted = False
+    counts = [0] * len(procs)
     with _StopAfterChunk() as stop:
         asked = False
         while any(p.poll() is None for p in procs):
@@ -298,8 +336,10 @@ def _supervise(cfg, store, procs, progress, rows_done, start_done, total, t_star
                 for p in procs:
                     if p.poll() is None:
                         p.send_signal(signal.SIGINT)
-            done = rows_done()
-            progress(done - progress.done)
+            _worker_counts(procs, counts)
+            done = max(rows_done(), min(start_done + sum(counts), total))
+            if done > progress.done:
+                progress(done - progress.done)
             time.sleep(0.25)
     errors = []
     for p in procs:
