@@ -2,6 +2,8 @@
 
     python benchmarks/run.py --quick     # ~1-2 min: every set with 1 network per cell
     python benchmarks/run.py             # the full study: 11,340 + 30,800 + 19,600 networks
+    python benchmarks/run.py --cold-cache      # ... compiling into an empty cache (a first run)
+    python benchmarks/run.py --replicates 3    # 9,261 networks: the linear-scaling check
 
 For each set the engine runs end to end exactly as ``esnsweep sweep=...`` does (grid, weights,
 spectral scaling, simulation, readout, metrics, parquet parts), into a temporary folder. Then,
@@ -108,11 +110,10 @@ def reservoirpy_baseline(net) -> dict | None:
             "train_nrmse": reference.nrmse_sum(fit, targets)}
 
 
-def run_set(name: str, quick: bool, sample: int, workdir: Path) -> dict:
+def run_set(name: str, replicates: int, sample: int, workdir: Path) -> dict:
     overrides = [f"sweep={name}", f"output_dir={workdir / name.replace('/', '_')}",
-                 "report=false", "progress=false", "overwrite=true"]
-    if quick:
-        overrides.append("grid.replicates=1")
+                 "report=false", "progress=false", "overwrite=true",
+                 f"grid.replicates={replicates}"]
     cfg = config.validate(config.compose(overrides))
     summary = sweep.run(cfg, log=lambda *_: None)
     # Weights are timed in this one process; with N worker processes they ran N at a time.
@@ -147,10 +148,14 @@ def main(argv=None) -> int:
     ap.add_argument("--sample", type=int, default=None,
                     help="baseline networks per reservoir size (default 3 quick, 10 full)")
     ap.add_argument("--out", default=str(HERE / "out"))
+    ap.add_argument("--replicates", type=int, default=None,
+                    help="networks per grid cell (default 1 quick, 20 full = the study); "
+                         "e.g. 3 for the 9,261-network run of the linear-scaling check")
     ap.add_argument("--cold-cache", action="store_true",
                     help="compile into an empty persistent cache (a user's first run)")
     args = ap.parse_args(argv)
     sample = args.sample or (3 if args.quick else 10)
+    replicates = args.replicates or (1 if args.quick else 20)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t_all = time.perf_counter()
@@ -159,12 +164,12 @@ def main(argv=None) -> int:
         if args.cold_cache:  # the worker processes read it when they start
             os.environ["ESNSWEEP_CACHE_DIR"] = str(Path(tmp) / "cache")
         for name in SETS:
-            results.append(run_set(name, args.quick, sample, Path(tmp)))
+            results.append(run_set(name, replicates, sample, Path(tmp)))
     wall_all = time.perf_counter() - t_all
 
     base = pd.concat([r["baseline"] for r in results], ignore_index=True)
     workers = results[0]["summary"].get("workers", 1)
-    lines = [f"esnsweep benchmark ({'quick' if args.quick else 'full study'}) on "
+    lines = [f"esnsweep benchmark ({'full study' if replicates == 20 else f'{replicates} per cell'}) on "
              f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
              f"backend {jax.default_backend()}, float64, {workers} worker process(es), "
              f"{'empty' if args.cold_cache else 'warm'} compilation cache", ""]
@@ -225,7 +230,7 @@ def main(argv=None) -> int:
     text = "\n".join(lines)
     print(text)
     stamp = time.strftime("%Y%m%d-%H%M%S")
-    tag = "quick" if args.quick else "full"
+    tag = "quick" if args.quick else "full" if replicates == 20 else f"r{replicates}"
     base.to_parquet(out / f"baseline-{tag}-{stamp}.parquet")
     (out / f"summary-{tag}-{stamp}.json").write_text(json.dumps({
         "text": text, "sets": [{k: v for k, v in r.items() if k != "baseline"} for r in results],

@@ -64,10 +64,11 @@ def esn_config(row) -> dict:
 
 @functools.lru_cache(maxsize=None)
 def _builder(s: esn.Settings):
-    """jit of one network's weights, trained readout, states and noise (once per Settings)."""
+    """jit of one network's weights (from its recorded draw and raw radius), trained readout,
+    states and noise (compiled once per Settings)."""
 
-    def build(params, d, u):
-        weights = esn.make_weights(params, s)
+    def build(params, d, u, recorded):
+        weights = esn.make_weights(params, s, recorded)
         nkey = esn.noise_key(params)
         _, states = esn.harvest(weights, d, u, params.n_units, nkey, s, params.noise_level)
         targets = d[s.washout + 1 : s.washout + s.sampling + 1]
@@ -106,7 +107,10 @@ def rebuild(row) -> Network:
     )
     d = jnp.asarray(data.teacher)
     u = jnp.asarray(data.inputs)
-    weights, w_out, noise, states = jax.tree_util.tree_map(np.asarray, _builder(s)(params, d, u))
+    recorded = (jnp.float64(_get(row, "raw_spectral_radius")),
+                jnp.int32(_get(row, "reservoir_redraws")))
+    weights, w_out, noise, states = jax.tree_util.tree_map(
+        np.asarray, _builder(s)(params, d, u, recorded))
     n = n_units
     return Network(
         W=np.asarray(weights.w[:n, :n], np.float64),

@@ -64,6 +64,18 @@ def test_spectral_radius_and_shapes_of_rebuilt_network(cfg_factory):
             np.abs(np.linalg.eigvals(net.W / 0.7 * row["raw_spectral_radius"])).max(), rel=1e-6)
 
 
+def test_rebuild_uses_the_recorded_draw_and_radius(cfg_factory):
+    """A row rebuilds from its own raw radius and redraw count, not a fresh estimate, so a
+    change of the radius estimator cannot change an already published network."""
+    cfg = cfg_factory("grid.n_units=[9]", "grid.spectral_radius=[0.7]", "grid.replicates=2")
+    _, rows = _rows(cfg)
+    row = rows.iloc[0].to_dict()
+    net = esnsweep.rebuild(row)
+    doubled = esnsweep.rebuild({**row, "raw_spectral_radius": 2 * row["raw_spectral_radius"]})
+    np.testing.assert_allclose(doubled.W, net.W / 2, rtol=1e-15)
+    assert net.raw_spectral_radius == row["raw_spectral_radius"]
+
+
 def test_float32_dynamics_close_to_float64(cfg_factory):
     base = ("grid.feedback_range=[0.01]", "grid.spectral_radius=[0.8]", "grid.replicates=4")
     _, r64 = _rows(cfg_factory(*base))
