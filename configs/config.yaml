@@ -41,7 +41,8 @@ esn:
   ridge: 0.0
   # float64 | float32 (float32 dynamics, readout always solved in float64)
   dtype: float64
-  # Repeated squarings of Gelfand's formula for the spectral radius (2^m-th root).
+  # Spectral radius: 10 Gelfand squarings + Rayleigh-Ritz; a matrix whose Ritz pairs do not
+  # converge goes on squaring up to this many times and takes Gelfand's value (2^m-th root).
   spectral_squarings: 32
   # Redraws of a nilpotent (spectral radius < 1e-10) reservoir before it is marked degenerate.
   max_redraws: 100
@@ -59,7 +60,8 @@ memory_budget_mb: 2048
 # Processes computing shards of the sweep in parallel: auto = one per CPU core on the CPU
 # backend (XLA runs these small programs mostly on one core), 1 on GPU.
 workers: auto
-# Networks per device call; null = derived from the cache (CPU) or memory budget (GPU).
+# Networks per device call, rounded up to whole micro-batches (the micro-batch is fixed per
+# reservoir size, so this never changes results); null = one micro-batch per call.
 batch_size: null
 # Networks per result part file (the unit of crash-safe writing and resume).
 chunk_size: 2048
