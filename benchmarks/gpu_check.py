@@ -5,6 +5,7 @@
 Runs the three motor-primitive sets (one process, device-memory-sized batches) in float64 and
 in float32 dynamics (float64 readout), and prints wall time, networks/s, device memory peak
 and, for float32, how closely it matches float64 (same status, rank correlation of nrmse).
+Last, set 1 again with another batch and chunk size: the rows must be bit-identical.
 """
 
 from __future__ import annotations
@@ -51,6 +52,19 @@ def main(argv=None) -> int:
                 print(f"{dtype} {name}: {len(df):,} networks in {wall:.1f} s "
                       f"({len(df) / wall:,.0f} net/s; compile {s['compile_s']:.1f} s), "
                       f"device peak {peak:,.0f} MiB")
+        name = SETS[0]
+        out = Path(tmp) / "rerun"
+        cfg = config.validate(config.compose([
+            f"sweep={name}", f"grid.replicates={args.replicates}", f"output_dir={out}",
+            "report=false", "progress=false", "workers=1", "batch_size=100000",
+            "chunk_size=1000", f"memory_budget_mb={args.memory_budget_mb}"]))
+        sweep.run(cfg, log=lambda *_: None)
+        again = load_results(out).sort_values("network_id").reset_index(drop=True)
+        first = rows[("float64", name)].sort_values("network_id").reset_index(drop=True)
+        numeric = [c for c in first.columns if first[c].dtype.kind in "fi"]
+        same = all(np.array_equal(first[c].to_numpy(), again[c].to_numpy(), equal_nan=True)
+                   for c in numeric)
+        print(f"{name} rerun with batch_size=100000 chunk_size=1000: bit-identical {same}")
         for name in SETS:
             a, b = rows[("float64", name)], rows[("float32", name)]
             same = (a["status"] == b["status"]).mean()

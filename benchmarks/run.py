@@ -110,10 +110,11 @@ def reservoirpy_baseline(net) -> dict | None:
             "train_nrmse": reference.nrmse_sum(fit, targets)}
 
 
-def run_set(name: str, replicates: int, sample: int, workdir: Path) -> dict:
+def run_set(name: str, replicates: int, sample: int, workdir: Path,
+            pairing: str = "independent") -> dict:
     overrides = [f"sweep={name}", f"output_dir={workdir / name.replace('/', '_')}",
                  "report=false", "progress=false", "overwrite=true",
-                 f"grid.replicates={replicates}"]
+                 f"grid.replicates={replicates}", f"grid.pairing={pairing}"]
     cfg = config.validate(config.compose(overrides))
     summary = sweep.run(cfg, log=lambda *_: None)
     # Weights are timed in this one process; with N worker processes they ran N at a time.
@@ -151,6 +152,8 @@ def main(argv=None) -> int:
     ap.add_argument("--replicates", type=int, default=None,
                     help="networks per grid cell (default 1 quick, 20 full = the study); "
                          "e.g. 3 for the 9,261-network run of the linear-scaling check")
+    ap.add_argument("--pairing", choices=("independent", "common"), default="independent",
+                    help="common = common random numbers (grid.pairing=common)")
     ap.add_argument("--cold-cache", action="store_true",
                     help="compile into an empty persistent cache (a user's first run)")
     args = ap.parse_args(argv)
@@ -164,7 +167,7 @@ def main(argv=None) -> int:
         if args.cold_cache:  # the worker processes read it when they start
             os.environ["ESNSWEEP_CACHE_DIR"] = str(Path(tmp) / "cache")
         for name in SETS:
-            results.append(run_set(name, replicates, sample, Path(tmp)))
+            results.append(run_set(name, replicates, sample, Path(tmp), args.pairing))
     wall_all = time.perf_counter() - t_all
 
     base = pd.concat([r["baseline"] for r in results], ignore_index=True)
@@ -172,7 +175,8 @@ def main(argv=None) -> int:
     lines = [f"esnsweep benchmark ({'full study' if replicates == 20 else f'{replicates} per cell'}) on "
              f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
              f"backend {jax.default_backend()}, float64, {workers} worker process(es), "
-             f"{'empty' if args.cold_cache else 'warm'} compilation cache", ""]
+             f"{'empty' if args.cold_cache else 'warm'} compilation cache, pairing {args.pairing}",
+             ""]
     lines.append(f"{'set':<24}{'networks':>9}{'wall s':>9}{'compile':>9}{'weights':>9}"
                  f"{'sim+ro':>9}{'write':>8}{'net/s':>9}")
     total_net, total_wall = 0, 0.0
@@ -231,6 +235,7 @@ def main(argv=None) -> int:
     print(text)
     stamp = time.strftime("%Y%m%d-%H%M%S")
     tag = "quick" if args.quick else "full" if replicates == 20 else f"r{replicates}"
+    tag += "-common" if args.pairing == "common" else ""
     base.to_parquet(out / f"baseline-{tag}-{stamp}.parquet")
     (out / f"summary-{tag}-{stamp}.json").write_text(json.dumps({
         "text": text, "sets": [{k: v for k, v in r.items() if k != "baseline"} for r in results],
