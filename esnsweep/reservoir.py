@@ -36,8 +36,11 @@ squarings instead of 32. Unlike ``geev`` this batches on any device.
 
 from __future__ import annotations
 
+import functools
+
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 # Below this spectral radius a raw matrix counts as nilpotent and is redrawn (§1.2).
 DEGENERATE_RADIUS = 1e-10
@@ -105,12 +108,20 @@ def _square(j, carry):
     return jnp.where(positive, b2 / safe, 0.0), log_rho
 
 
+@functools.lru_cache(maxsize=None)
+def _ritz_start(n: int, p: int) -> np.ndarray:
+    """The fixed start block V (n, p) of the Ritz stage, a constant of the compiled program
+    (evaluated once, not traced). Rows depend only on their index, so a padded network sees
+    the same V."""
+    with jax.ensure_compile_time_eval():
+        return np.asarray(uniform_rows(jax.random.PRNGKey(0x5EED), n, p) - 0.5)
+
+
 def _ritz_radius(a, b, norm_a):
     """Largest |lambda| over the converged Ritz pairs of ``a`` on ``orth(b V)``; -1 if none."""
     n = a.shape[0]
     p = min(RITZ_DIM, n)
-    # Rows of V depend only on their index, so a padded network sees the same V.
-    v = uniform_rows(jax.random.PRNGKey(0x5EED), n, p) - 0.5
+    v = _ritz_start(n, p)
     q, _ = jnp.linalg.qr(shared_matmul(b, v.T))
     aq = a @ q
     lam, y = jnp.linalg.eig(q.T @ aq)
