@@ -30,8 +30,8 @@ computed on the device, batched, without LAPACK ``geev`` on the big matrix, in t
 A matrix with no accepted pair (near-ties of more than p moduli; ~0.3 % of the study's
 N = 100 draws) goes on squaring up to ``spectral_squarings`` and takes the Gelfand value.
 Against ``numpy.linalg.eigvals`` on 10,000 study-like draws (N = 10..100, connectivity
-0.1..0.9) the largest relative error was 4e-11 (the tests assert <= 1e-6); the cost is 10
-squarings instead of 32. Unlike ``geev`` this batches on any device.
+0.1..0.9) the largest relative error was 6e-10, from Gelfand fallbacks (the tests assert
+<= 1e-6); the cost is 10 squarings instead of 32. Unlike ``geev`` this batches on any device.
 """
 
 from __future__ import annotations
@@ -110,11 +110,10 @@ def _square(j, carry):
 
 @functools.lru_cache(maxsize=None)
 def _ritz_start(n: int, p: int) -> np.ndarray:
-    """The fixed start block V (n, p) of the Ritz stage, a constant of the compiled program
-    (evaluated once, not traced). Rows depend only on their index, so a padded network sees
-    the same V."""
-    with jax.ensure_compile_time_eval():
-        return np.asarray(uniform_rows(jax.random.PRNGKey(0x5EED), n, p) - 0.5)
+    """The fixed start block V (n, p) of the Ritz stage, U[-0.5, 0.5), a constant of the
+    compiled program. Row i comes from its own NumPy stream, so a padded network sees the
+    same V, and nothing is compiled to make it."""
+    return np.stack([np.random.default_rng([0x5EED, i]).uniform(-0.5, 0.5, p) for i in range(n)])
 
 
 def _ritz_radius(a, b, norm_a):
