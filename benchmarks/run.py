@@ -172,7 +172,8 @@ def main(argv=None) -> int:
 
     base = pd.concat([r["baseline"] for r in results], ignore_index=True)
     workers = results[0]["summary"].get("workers", 1)
-    lines = [f"esnsweep benchmark ({'full study' if replicates == 20 else f'{replicates} per cell'}) on "
+    kind = "full study" if replicates == 20 else f"{replicates} per cell"
+    lines = [f"esnsweep benchmark ({kind}) on "
              f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
              f"backend {jax.default_backend()}, float64, {workers} worker process(es), "
              f"{'empty' if args.cold_cache else 'warm'} compilation cache, pairing {args.pairing}",
@@ -206,7 +207,8 @@ def main(argv=None) -> int:
         eng_rate = per_size[n][0] / per_size[n][1] if per_size[n][1] > 0 else np.nan
         b = base[base["n_units"] == n]
         np_rate = 1 / b["numpy_s"].mean() if len(b) else np.nan
-        rp_rate = 1 / b["reservoirpy_s"].mean() if len(b) and b["reservoirpy_s"].notna().any() else np.nan
+        has_rp = len(b) and b["reservoirpy_s"].notna().any()
+        rp_rate = 1 / b["reservoirpy_s"].mean() if has_rp else np.nan
         ratios.append({"n_units": n, "esnsweep_per_s": eng_rate, "numpy_per_s": np_rate,
                        "reservoirpy_per_s": rp_rate})
         lines.append(f"{n:>5}{eng_rate:>16,.0f}{np_rate:>13,.1f}{rp_rate:>19,.1f}"
@@ -226,7 +228,8 @@ def main(argv=None) -> int:
     tracked = base[base["status"] == "ok"]
     above = tracked[tracked["numpy_train_nrmse"] >= 1e-6]
     lines += ["", f"agreement on {len(base)} sampled networks: same status {same_status:.1%}; "
-              f"teacher-forced error |delta train_nrmse| median {tracked['train_nrmse_abs_diff'].median():.1e}, "
+              "teacher-forced error |delta train_nrmse| median "
+              f"{tracked['train_nrmse_abs_diff'].median():.1e}, "
               f"max {tracked['train_nrmse_abs_diff'].max():.1e}; relative <= 1e-6 for "
               f"{(tracked['train_nrmse_rel_diff'] <= 1e-6).mean():.1%} "
               f"({(above['train_nrmse_rel_diff'] <= 1e-6).mean():.1%} of the {len(above)} whose "

@@ -5,8 +5,8 @@ reservoir size that pads to the same bucket. Within a bucket they run in *micro-
 a fixed size that depends only on the padded size and the backend (``micro_batch``): XLA's
 code for a vmapped program (its fusion and the order of its reductions) changes with the
 batch size, so a network's last bits would otherwise depend on how many networks run beside
-it. A device call is ``lax.map`` over ``k`` micro-batches (``k`` from ``batch_size`` or the
-memory budget), which leaves every micro-batch's code unchanged. The last call of a bucket
+it. A device call is ``lax.map`` over ``k`` micro-batches (``k`` from ``batch_size``, else
+1), which leaves every micro-batch's code unchanged. The last call of a bucket
 is filled up with copies of its first network and the copies are dropped. So a network's
 result depends only on its own parameters, key and padded size -- not on the batch size,
 its position, the chunking, the order or the shard (tested bit for bit).
@@ -209,7 +209,8 @@ class Engine:
             args = self._abstract_args(int(n_pad))
             shape = self.batch_shape(int(n_pad))
             self._executables[s] = self._compiler.submit(
-                lambda s=s, shape=shape, args=args: batched_runner(s, *shape).lower(*args).compile()
+                lambda s=s, shape=shape, args=args:
+                    batched_runner(s, *shape).lower(*args).compile()
             )
 
     def close(self) -> None:
