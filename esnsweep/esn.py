@@ -141,7 +141,8 @@ def harvest(weights: Weights, teacher, inputs, n_units, key, s: Settings, noise_
     (sampling, n_pad) in the dynamics dtype.
 
     The teacher-forced drive ``W_fb d(n-1) + W_in u(n)`` does not depend on the state, so it
-    is one GEMM before the loop; each step is then one (n_pad x n_pad) matvec and a tanh.
+    is computed for all steps before the loop; each step is then one (n_pad x n_pad) matvec
+    and a tanh.
     """
     dt = jnp.dtype(s.dtype)
     w = weights.w.astype(dt)
@@ -218,8 +219,6 @@ def free_run(weights: Weights, w_out, x_start, inputs, s: Settings):
     it; a tanh readout keeps the explicit output in the loop.
     """
     dt = jnp.dtype(s.dtype)
-    w, w_fb = weights.w.astype(dt), weights.w_fb.astype(dt)
-    w_out_dt = w_out.astype(dt)
     if s.reset_before_test:
         x_start = jnp.zeros_like(x_start)
     start = s.washout + s.sampling
@@ -235,6 +234,8 @@ def free_run(weights: Weights, w_out, x_start, inputs, s: Settings):
         _, xs = jax.lax.scan(step, x_start, drive)
         ys = xs.astype(jnp.float64) @ w_out.T
         return ys, xs
+
+    w, w_fb, w_out_dt = weights.w.astype(dt), weights.w_fb.astype(dt), w_out.astype(dt)
 
     def step_tanh(carry, b):
         x, y = carry

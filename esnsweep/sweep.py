@@ -313,21 +313,23 @@ def die_with_parent() -> None:
         os._exit(137)
 
 
-def _worker_counts(procs, counts: list) -> None:
-    """Latest ``progress N`` line of each worker's stdout (non-blocking)."""
+def _worker_counts(procs, counts: list, partial: list) -> None:
+    """Latest complete ``progress N`` line of each worker's stdout (non-blocking); an
+    incomplete last line waits in ``partial`` for the rest."""
     for i, p in enumerate(procs):
         try:
             data = os.read(p.stdout.fileno(), 1 << 16)
         except (BlockingIOError, OSError, ValueError):
             continue
-        for line in data.decode(errors="replace").splitlines():
+        *lines, partial[i] = (partial[i] + data.decode(errors="replace")).split("\n")
+        for line in lines:
             if line.startswith("progress ") and line.split()[1].isdigit():
                 counts[i] = int(line.split()[1])
 
 
 def _supervise(cfg, store, procs, progress, rows_done, start_done, total, t_start, workers):
     interrupted = False
-    counts = [0] * len(procs)
+    counts, partial = [0] * len(procs), [""] * len(procs)
     with _StopAfterChunk() as stop:
         asked = False
         while any(p.poll() is None for p in procs):
@@ -336,7 +338,7 @@ def _supervise(cfg, store, procs, progress, rows_done, start_done, total, t_star
                 for p in procs:
                     if p.poll() is None:
                         p.send_signal(signal.SIGINT)
-            _worker_counts(procs, counts)
+            _worker_counts(procs, counts, partial)
             done = max(rows_done(), min(start_done + sum(counts), total))
             if done > progress.done:
                 progress(done - progress.done)
