@@ -17,7 +17,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import json
-import math
 import os
 import time
 
@@ -27,6 +26,10 @@ import numpy as np
 import pandas as pd
 
 from esnsweep import esn, grid, metrics, reservoir, tasks
+from esnsweep.settings import (  # noqa: F401  (re-exported: the engine's sizing rules)
+    CPU_CACHE_BYTES, CPU_MICRO_BATCH_MAX, GPU_MICRO_BATCH, PAD_LADDER, batch_shape,
+    bytes_per_network, micro_batch, padded_size, settings_for,
+)
 from esnsweep.config import cache_dir
 
 jax.config.update("jax_enable_x64", True)
@@ -36,39 +39,6 @@ jax.config.update("jax_threefry_partitionable", True)
 if os.environ.get("ESNSWEEP_COMPILATION_CACHE", "1") != "0":
     jax.config.update("jax_compilation_cache_dir", str(cache_dir() / "jax"))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
-
-# Reservoir sizes are padded up to the next rung, so a sweep over many sizes compiles a few
-# programs instead of one per size; above the last rung, to a multiple of 64.
-PAD_LADDER = (4, 8, 12, 16, 20, 24, 32, 40, 48, 64, 80, 100, 128, 160, 200, 256)
-
-# On CPU a micro-batch's reservoir matrices (the per-step working set) should stay well
-# inside the per-core L2 (2 MiB here), leaving room for the states streamed beside them, and
-# small reservoirs gain nothing beyond 64 networks. Measured on this machine (networks/s by
-# micro-batch): N=12 16:2,026 32:3,187 64:3,034 128:2,397; N=40 8:464 16:668 32:593;
-# N=64 4:266 8:333 16:273; N=100 4:115 8:161 16:140. On GPU a micro-batch fills the device.
-CPU_CACHE_BYTES = 1 << 18
-CPU_MICRO_BATCH_MAX = 64
-GPU_MICRO_BATCH = 2048
-
-
-def padded_size(n_units: int) -> int:
-    for rung in PAD_LADDER:
-        if n_units <= rung:
-            return rung
-    return int(math.ceil(n_units / 64) * 64)
-
-
-def bytes_per_network(s: esn.Settings) -> int:
-    """Peak device bytes one network needs in a batch (states, drive, SVD workspace,
-    weights)."""
-    n, L = s.n_pad, max(s.n_outputs, 1)
-    item = 8
-    states = s.sampling * n * item * 4  # states, float64 copy, [M | T] and its QR
-    drive = s.steps * n * item  # the precomputed feedback/input drive of every step
-    free = s.test * (n + L) * item * 2
-    weights = n * (n + L + s.n_inputs) * item * 6  # W0, W, Gelfand temporaries
-    return states + drive + free + weights + (s.steps + 1) * L * item
-
 
 @dataclasses.dataclass
 class Timings:
@@ -102,48 +72,6 @@ def network_keys(seed: int, pairing: str, streams) -> np.ndarray:
     blocks = [np.asarray(_fold_streams(root, padded[i : i + KEY_BLOCK]))
               for i in range(0, len(padded), KEY_BLOCK)]
     return np.concatenate(blocks)[:n]
-
-
-def settings_for(esn_cfg: dict, task: tasks.TaskData, n_pad: int, noise: bool) -> esn.Settings:
-    """Static settings of one bucket: phases, readout, scoring windows of the task."""
-    washout, sampling, score = task.phases or (esn_cfg["washout"], esn_cfg["sampling"],
-                                               esn_cfg["test"])
-    return esn.Settings(
-        n_pad=n_pad,
-        n_outputs=task.n_outputs,
-        n_inputs=task.n_inputs,
-        washout=washout,
-        sampling=sampling,
-        test=task.test_steps,
-        readout=esn_cfg["readout"],
-        ridge=float(esn_cfg["ridge"]),
-        noise=bool(noise),
-        dtype=esn_cfg["dtype"],
-        spectral_squarings=esn_cfg["spectral_squarings"],
-        max_redraws=esn_cfg["max_redraws"],
-        period=task.period,
-        score=score,
-        windows=tuple((a, b) for _, a, b in task.windows),
-        recoveries=tuple((a, b) for _, _, a, b in task.recoveries),
-        reset_before_test=task.reset_before_test,
-        recurrent=bool(esn_cfg.get("recurrent", True)),
-        output_activation=task.output_activation,
-    )
-
-
-def micro_batch(n_pad: int, backend: str | None = None, fit: int | None = None) -> int:
-    """Networks per micro-batch.
-
-    CPU: a function of the padded size only (cache-sized). GPU: up to ``GPU_MICRO_BATCH``
-    networks, as many as fit the memory budget (``fit``), so on a GPU the last bits are
-    reproducible for the same ``memory_budget_mb``. Always a power of two.
-    """
-    if (backend or jax.default_backend()) == "cpu":
-        want = min(max(CPU_CACHE_BYTES // (n_pad * n_pad * 8), 8), CPU_MICRO_BATCH_MAX)
-    else:
-        want = GPU_MICRO_BATCH if fit is None else max(1, min(fit, GPU_MICRO_BATCH))
-    # A power of two: the default chunk size (2048) is then whole micro-batches.
-    return 1 << int(math.floor(math.log2(want)))
 
 
 @functools.lru_cache(maxsize=None)
@@ -222,20 +150,8 @@ class Engine:
         return settings_for(self.esn, self.data, n_pad, self.noise)
 
     def batch_shape(self, n_pad: int) -> tuple[int, int]:
-        """``(micro, calls)``: networks per micro-batch (fixed per bucket) and micro-batches
-        per device call (from ``batch_size``, else 1)."""
-        per = bytes_per_network(self.settings(n_pad))
-        micro = micro_batch(n_pad, fit=int(self.memory_budget // per))
-        fit = int(self.memory_budget // (per * micro))
-        if fit < 1:
-            raise MemoryError(
-                f"memory_budget_mb={self.memory_budget / 2**20:g} is too small for one batch of "
-                f"{micro} networks of {n_pad} units ({per * micro / 2**20:.1f} MiB needed); "
-                "raise memory_budget_mb"
-            )
-        if self.fixed_batch is not None:
-            return micro, max(1, min(-(-self.fixed_batch // micro), fit))
-        return micro, 1
+        """``(micro, calls)`` of a bucket (``settings.batch_shape``)."""
+        return batch_shape(self.settings(n_pad), self.memory_budget, self.fixed_batch)
 
     def batch_size(self, n_pad: int) -> int:
         """Networks per device call of a bucket."""

@@ -18,54 +18,15 @@ exactly 0 and contributes exactly-zero singular values to the readout.
 
 from __future__ import annotations
 
-import dataclasses
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 
 from esnsweep import metrics, reservoir
+from esnsweep.settings import Settings
 
 EPS64 = float(jnp.finfo(jnp.float64).eps)
-
-
-@dataclasses.dataclass(frozen=True)
-class Settings:
-    """Everything that is the same for all networks of a compiled batch (static)."""
-
-    n_pad: int
-    n_outputs: int
-    n_inputs: int
-    washout: int
-    sampling: int
-    test: int
-    readout: str = "pinv"  # "pinv" (MATLAB tolerance) or "ridge"
-    ridge: float = 0.0
-    noise: bool = False  # whether any network of the batch has state noise (level is per network)
-    output_activation: str = "identity"  # "identity" or "tanh"
-    dtype: str = "float64"  # dynamics dtype; the readout is always solved in float64
-    spectral_squarings: int = 32
-    max_redraws: int = 100
-    period: int = 30  # samples per loop for the phase-aligned error; 0 = none
-    saturation_window: int = 100
-    # Free-run steps scored by the headline metrics (the test window); ``test`` may be longer
-    # (recovery segments). None = all of ``test``.
-    score: int | None = None
-    # Extra scored windows and recovery tests, absolute step indices (stop exclusive):
-    windows: tuple = ()  # ((start, stop), ...)
-    recoveries: tuple = ()  # ((evaluation_start, evaluation_stop), ...)
-    # The free run starts from x = 0 (a separate test sequence) instead of the last state.
-    reset_before_test: bool = False
-    # False: no recurrent weights (W = 0), the "ESN without recurrences" of the navigation paper.
-    recurrent: bool = True
-
-    @property
-    def steps(self) -> int:
-        return self.washout + self.sampling + self.test
-
-    @property
-    def scored(self) -> int:
-        return self.test if self.score is None else self.score
 
 
 class NetworkParams(NamedTuple):

@@ -16,7 +16,7 @@ from importlib import metadata as importlib_metadata
 import pandas as pd
 
 from esnsweep import config as config_mod
-from esnsweep import engine as engine_mod
+from esnsweep import settings as settings_mod
 from esnsweep import grid as grid_mod
 from esnsweep import store as store_mod
 
@@ -63,7 +63,7 @@ def plan_chunks(pending: pd.DataFrame, chunk_size: int, shard_index: int = 0,
     the parallel workers of a sweep then compile different programs first, and find the
     others in the persistent compilation cache by the time they reach them.
     """
-    pads = pending["n_units"].map(engine_mod.padded_size).to_numpy()
+    pads = pending["n_units"].map(settings_mod.padded_size).to_numpy()
     buckets = sorted(set(pads))
     own = buckets[shard_index % max(shard_count, 1) :: max(shard_count, 1)]
     order = own + [b for b in buckets if b not in own]
@@ -164,20 +164,20 @@ def run(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=print) -
     Returns a summary dict (networks computed, wall time, networks/s, folder, interrupted).
     """
     t_start = time.perf_counter()
+    workers = resolve_workers(cfg)
+    if workers > 1 and cfg.shard_count == 1:
+        # The parent only checks, opens the folder and supervises: it never imports JAX
+        # (a second before the workers can start) unless an accelerator may be present.
+        settings_mod.check_budget(cfg, backend=None if _may_have_accelerator() else "cpu")
+        store = _open_store(cfg)
+        store.scan(log=log)
+        return run_workers(cfg, store, workers, t_start)
+    from esnsweep import engine as engine_mod
+
     table = grid_mod.shard(grid_mod.build(cfg.grid), cfg.shard_index, cfg.shard_count)
     eng = engine_mod.Engine(cfg)
     eng.check_budget(cfg.grid["n_units"])  # a budget too small fails before anything is written
-    header = {
-        "sweep_name": cfg.sweep_name,
-        "total_networks": grid_mod.n_networks(cfg.grid),
-        "config": cfg.raw,
-        "created_with": versions(),
-    }
-    store = store_mod.ResultStore.open(cfg.output_dir, cfg.identity(), header, cfg.overwrite)
-    workers = resolve_workers(cfg)
-    if workers > 1 and cfg.shard_count == 1:
-        store.scan(log=log)
-        return run_workers(cfg, store, workers, t_start)
+    store = _open_store(cfg)
     done_parts = store.scan(log=log)
     done_ids = set().union(*done_parts.values()) if done_parts else set()
     pending = table[~table["network_id"].isin(done_ids)]
@@ -201,14 +201,14 @@ def run(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=print) -
     write_s = 0.0
     interrupted = False
     eng.precompile(
-        dict.fromkeys(engine_mod.padded_size(int(c["n_units"].iloc[0])) for c in chunks)
+        dict.fromkeys(settings_mod.padded_size(int(c["n_units"].iloc[0])) for c in chunks)
     )
     with _StopAfterChunk() as stop, contextlib.closing(eng):
         for chunk in chunks:
             if stop.requested:
                 interrupted = True
                 break
-            n_pad = engine_mod.padded_size(int(chunk["n_units"].iloc[0]))
+            n_pad = settings_mod.padded_size(int(chunk["n_units"].iloc[0]))
             if eng.settings(n_pad) not in eng._compiled:
                 progress.message(f"compiling for reservoirs padded to {n_pad} units ...")
             t0 = time.perf_counter()
@@ -242,14 +242,38 @@ def run(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=print) -
     return summary
 
 
+def _open_store(cfg) -> store_mod.ResultStore:
+    """The results folder of ``cfg``: checked, created or resumed (nothing computed yet)."""
+    header = {
+        "sweep_name": cfg.sweep_name,
+        "total_networks": grid_mod.n_networks(cfg.grid),
+        "config": cfg.raw,
+        "created_with": versions(),
+    }
+    return store_mod.ResultStore.open(cfg.output_dir, cfg.identity(), header, cfg.overwrite)
+
+
+def _may_have_accelerator() -> bool:
+    """Whether JAX might choose a non-CPU backend, judged without importing it."""
+    platforms = os.environ.get("JAX_PLATFORMS") or os.environ.get("JAX_PLATFORM_NAME") or ""
+    if platforms:
+        return platforms.split(",")[0].strip().lower() != "cpu"
+    from importlib import util
+
+    if any(True for _ in importlib_metadata.entry_points(group="jax_plugins")):
+        return True
+    return util.find_spec("jax_plugins") is not None or util.find_spec("libtpu") is not None
+
+
 def resolve_workers(cfg) -> int:
     """``workers=auto``: one process per CPU core on the CPU backend (at most 8), else 1."""
     if cfg.workers != "auto":
         return int(cfg.workers)
-    import jax
+    if _may_have_accelerator():
+        import jax
 
-    if jax.default_backend() != "cpu":
-        return 1
+        if jax.default_backend() != "cpu":
+            return 1
     return max(1, min(os.cpu_count() or 1, 8))
 
 
@@ -381,8 +405,9 @@ def _supervise(cfg, store, procs, progress, rows_done, start_done, total, t_star
     }
     if not summary["interrupted"]:
         def finish(m):
+            device = next((r["device"] for r in mine if "device" in r), None)
             m.setdefault("runs", []).append({**summary, "shard": f"0/1 ({workers} workers)",
-                                             "device": device_info(), "finished_unix": time.time()})
+                                             "device": device, "finished_unix": time.time()})
             m["complete"] = sum(p["rows"] for p in m.get("parts", {}).values()) == total
 
         store.update_manifest(finish)

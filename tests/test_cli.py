@@ -62,3 +62,25 @@ def test_run_then_refuse_other_sweep_then_overwrite(tmp_path):
     r = esnsweep(*base, "seed=5", "overwrite=true", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert (pd.read_parquet(tmp_path / "out")["seed"] == 5).all()
+
+
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_memory_budget_too_small_one_line_nothing_written(workers, tmp_path):
+    r = esnsweep(*FAST, f"workers={workers}", "memory_budget_mb=0.5", "output_dir=out",
+                 cwd=tmp_path)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "memory_budget_mb=0.5 is too small" in lines[0]
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_parent_of_workers_does_not_import_jax(tmp_path):
+    """With worker processes the parent only checks, opens the folder and supervises; JAX
+    (a second of start-up) is imported by the workers alone."""
+    args = [*FAST, "workers=2", "grid.replicates=2", "output_dir=out"]
+    code = (f"import sys, esnsweep.cli; rc = esnsweep.cli.main({args!r}); "
+            "print(rc, 'jax' in sys.modules)")
+    r = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=ENV, capture_output=True,
+                       text=True, timeout=300)
+    assert r.stdout.strip().splitlines()[-1] == "0 False", r.stdout + r.stderr
+    assert len(pd.read_parquet(tmp_path / "out")) > 0

@@ -1,0 +1,163 @@
+"""Static settings of a compiled bucket and the sizes derived from them (no JAX needed).
+
+``Settings`` is everything that is the same for all networks of one compiled program; the
+padding ladder, the bytes one network needs, the micro-batch size and the device-call shape
+follow from it. Kept free of JAX so that a sweep's parent process can check a memory budget
+and start its worker processes without importing JAX (about a second).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from esnsweep import tasks
+
+
+def default_backend() -> str:
+    import jax
+
+    return jax.default_backend()
+
+
+@dataclasses.dataclass(frozen=True)
+class Settings:
+    """Everything that is the same for all networks of a compiled batch (static)."""
+
+    n_pad: int
+    n_outputs: int
+    n_inputs: int
+    washout: int
+    sampling: int
+    test: int
+    readout: str = "pinv"  # "pinv" (MATLAB tolerance) or "ridge"
+    ridge: float = 0.0
+    noise: bool = False  # whether any network of the batch has state noise (level is per network)
+    output_activation: str = "identity"  # "identity" or "tanh"
+    dtype: str = "float64"  # dynamics dtype; the readout is always solved in float64
+    spectral_squarings: int = 32
+    max_redraws: int = 100
+    period: int = 30  # samples per loop for the phase-aligned error; 0 = none
+    saturation_window: int = 100
+    # Free-run steps scored by the headline metrics (the test window); ``test`` may be longer
+    # (recovery segments). None = all of ``test``.
+    score: int | None = None
+    # Extra scored windows and recovery tests, absolute step indices (stop exclusive):
+    windows: tuple = ()  # ((start, stop), ...)
+    recoveries: tuple = ()  # ((evaluation_start, evaluation_stop), ...)
+    # The free run starts from x = 0 (a separate test sequence) instead of the last state.
+    reset_before_test: bool = False
+    # False: no recurrent weights (W = 0), the "ESN without recurrences" of the navigation paper.
+    recurrent: bool = True
+
+    @property
+    def steps(self) -> int:
+        return self.washout + self.sampling + self.test
+
+    @property
+    def scored(self) -> int:
+        return self.test if self.score is None else self.score
+
+
+
+# Reservoir sizes are padded up to the next rung, so a sweep over many sizes compiles a few
+# programs instead of one per size; above the last rung, to a multiple of 64.
+PAD_LADDER = (4, 8, 12, 16, 20, 24, 32, 40, 48, 64, 80, 100, 128, 160, 200, 256)
+
+# On CPU a micro-batch's reservoir matrices (the per-step working set) should stay well
+# inside the per-core L2 (2 MiB here), leaving room for the states streamed beside them, and
+# small reservoirs gain nothing beyond 64 networks. Measured on this machine (networks/s by
+# micro-batch): N=12 16:2,026 32:3,187 64:3,034 128:2,397; N=40 8:464 16:668 32:593;
+# N=64 4:266 8:333 16:273; N=100 4:115 8:161 16:140. On GPU a micro-batch fills the device.
+CPU_CACHE_BYTES = 1 << 18
+CPU_MICRO_BATCH_MAX = 64
+GPU_MICRO_BATCH = 2048
+
+
+def padded_size(n_units: int) -> int:
+    for rung in PAD_LADDER:
+        if n_units <= rung:
+            return rung
+    return int(math.ceil(n_units / 64) * 64)
+
+
+def bytes_per_network(s: Settings) -> int:
+    """Peak device bytes one network needs in a batch (states, drive, SVD workspace,
+    weights)."""
+    n, L = s.n_pad, max(s.n_outputs, 1)
+    item = 8
+    states = s.sampling * n * item * 4  # states, float64 copy, [M | T] and its QR
+    drive = s.steps * n * item  # the precomputed feedback/input drive of every step
+    free = s.test * (n + L) * item * 2
+    weights = n * (n + L + s.n_inputs) * item * 6  # W0, W, Gelfand temporaries
+    return states + drive + free + weights + (s.steps + 1) * L * item
+
+
+def settings_for(esn_cfg: dict, task: tasks.TaskData, n_pad: int, noise: bool) -> Settings:
+    """Static settings of one bucket: phases, readout, scoring windows of the task."""
+    washout, sampling, score = task.phases or (esn_cfg["washout"], esn_cfg["sampling"],
+                                               esn_cfg["test"])
+    return Settings(
+        n_pad=n_pad,
+        n_outputs=task.n_outputs,
+        n_inputs=task.n_inputs,
+        washout=washout,
+        sampling=sampling,
+        test=task.test_steps,
+        readout=esn_cfg["readout"],
+        ridge=float(esn_cfg["ridge"]),
+        noise=bool(noise),
+        dtype=esn_cfg["dtype"],
+        spectral_squarings=esn_cfg["spectral_squarings"],
+        max_redraws=esn_cfg["max_redraws"],
+        period=task.period,
+        score=score,
+        windows=tuple((a, b) for _, a, b in task.windows),
+        recoveries=tuple((a, b) for _, _, a, b in task.recoveries),
+        reset_before_test=task.reset_before_test,
+        recurrent=bool(esn_cfg.get("recurrent", True)),
+        output_activation=task.output_activation,
+    )
+
+
+def micro_batch(n_pad: int, backend: str | None = None, fit: int | None = None) -> int:
+    """Networks per micro-batch.
+
+    CPU: a function of the padded size only (cache-sized). GPU: up to ``GPU_MICRO_BATCH``
+    networks, as many as fit the memory budget (``fit``), so on a GPU the last bits are
+    reproducible for the same ``memory_budget_mb``. Always a power of two.
+    """
+    if (backend or default_backend()) == "cpu":
+        want = min(max(CPU_CACHE_BYTES // (n_pad * n_pad * 8), 8), CPU_MICRO_BATCH_MAX)
+    else:
+        want = GPU_MICRO_BATCH if fit is None else max(1, min(fit, GPU_MICRO_BATCH))
+    # A power of two: the default chunk size (2048) is then whole micro-batches.
+    return 1 << int(math.floor(math.log2(want)))
+
+
+def batch_shape(s: Settings, memory_budget_bytes: float, fixed_batch: int | None,
+                backend: str | None = None) -> tuple[int, int]:
+    """``(micro, calls)``: networks per micro-batch (fixed per bucket) and micro-batches per
+    device call (from ``fixed_batch``, the ``batch_size`` key, else 1). Raises MemoryError,
+    naming the budget, if one micro-batch does not fit."""
+    per = bytes_per_network(s)
+    micro = micro_batch(s.n_pad, backend, fit=int(memory_budget_bytes // per))
+    fit = int(memory_budget_bytes // (per * micro))
+    if fit < 1:
+        raise MemoryError(
+            f"memory_budget_mb={memory_budget_bytes / 2**20:g} is too small for one batch of "
+            f"{micro} networks of {s.n_pad} units ({per * micro / 2**20:.1f} MiB needed); "
+            "raise memory_budget_mb"
+        )
+    if fixed_batch is not None:
+        return micro, max(1, min(-(-fixed_batch // micro), fit))
+    return micro, 1
+
+
+def check_budget(cfg, data: tasks.TaskData | None = None, backend: str | None = None) -> None:
+    """Every reservoir size of ``cfg`` fits ``memory_budget_mb`` (MemoryError otherwise)."""
+    data = data if data is not None else tasks.build(cfg.task, cfg.esn, cfg.seed)
+    noise = any(v > 0 for v in cfg.grid["noise_level"])
+    for n in cfg.grid["n_units"]:
+        s = settings_for(cfg.esn, data, padded_size(int(n)), noise)
+        batch_shape(s, cfg.memory_budget_mb * 2**20, cfg.batch_size, backend)
