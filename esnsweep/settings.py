@@ -59,7 +59,6 @@ class Settings:
         return self.test if self.score is None else self.score
 
 
-
 # Reservoir sizes are padded up to the next rung, so a sweep over many sizes compiles a few
 # programs instead of one per size; above the last rung, to a multiple of 64.
 PAD_LADDER = (4, 8, 12, 16, 20, 24, 32, 40, 48, 64, 80, 100, 128, 160, 200, 256)
