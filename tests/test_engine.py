@@ -75,3 +75,20 @@ def test_memory_budget_bounds_batch_and_refuses_too_small(cfg_factory):
 
 def test_padding_ladder():
     assert [engine.padded_size(n) for n in (1, 10, 20, 21, 100, 257)] == [4, 12, 20, 24, 100, 320]
+
+
+def test_micro_batch_rules_cpu_and_gpu(cfg_factory):
+    from esnsweep import settings
+
+    # CPU: the padded size alone decides (cache-sized, power of two, 8..64).
+    sizes = (12, 20, 32, 40, 64, 100)
+    assert [settings.micro_batch(n, "cpu") for n in sizes] == [64, 64, 32, 16, 8, 8]
+    # GPU: as many as the budget holds, a power of two, at most GPU_MICRO_BATCH.
+    assert settings.micro_batch(100, "gpu", fit=455) == 256
+    assert settings.micro_batch(20, "gpu", fit=10**6) == settings.GPU_MICRO_BATCH
+    s = engine.Engine(cfg_factory()).settings(100)
+    budget = 3 * 2**30
+    micro, calls = settings.batch_shape(s, budget, None, "gpu")
+    assert micro * calls * settings.bytes_per_network(s) <= budget and calls == 1
+    # micro is the largest power of two that fits, so a second one never does
+    assert settings.batch_shape(s, budget, 10 * micro, "gpu") == (micro, 1)
