@@ -40,7 +40,7 @@ import pandas as pd  # noqa: E402
 import reference  # noqa: E402
 
 import esnsweep  # noqa: E402  (sets OpenBLAS threading before numpy loads)
-from esnsweep import config, engine, esn, grid, sweep  # noqa: E402
+from esnsweep import config, engine, esn, grid, settings, sweep  # noqa: E402
 
 SETS = ("motor_primitives/set1", "motor_primitives/set2", "motor_primitives/set3")
 
@@ -56,7 +56,7 @@ def time_weights(cfg) -> float:
     """Seconds to generate and spectrally scale every network's weights (batched, compiled)."""
     eng = engine.Engine(cfg)
     table = grid.build(cfg.grid)
-    pads = table["n_units"].map(engine.padded_size).to_numpy()
+    pads = table["n_units"].map(settings.padded_size).to_numpy()
     total = 0.0
     for n_pad in sorted(set(pads)):
         s = eng.settings(int(n_pad))

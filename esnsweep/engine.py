@@ -1,8 +1,9 @@
 """Batched execution: the one ``jit``/``vmap`` boundary around ``esn.run_network``.
 
-Networks are grouped by padded size (``padded_size``), so one compiled program serves every
-reservoir size that pads to the same bucket. Within a bucket they run in *micro-batches* of
-a fixed size that depends only on the padded size and the backend (``micro_batch``): XLA's
+Networks are grouped by padded size (``settings.padded_size``), so one compiled program
+serves every reservoir size that pads to the same bucket. Within a bucket they run in
+*micro-batches* of a fixed size that depends only on the padded size and the backend
+(``settings.micro_batch``): XLA's
 code for a vmapped program (its fusion and the order of its reductions) changes with the
 batch size, so a network's last bits would otherwise depend on how many networks run beside
 it. A device call is ``lax.map`` over ``k`` micro-batches (``k`` from ``batch_size``, else
@@ -26,11 +27,8 @@ import numpy as np
 import pandas as pd
 
 from esnsweep import esn, grid, metrics, reservoir, tasks
-from esnsweep.settings import (  # noqa: F401  (re-exported: the engine's sizing rules)
-    CPU_CACHE_BYTES, CPU_MICRO_BATCH_MAX, GPU_MICRO_BATCH, PAD_LADDER, batch_shape,
-    bytes_per_network, micro_batch, padded_size, settings_for,
-)
 from esnsweep.config import cache_dir
+from esnsweep.settings import batch_shape, padded_size, settings_for
 
 jax.config.update("jax_enable_x64", True)
 # Pinned: the per-row 1-D draws of reservoir.uniform_rows rely on partitionable threefry.
@@ -39,6 +37,7 @@ jax.config.update("jax_threefry_partitionable", True)
 if os.environ.get("ESNSWEEP_COMPILATION_CACHE", "1") != "0":
     jax.config.update("jax_compilation_cache_dir", str(cache_dir() / "jax"))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+
 
 @dataclasses.dataclass
 class Timings:
@@ -157,10 +156,6 @@ class Engine:
         """Networks per device call of a bucket."""
         micro, calls = self.batch_shape(n_pad)
         return micro * calls
-
-    def check_budget(self, sizes) -> None:
-        for n in sizes:
-            self.batch_size(padded_size(int(n)))
 
     def run(self, rows: pd.DataFrame, progress=None) -> pd.DataFrame:
         """Run the networks of ``rows`` (any mix of sizes); result rows in the same order."""

@@ -16,7 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from esnsweep import arm, engine, esn, tasks
+from esnsweep import arm, engine, esn, settings, tasks
 
 
 @dataclasses.dataclass
@@ -93,7 +93,7 @@ def rebuild(row) -> Network:
     n_units = int(_get(row, "n_units"))
     n_pad = int(_get(row, "padded_units"))
     noise_level = float(_get(row, "noise_level"))
-    s = engine.settings_for(ecfg, data, n_pad, noise_level > 0)
+    s = settings.settings_for(ecfg, data, n_pad, noise_level > 0)
     key = engine.network_keys(int(_get(row, "seed")), _get(row, "pairing"),
                               [_get(row, "rng_stream")])[0]
     params = esn.NetworkParams(

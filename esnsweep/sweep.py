@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import os
 import platform
@@ -114,6 +115,10 @@ class Progress:
         )
 
 
+# Set by the parent for its workers: report progress as ``progress N`` lines on stdout.
+WORKER_ENV = "ESNSWEEP_WORKER_PROGRESS"
+
+
 class WorkerProgress:
     """A worker's progress for its parent: ``progress N`` lines on stdout (N = networks
     computed so far), at most every 0.3 s, so the parent's bar moves within a micro-batch
@@ -176,7 +181,7 @@ def run(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=print) -
 
     table = grid_mod.shard(grid_mod.build(cfg.grid), cfg.shard_index, cfg.shard_count)
     eng = engine_mod.Engine(cfg)
-    eng.check_budget(cfg.grid["n_units"])  # a budget too small fails before anything is written
+    settings_mod.check_budget(cfg, eng.data)  # too small a budget fails before anything is written
     store = _open_store(cfg)
     done_parts = store.scan(log=log)
     done_ids = set().union(*done_parts.values()) if done_parts else set()
@@ -193,7 +198,7 @@ def run(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=print) -
         "git_revision": git_revision(),
         "command": argv,
     }
-    if os.environ.get("ESNSWEEP_WORKER_PROGRESS") == "stdout":
+    if os.environ.get(WORKER_ENV) == "stdout":
         progress = WorkerProgress()
     else:
         progress = Progress(len(table), len(table) - len(pending), cfg.progress, cfg.sweep_name)
@@ -253,6 +258,7 @@ def _open_store(cfg) -> store_mod.ResultStore:
     return store_mod.ResultStore.open(cfg.output_dir, cfg.identity(), header, cfg.overwrite)
 
 
+@functools.lru_cache(maxsize=None)
 def _may_have_accelerator() -> bool:
     """Whether JAX might choose a non-CPU backend, judged without importing it."""
     platforms = os.environ.get("JAX_PLATFORMS") or os.environ.get("JAX_PLATFORM_NAME") or ""
@@ -304,7 +310,7 @@ def run_workers(cfg, store, workers: int, t_start: float) -> dict:
             subprocess.Popen(
                 [sys.executable, "-m", "esnsweep.worker", spec.name, f"{i}/{workers}"],
                 env={**env, "ESNSWEEP_PARENT_PID": str(os.getpid()),
-                     "ESNSWEEP_WORKER_PROGRESS": "stdout"},
+                     WORKER_ENV: "stdout"},
                 stdout=subprocess.PIPE, stderr=logs[i],
                 # Own session: a terminal's Ctrl-C reaches only this parent, which forwards
                 # exactly one SIGINT (a second one would abort the workers mid-chunk).

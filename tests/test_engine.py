@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
-from esnsweep import engine, esn, grid
+from esnsweep import engine, esn, grid, settings
 
 METRICS = ["raw_spectral_radius", "reservoir_redraws", "readout_rank", "max_abs_w_out",
            "train_nrmse", "nrmse", "nrmse_mean", "nrmse_pooled", "nrmse_aligned",
@@ -34,7 +34,7 @@ def test_batched_row_equals_unbatched_network(cfg_factory):
     table = grid.build(cfg.grid)
     eng = engine.Engine(cfg, batch_size=8)
     rows = eng.run(table)
-    s = eng.settings(engine.padded_size(10))
+    s = eng.settings(settings.padded_size(10))
     keys = engine.network_keys(cfg.seed, "independent", table["rng_stream"])
     single = jax.jit(lambda p: esn.run_network(p, eng.teacher_seq, eng.inputs, s))
     for i in range(len(table)):
@@ -61,9 +61,9 @@ def test_common_random_numbers_share_raw_reservoirs(cfg_factory):
 
 def test_memory_budget_bounds_batch_and_refuses_too_small(cfg_factory):
     eng = engine.Engine(cfg_factory())
-    need = engine.bytes_per_network(eng.settings(20)) * engine.micro_batch(20)
+    need = settings.bytes_per_network(eng.settings(20)) * settings.micro_batch(20)
     fits = engine.Engine(cfg_factory(f"memory_budget_mb={need / 2**20}"))
-    assert fits.batch_size(20) == engine.micro_batch(20)
+    assert fits.batch_size(20) == settings.micro_batch(20)
     tiny = engine.Engine(cfg_factory(f"memory_budget_mb={0.9 * need / 2**20}"))
     try:
         tiny.batch_size(20)
@@ -74,12 +74,10 @@ def test_memory_budget_bounds_batch_and_refuses_too_small(cfg_factory):
 
 
 def test_padding_ladder():
-    assert [engine.padded_size(n) for n in (1, 10, 20, 21, 100, 257)] == [4, 12, 20, 24, 100, 320]
+    assert [settings.padded_size(n) for n in (1, 10, 20, 21, 100, 257)] == [4, 12, 20, 24, 100, 320]
 
 
 def test_micro_batch_rules_cpu_and_gpu(cfg_factory):
-    from esnsweep import settings
-
     # CPU: the padded size alone decides (cache-sized, power of two, 8..64).
     sizes = (12, 20, 32, 40, 64, 100)
     assert [settings.micro_batch(n, "cpu") for n in sizes] == [64, 64, 32, 16, 8, 8]
