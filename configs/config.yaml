@@ -1,11 +1,16 @@
 # esnsweep base configuration. A sweep file in sweeps/ (selected with sweep=NAME) overrides
 # these values; every key can be overridden on the command line, e.g.
 #   esnsweep sweep=motor_primitives/set2 grid.n_units='[10,15]' grid.replicates=5
-# Keys that do not exist here are refused. See README.md for the meaning of each key.
+# The keys and their types are the schema in esnsweep/schema.py: unknown keys and values of
+# the wrong type are refused. See README.md for the meaning of each key.
 defaults:
+  - esnsweep_schema
   - _self_
-  - task: motor_primitives   # configs/task/: motor_primitives | sine
+  - task: motor_primitives   # configs/task/: motor_primitives | sine | navigation
   - sweep: demo
+  # -m/--multirun compiles the sweep of grid axes into one batched job (esnsweep's sweeper);
+  # hydra/sweeper=basic gives Hydra's one job per combination.
+  - override hydra/sweeper: esnsweep
 
 # Set by the sweep file; names the default output folders results/<sweep_name>/ and
 # reports/<sweep_name>/.
@@ -47,9 +52,11 @@ esn:
   # Redraws of a nilpotent (spectral radius < 1e-10) reservoir before it is marked degenerate.
   max_redraws: 100
 
-# Results folder; null means results/<sweep_name>/ under the current directory.
+# Results folder; null means results/<sweep_name>/ under the current directory, followed by
+# ",<key>=<value>,..." for every override that changes the results (seed, task.*, grid.*,
+# esn.*), so that distinct runs get distinct folders.
 output_dir: null
-# Replace a results folder that holds a different sweep.
+# Start afresh: remove the results folder's parts (of this or another sweep) and recompute.
 overwrite: false
 # Print the number of networks per reservoir size and in total, then exit.
 dry_run: false
@@ -57,8 +64,9 @@ dry_run: false
 shard: 0/1
 # Upper bound on the engine's working memory (MiB); chunk sizes are derived from it.
 memory_budget_mb: 2048
-# Processes computing shards of the sweep in parallel: auto = one per CPU core on the CPU
-# backend (XLA runs these small programs mostly on one core), 1 on GPU.
+# Processes computing shards of the sweep in parallel: auto = one per GPU where there are
+# GPUs, else one per CPU core this process may use (at most 8; XLA runs these small programs
+# on one core each).
 workers: auto
 # Networks per device call, rounded up to whole micro-batches (the micro-batch is fixed per
 # reservoir size, so this never changes results); null = one micro-batch per call.
@@ -69,5 +77,37 @@ chunk_size: 2048
 progress: true
 # Render the HTML + PNG report after the sweep.
 report: true
-# Report folder; null means reports/<sweep_name>/.
+# Report folder; null means reports/<sweep_name>/ followed by the results folder's suffix.
 report_dir: null
+
+hydra:
+  job:
+    name: esnsweep
+    chdir: false
+  # A run's Hydra record (.hydra/: config.yaml, hydra.yaml, overrides.yaml, esnsweep.log)
+  # lands in its results folder; a multirun's in multirun/<date>/<time>/<job number>/.
+  run:
+    dir: ${esnsweep_results_dir:}
+  job_logging:
+    # esnsweep's own messages at INFO; other libraries (JAX, matplotlib) only warnings.
+    root:
+      level: WARNING
+    loggers:
+      esnsweep:
+        level: INFO
+    formatters:
+      plain:
+        format: "%(message)s"
+    handlers:
+      console:
+        formatter: plain
+      file:
+        # Inside .hydra/: a results folder stays a clean parquet dataset.
+        filename: ${hydra.runtime.output_dir}/.hydra/${hydra.job.name}.log
+        delay: true  # opened at the first message, once Hydra has created .hydra/
+  callbacks:
+    esnsweep_checks:
+      _target_: esnsweep.app.Checks
+  help:
+    app_name: esnsweep
+    template: ${esnsweep_help:}

@@ -1,110 +1,84 @@
-"""Command lines: ``esnsweep [OVERRIDES...]`` and ``esnsweep-report RESULTS [--out DIR]``.
+"""Command lines: ``esnsweep`` (the Hydra application of :mod:`esnsweep.app`, with every
+Hydra flag) and ``esnsweep-report RESULTS [--out DIR]``.
 
 A user mistake (bad config value, unknown key or sweep, unusable folder) ends with one line
-on stderr, ``esnsweep: error: ...``, exit status 2, no traceback and nothing written.
+on stderr, ``esnsweep: error: ...``, exit status 2, no traceback and nothing written; an
+interrupted run ends with the command that resumes it, exit status 130; a failed worker or
+shard job with one line per failure, exit status 1.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
-USAGE = """usage: esnsweep [--cfg] [KEY=VALUE ...]
-
-Run a sweep of echo state networks configured by Hydra overrides, e.g.
-  esnsweep                                   # the demo sweep
-  esnsweep sweep=motor_primitives/set1       # 11,340 networks
-  esnsweep sweep=motor_primitives/set2 grid.n_units='[10,15]' grid.replicates=5 task.scheme=joint_abs
-  esnsweep sweep=motor_primitives/set3 dry_run=true
-Options:
-  --cfg      print the resolved configuration and exit
-  -h/--help  this text
-Keys: see configs/config.yaml; sweeps: see sweeps/.
-"""
+PROG = "esnsweep"
 
 
 def _fail(msg: str, code: int = 2) -> int:
-    print(f"esnsweep: error: {msg}", file=sys.stderr)
+    print(f"{PROG}: error: {msg}", file=sys.stderr)
     return code
+
+
+def _check_flags(argv: list[str]) -> None:
+    """Unknown flags and malformed Hydra flags as one line (argparse would print usage)."""
+    from hydra._internal.utils import get_args_parser
+
+    from esnsweep.config import ConfigError
+
+    parser = get_args_parser()
+
+    def error(message):
+        raise ConfigError(f"{message}; see {PROG} --help")
+
+    parser.error = error
+    _, unknown = parser.parse_known_args(argv)
+    if unknown:
+        raise ConfigError(f"argument {unknown[0]!r} is not an option or a KEY=VALUE override; "
+                          f"see {PROG} --help")
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    if any(a in ("-h", "--help") for a in argv):
-        print(USAGE)
-        return 0
-    print_cfg = "--cfg" in argv
-    overrides = [a for a in argv if a != "--cfg"]
-    bad = [a for a in overrides if a.startswith("-") or "=" not in a]
-    if bad:
-        return _fail(f"argument {bad[0]!r} is not KEY=VALUE; see esnsweep --help")
+    from hydra.errors import HydraException
+    from omegaconf.errors import OmegaConfBaseException
 
-    from esnsweep import config
+    from esnsweep import app, config, multirun, store, workers
 
     try:
-        composed = config.compose(overrides)
-        cfg = config.validate(composed)
+        _check_flags(argv)
     except config.ConfigError as e:
         return _fail(str(e))
-    if print_cfg:
-        from omegaconf import OmegaConf
-
-        print(OmegaConf.to_yaml(composed), end="")
-        return 0
-
-    from esnsweep import sweep
-
-    if cfg.dry_run:
-        print(sweep.dry_run_text(cfg))
-        return 0
-
-    from esnsweep import store
-
-    if cfg.task["name"] == "navigation" and cfg.task["evaluation"] == "online":
-        return _online(cfg)
+    # Hydra prints its own (multi-line) report of an exception and exits 1 unless
+    # HYDRA_FULL_ERROR=1; with it set, exceptions reach this function and become one line.
+    saved_env, saved_argv = os.environ.get("HYDRA_FULL_ERROR"), sys.argv
+    os.environ["HYDRA_FULL_ERROR"] = "1"
+    sys.argv = [PROG, *argv]
+    app.COMMAND = [PROG, *argv]
     try:
-        summary = sweep.run(cfg, argv=argv)
-    except (store.StoreError, MemoryError) as e:
+        app.hydra_main()
+    except SystemExit as e:
+        return e.code if isinstance(e.code, int) else (0 if e.code is None else _fail(str(e.code)))
+    except (config.ConfigError, store.StoreError, MemoryError) as e:
         return _fail(str(e))
+    except app.Interrupted as e:
+        print(f"{PROG}: {e}", file=sys.stderr)
+        return 130
+    except (workers.WorkerError, multirun.ShardsFailed) as e:
+        return _fail(str(e), 1)
     except KeyboardInterrupt:
-        print(f"esnsweep: aborted; completed parts in {cfg.output_dir} are intact. Resume with "
-              f"the same command: esnsweep {' '.join(argv)}", file=sys.stderr)
+        print(f"{PROG}: aborted; completed parts are intact. Resume with the same command: "
+              f"{PROG} {' '.join(argv)}", file=sys.stderr)
         return 130
-    if summary["interrupted"]:
-        print(
-            f"esnsweep: interrupted after {summary['computed']:,} networks; completed parts are "
-            f"in {summary['folder']}. Resume with the same command: esnsweep {' '.join(argv)}",
-            file=sys.stderr,
-        )
-        return 130
-    print(
-        f"esnsweep: {summary['computed']:,} networks in {summary['wall_time_s']:.1f} s "
-        f"({summary['networks_per_s']:,.0f} net/s) -> {summary['folder']}"
-    )
-    if cfg.report:
-        from esnsweep.report import render
-
-        try:
-            out = render.render_report(cfg.output_dir, cfg.report_dir)
-        except (FileNotFoundError, OSError) as e:
-            return _fail(f"report: {e}")
-        print(f"esnsweep: report -> {out}")
-    return 0
-
-
-def _online(cfg) -> int:
-    """``sweep=navigation/online``: the closed-loop study (not a grid of networks)."""
-    from esnsweep import online
-
-    t = cfg.task
-    if cfg.output_dir.exists() and any(cfg.output_dir.iterdir()) and not cfg.overwrite:
-        return _fail(f"output_dir={str(cfg.output_dir)!r} is not empty; use another output_dir "
-                     f"or overwrite=true")
-    results = online.run_study(cfg.output_dir, t["controllers"], t["tries"], t["repeats"])
-    print((cfg.output_dir / "online.md").read_text(), end="")
-    print(f"esnsweep: {len(results):,} tries -> {cfg.output_dir / 'online.parquet'}")
-    if cfg.report:
-        print(f"esnsweep: report -> {online.render(cfg.report_dir, results, cfg.sweep_name)}")
+    except (HydraException, OmegaConfBaseException) as e:
+        return _fail(config.hydra_error_line(e))
+    finally:
+        sys.argv = saved_argv
+        if saved_env is None:
+            os.environ.pop("HYDRA_FULL_ERROR", None)
+        else:
+            os.environ["HYDRA_FULL_ERROR"] = saved_env
     return 0
 
 

@@ -1,32 +1,54 @@
 """Compose the Hydra configuration and check every value before any compute.
 
-``compose(overrides)`` runs Hydra's compose API on ``configs/config.yaml`` (the ``sweep``
-group is ``sweeps/``). ``validate(cfg)`` returns a :class:`SweepConfig` or raises
-:class:`ConfigError` whose message is one line naming the key, the bad value and what is
-allowed. The command line turns a ConfigError into that line and exit status 2.
+The keys and their types are the schema of :mod:`esnsweep.schema` (registered in Hydra's
+ConfigStore); the values are ``configs/config.yaml``, ``configs/task/`` and the ``sweep``
+group (``sweeps/``, linked as ``configs/sweep``). ``compose(overrides)`` runs Hydra's compose
+API on them (the command line is the Hydra application of :mod:`esnsweep.app`).
+``validate(cfg)`` returns a :class:`SweepConfig` or raises :class:`ConfigError` whose
+message is one line naming the key, the bad value and what is allowed; Hydra's own errors
+(unknown key, wrong type, unknown config group option) are turned into such lines by
+:func:`hydra_error_line`. The command line turns a ConfigError into that line and exit
+status 2.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import hashlib
 import json
 import math
 import os
+import re
 from pathlib import Path
 from typing import Any
 
-from esnsweep import arm
+from esnsweep import arm, schema
 
 PACKAGE_ROOT = Path(__file__).resolve().parent
 REPO_ROOT = PACKAGE_ROOT.parent
-CONFIG_DIR = REPO_ROOT / "configs"
-SWEEP_DIR = REPO_ROOT / "sweeps"
+
+
+def _config_dir() -> Path:
+    """The installed copy of ``configs/`` (a wheel ships it as ``esnsweep/_configs``), else
+    the checkout's (source tree, editable install)."""
+    packaged = PACKAGE_ROOT / "_configs"
+    return packaged if (packaged / "config.yaml").is_file() else REPO_ROOT / "configs"
+
+
+CONFIG_DIR = _config_dir()
+SWEEP_DIR = CONFIG_DIR / "sweep"
 
 DTYPES = ("float64", "float32")
 READOUTS = ("pinv", "ridge")
 PAIRINGS = ("independent", "common")
-TASKS = ("motor_primitives", "sine", "navigation")
+TASKS = tuple(schema.TASK_SCHEMAS)
+# Top-level keys whose values change the results (the sweep's identity, see
+# SweepConfig.identity); overrides of these name the default folders.
+IDENTITY_KEYS = ("seed", "task", "grid", "esn")
+# Hydra launchers that come with an esnsweep extra.
+LAUNCHER_EXTRAS = {"submitit_local": "slurm", "submitit_slurm": "slurm", "ray": "ray",
+                   "ray_aws": "ray"}
 
 
 def cache_dir() -> Path:
@@ -45,29 +67,219 @@ def available_sweeps() -> list[str]:
     )
 
 
+def available_tasks() -> list[str]:
+    return sorted(p.stem for p in (CONFIG_DIR / "task").glob("*.yaml"))
+
+
 def compose(overrides: list[str]):
-    """Compose ``configs/config.yaml`` with command-line overrides; returns a DictConfig."""
+    """Compose ``configs/config.yaml`` with command-line overrides (Hydra's compose API).
+
+    Returns a DictConfig that includes the ``hydra`` node (its ``overrides.task`` name the
+    default folders); Hydra's errors become a one-line :class:`ConfigError`."""
     from hydra import compose as hydra_compose
     from hydra import initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
 
-    for o in overrides:
-        if o.startswith("sweep="):
-            name = o.split("=", 1)[1]
-            if name not in available_sweeps():
-                raise ConfigError(
-                    f"sweep={name!r} is not a sweep; available: {', '.join(available_sweeps())}"
-                )
+    from esnsweep import app  # noqa: F401  (resolvers and plugins the config refers to)
+
     GlobalHydra.instance().clear()
     try:
-        with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base=None):
-            return hydra_compose("config", overrides=list(overrides))
-    except Exception as e:  # Hydra's messages are multi-line; keep the informative line.
-        lines = [ln.strip() for ln in str(e).splitlines() if ln.strip()]
-        msg = " ".join(lines[:2]) if lines else type(e).__name__
-        raise ConfigError(f"bad override: {msg}") from None
+        with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+            return hydra_compose("config", overrides=list(overrides), return_hydra_config=True)
+    except Exception as e:
+        raise ConfigError(hydra_error_line(e)) from None
     finally:
         GlobalHydra.instance().clear()
+
+
+def _first_line(text: str) -> str:
+    lines = [ln.strip() for ln in str(text).splitlines() if ln.strip()]
+    return lines[0] if lines else ""
+
+
+def hydra_error_line(e: BaseException) -> str:
+    """One line for an error Hydra or OmegaConf raised while composing or parsing overrides."""
+    text = str(e)
+    cause = e.__cause__
+    missing = re.search(r"Could not find '([^']+)'", text)
+    if missing:
+        path = missing.group(1)
+        group, _, name = path.rpartition("/")
+        if group == "hydra/launcher" and name in LAUNCHER_EXTRAS:
+            extra = LAUNCHER_EXTRAS[name]
+            return (f"hydra/launcher={name} is not installed; install it with "
+                    f"pip install 'esnsweep[{extra}]'")
+        if group == "sweep":
+            return f"sweep={name!r} is not a sweep; available: {', '.join(available_sweeps())}"
+        options = re.findall(r"^\t(\S+)$", text, flags=re.M)
+        options = [o for o in options if not o.startswith("base_")]
+        if group == "task":
+            options = available_tasks()
+        if group:
+            return f"{group}={name!r} is not an option of {group}; available: {', '.join(options)}"
+        return f"config {name!r} not found; available: {', '.join(options)}"
+    if text.startswith("Ambiguous value for argument"):
+        arg = re.search(r"argument '([^']+)'", text)
+        arg = arg.group(1) if arg else "?"
+        key, _, value = arg.partition("=")
+        return (f"{arg} is ambiguous: a list is {key}=[{value}], a sweep needs -m/--multirun "
+                f"({key}={value} with -m), a string needs quotes")
+    unknown = re.search(r"Key '([^']+)' not in '([^']+)'", text + "\n" + str(cause or ""))
+    if unknown:
+        full_key = getattr(cause, "full_key", None) or ""
+        if not full_key:
+            fk = re.search(r"full_key: (\S+)", text)
+            full_key = fk.group(1) if fk else unknown.group(1)
+        where = re.search(r"In '([^']+)'", text)
+        return _unknown_key_line(full_key) + (f" (set in {where.group(1)})" if where else "")
+    merging = re.search(r"Error merging override (.+)$", _first_line(text))
+    if merging and cause is not None:
+        override = merging.group(1)
+        key, _, value = override.partition("=")
+        reason = _first_line(str(cause))
+        if "does not support deletion" in reason:
+            return f"{override}: {key.lstrip('~')} cannot be deleted; every key is needed"
+        return f"{key.lstrip('+~')}={value!r} is not allowed: {reason}"
+    if type(e).__name__ == "OverrideParseException":
+        return (f"cannot parse the overrides: {_first_line(text)}; overrides are KEY=VALUE "
+                f"(see esnsweep --help)")
+    line = _first_line(text) or type(e).__name__
+    if cause is not None and _first_line(str(cause)):
+        line += f": {_first_line(str(cause))}"
+    return line
+
+
+def _schema_keys(path: str) -> list[str] | None:
+    """The keys of the config node at ``path`` ('' = root) by the schema, if known."""
+    nodes = {"": schema.Config, "grid": schema.GridConfig, "esn": schema.EsnConfig}
+    if path in nodes:
+        return [f.name for f in dataclasses.fields(nodes[path])]
+    return None
+
+
+def _unknown_key_line(full_key: str, task: str | None = None) -> str:
+    parent, _, name = full_key.rpartition(".")
+    keys = _schema_keys(parent)
+    if keys is None and parent == "task" and task in schema.TASK_SCHEMAS:
+        keys = [f.name for f in dataclasses.fields(schema.TASK_SCHEMAS[task])]
+    line = f"{full_key} is not a key"
+    if keys:
+        close = difflib.get_close_matches(name, keys, n=1)
+        hint = f"; did you mean {(parent + '.' if parent else '') + close[0]}?" if close else ""
+        where = f"of {parent}" if parent else "at the top level"
+        line += f"{hint} (keys {where}: {', '.join(keys)})"
+    return line
+
+
+def _unknown_keys(raw: dict) -> None:
+    """Refuse keys that are not in the schema (``+key=...`` appends get past Hydra)."""
+    for key in raw:
+        if key not in _schema_keys(""):
+            raise ConfigError(_unknown_key_line(key))
+    for node in ("grid", "esn"):
+        if isinstance(raw.get(node), dict):
+            for key in raw[node]:
+                if key not in _schema_keys(node):
+                    raise ConfigError(_unknown_key_line(f"{node}.{key}"))
+    task = raw.get("task")
+    if isinstance(task, dict) and task.get("name") in schema.TASK_SCHEMAS:
+        allowed = [f.name for f in dataclasses.fields(schema.TASK_SCHEMAS[task["name"]])]
+        for key in task:
+            if key not in allowed:
+                raise ConfigError(_unknown_key_line(f"task.{key}", task["name"]))
+
+
+# -- default folders -----------------------------------------------------------------------
+def _number_text(v) -> str:
+    if isinstance(v, float) and v.is_integer() and abs(v) < 1e15:
+        return str(int(v))
+    return repr(v) if isinstance(v, float) else str(v)
+
+
+def _value_text(v) -> str:
+    if isinstance(v, (list, tuple)):
+        return "_".join(_value_text(x) for x in v)
+    if isinstance(v, dict):
+        return "_".join(f"{k}-{_value_text(x)}" for k, x in sorted(v.items()))
+    if isinstance(v, bool):
+        return str(v).lower()
+    if isinstance(v, (int, float)):
+        return _number_text(v)
+    return re.sub(r"[^A-Za-z0-9._+-]", "_", str(v))
+
+
+def _lookup(raw: dict, key: str):
+    node: Any = raw
+    for part in key.split("."):
+        if not isinstance(node, dict) or part not in node:
+            return None
+        node = node[part]
+    return node
+
+
+def variant(overrides: list[str], raw: dict) -> str:
+    """The folder suffix of a run: ``key=value`` for each override of a key that changes
+    the results (``seed``, ``task``, ``grid.*``, ``esn.*``), sorted, joined by ``,``; values
+    are the composed ones (a one-value grid axis and its list read alike), lists joined by
+    ``_``. Other overrides (where and how it runs, ``sweep=``) do not count."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    parser = OverridesParser.create()
+    items = {}
+    for text in overrides:
+        try:
+            o = parser.parse_override(text)
+        except Exception:
+            continue
+        key = o.key_or_group
+        if key.split(".")[0].split("/")[0] not in IDENTITY_KEYS:
+            continue
+        if o.is_delete():
+            items[key] = f"~{key}"
+            continue
+        value = _lookup(raw, key)
+        if isinstance(value, dict) or value is None:  # a group choice (task=sine)
+            value = o.get_value_element_as_str()
+        elif key.startswith("grid.") and not isinstance(value, list):
+            value = [value]
+        items[key] = f"{key}={_value_text(value)}"
+    text = ",".join(items[k] for k in sorted(items))
+    if len(text) > 180:  # file names are limited (255 bytes); keep it readable and unique
+        text = f"{text[:160]}~{hashlib.sha256(text.encode()).hexdigest()[:10]}"
+    return text
+
+
+def default_folder(root: str, sweep_name: str, suffix: str) -> Path:
+    """``root/<sweep_name>`` or ``root/<sweep_name>,<suffix>`` (a sibling, never inside the
+    plain sweep's folder: a dataset reader would read a nested folder's parts too)."""
+    return Path(root) / (f"{sweep_name},{suffix}" if suffix else sweep_name)
+
+
+def results_dir_of(cfg) -> str:
+    """The results folder of a composed config (with its ``hydra`` node): ``output_dir`` or
+    the default; the default of ``hydra.run.dir`` (resolver ``esnsweep_results_dir``)."""
+    from omegaconf import OmegaConf
+
+    out = OmegaConf.select(cfg, "output_dir")
+    if out:
+        return str(out)
+    raw = _plain_node(cfg)
+    overrides = list(OmegaConf.select(cfg, "hydra.overrides.task") or [])
+    return str(default_folder("results", str(raw.get("sweep_name")), variant(overrides, raw)))
+
+
+def _plain_node(cfg) -> dict:
+    """The non-``hydra`` part of a composed config as plain, resolved containers."""
+    from omegaconf import DictConfig, OmegaConf
+
+    if not isinstance(cfg, DictConfig):
+        return {k: v for k, v in dict(cfg).items() if k != "hydra"}
+    try:
+        return {k: (OmegaConf.to_container(cfg[k], resolve=True)
+                    if OmegaConf.is_config(cfg[k]) else cfg[k])
+                for k in cfg if k != "hydra"}
+    except Exception as e:
+        raise ConfigError(f"config does not resolve: {_first_line(str(e))}") from None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -92,6 +304,8 @@ class SweepConfig:
     chunk_size: int
     progress: bool
     report: bool
+    # The overrides the run was composed with (Hydra's task overrides).
+    overrides: tuple = ()
 
     def identity(self) -> str:
         """Hash of everything that determines the results (not where or how they run)."""
@@ -164,18 +378,24 @@ def _writable_dir(key, path: Path) -> Path:
     return path
 
 
-def validate(cfg) -> SweepConfig:
-    """Check every key of a composed config (DictConfig or dict)."""
-    from omegaconf import DictConfig, OmegaConf
+def validate(cfg, overrides: list[str] | None = None,
+             results_dir: str | Path | None = None) -> SweepConfig:
+    """Check every key of a composed config (a DictConfig, with or without its ``hydra``
+    node, or a plain dict).
 
-    if isinstance(cfg, DictConfig):
-        try:
-            raw = OmegaConf.to_container(cfg, resolve=True)
-        except Exception as e:
-            raise ConfigError(f"config does not resolve: {str(e).splitlines()[0]}") from None
-    else:
-        raw = dict(cfg)
-    raw = _plain(raw)
+    ``overrides``: the run's overrides (default: the config's ``hydra.overrides.task``);
+    they name the default folders. ``results_dir``: the results folder when ``output_dir``
+    is null (a single run's Hydra run directory), else the default
+    ``results/<sweep_name>[,<variant>]``.
+    """
+    from omegaconf import OmegaConf
+
+    if overrides is None:
+        overrides = list(OmegaConf.select(cfg, "hydra.overrides.task") or []) \
+            if OmegaConf.is_config(cfg) else []
+    raw = _plain(_plain_node(cfg))
+    _unknown_keys(raw)
+    suffix = variant(overrides, raw)
 
     name = raw.get("sweep_name")
     if not isinstance(name, str) or not name:
@@ -188,6 +408,10 @@ def validate(cfg) -> SweepConfig:
     p = t.get("samples_per_loop", 0)
 
     g = dict(raw["grid"])
+    for axis in ("spectral_radius", "connectivity", "feedback_range", "n_units", "input_scaling",
+                 "noise_level"):
+        if not isinstance(g[axis], (list, tuple, dict)):  # one value: a one-value axis
+            g[axis] = [g[axis]]
     g["spectral_radius"] = _number_list(
         "grid.spectral_radius", g["spectral_radius"], low=0, low_open=True, what="numbers > 0"
     )
@@ -242,16 +466,29 @@ def validate(cfg) -> SweepConfig:
         si, sn = -1, 0
     if not 0 <= si < sn:
         raise ConfigError(f"shard={shard!r} must be 'i/n' with 0 <= i < n, e.g. shard=0/4")
+    overwrite = _bool("overwrite", raw.get("overwrite"))
+    if overwrite and sn > 1:
+        raise ConfigError(f"overwrite=true with shard={shard!r} would remove the other shards' "
+                          f"results; start afresh once without shard=, or with -m and "
+                          f"hydra.sweeper.shards={sn}")
 
     out = raw.get("output_dir")
     if out is not None and not isinstance(out, str):
         raise ConfigError(f"output_dir={out!r} must be a path or null")
-    output_dir = Path(out) if out else Path("results") / name
+    if out:
+        output_dir = Path(out)
+    elif results_dir is not None:
+        output_dir = Path(results_dir)
+    else:
+        output_dir = default_folder("results", name, suffix)
     _writable_dir("output_dir", output_dir)
     rep = raw.get("report_dir")
     if rep is not None and not isinstance(rep, str):
         raise ConfigError(f"report_dir={rep!r} must be a path or null")
-    report_dir = Path(rep) if rep else Path("reports") / name
+    report_dir = Path(rep) if rep else default_folder("reports", name, suffix)
+    report = _bool("report", raw.get("report"))
+    if report:
+        _writable_dir("report_dir", report_dir)
 
     budget = _number("memory_budget_mb", raw.get("memory_budget_mb"), low=0, low_open=True,
                      what="a number of MiB > 0")
@@ -273,7 +510,7 @@ def validate(cfg) -> SweepConfig:
         esn=e,
         output_dir=output_dir,
         report_dir=report_dir,
-        overwrite=_bool("overwrite", raw.get("overwrite")),
+        overwrite=overwrite,
         dry_run=_bool("dry_run", raw.get("dry_run")),
         shard_index=si,
         shard_count=sn,
@@ -282,7 +519,8 @@ def validate(cfg) -> SweepConfig:
         batch_size=batch,
         chunk_size=chunk,
         progress=_bool("progress", raw.get("progress")),
-        report=_bool("report", raw.get("report")),
+        report=report,
+        overrides=tuple(overrides),
     )
 
 

@@ -1,16 +1,19 @@
-"""Run a validated sweep: grid -> chunks -> engine -> crash-safe parquet parts -> report."""
+"""Run a validated sweep: grid -> chunks -> engine -> crash-safe parquet parts.
+
+:func:`run` is the entry: with several workers it checks, opens the folder and hands the
+shards to worker processes (:mod:`esnsweep.workers`; this process then never imports JAX),
+else it computes in this process (:func:`run_local`, also what each worker runs).
+"""
 
 from __future__ import annotations
 
 import contextlib
 import functools
-import json
 import os
 import platform
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 from importlib import metadata as importlib_metadata
 
@@ -78,7 +81,8 @@ def plan_chunks(pending: pd.DataFrame, chunk_size: int, shard_index: int = 0,
 def dry_run_text(cfg) -> str:
     counts = grid_mod.counts_by_size(cfg.grid)
     total = grid_mod.n_networks(cfg.grid)
-    lines = [f"sweep {cfg.sweep_name}: scheme {cfg.task['scheme']}, pairing {cfg.grid['pairing']}"]
+    what = f"scheme {cfg.task['scheme']}" if "scheme" in cfg.task else f"task {cfg.task['name']}"
+    lines = [f"sweep {cfg.sweep_name}: {what}, pairing {cfg.grid['pairing']}"]
     lines += [f"  n_units={n:>4}: {c:>7,} networks" for n, c in counts.items()]
     lines.append(f"  total: {total:,} networks")
     if cfg.shard_count > 1:
@@ -107,36 +111,12 @@ class Progress:
             return
         self.last = now
         rate = (self.done - self.start_done) / max(now - self.start, 1e-9)
-        eta = (self.total - self.done) / rate if rate > 0 else float("inf")
+        eta = f"{(self.total - self.done) / rate:,.0f}s" if rate > 0 else "--"
         print(
             f"\r[{self.label}] {self.done:,}/{self.total:,} networks  {rate:,.0f} net/s  "
-            f"ETA {eta:,.0f}s".ljust(79),
+            f"ETA {eta}".ljust(79),
             end="" if self.done < self.total else "\n", file=sys.stderr, flush=True,
         )
-
-
-# Set by the parent for its workers: report progress as ``progress N`` lines on stdout.
-WORKER_ENV = "ESNSWEEP_WORKER_PROGRESS"
-
-
-class WorkerProgress:
-    """A worker's progress for its parent: ``progress N`` lines on stdout (N = networks
-    computed so far), at most every 0.3 s, so the parent's bar moves within a micro-batch
-    instead of a part file."""
-
-    def __init__(self):
-        self.done = 0
-        self.last = 0.0
-
-    def message(self, text: str) -> None:
-        pass
-
-    def __call__(self, n: int) -> None:
-        self.done += n
-        now = time.perf_counter()
-        if now - self.last >= 0.3:
-            self.last = now
-            print(f"progress {self.done}", flush=True)
 
 
 class _StopAfterChunk:
@@ -167,26 +147,37 @@ def run(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=print) -
     """Compute every missing network of ``cfg`` (or its shard) into ``cfg.output_dir``.
 
     Returns a summary dict (networks computed, wall time, networks/s, folder, interrupted).
+    ``overwrite=true`` removes the folder's results first (here, once, before any worker
+    starts).
     """
     t_start = time.perf_counter()
     workers = resolve_workers(cfg)
-    if workers > 1 and cfg.shard_count == 1:
+    if workers > 1:
+        from esnsweep import workers as workers_mod
+
         # The parent only checks, opens the folder and supervises: it never imports JAX
         # (a second before the workers can start) unless an accelerator may be present.
-        settings_mod.check_budget(cfg, backend=None if _may_have_accelerator() else "cpu")
-        store = _open_store(cfg)
+        settings_mod.check_budget(cfg, backend=None if may_have_accelerator() else "cpu")
+        store = open_store(cfg)
         store.scan(log=log)
-        return run_workers(cfg, store, workers, t_start)
+        return workers_mod.run_sharded(cfg, store, workers, t_start, argv)
+    return run_local(cfg, argv, log)
+
+
+def run_local(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=print,
+              progress=None) -> dict:
+    """Compute the missing networks of ``cfg`` (or its shard) in this process."""
     from esnsweep import engine as engine_mod
 
+    t_start = time.perf_counter()
     table = grid_mod.shard(grid_mod.build(cfg.grid), cfg.shard_index, cfg.shard_count)
     eng = engine_mod.Engine(cfg)
     settings_mod.check_budget(cfg, eng.data)  # too small a budget fails before anything is written
-    store = _open_store(cfg)
+    store = open_store(cfg)
     done_parts = store.scan(log=log)
     done_ids = set().union(*done_parts.values()) if done_parts else set()
     pending = table[~table["network_id"].isin(done_ids)]
-    if done_ids:
+    if done_ids and len(pending) < len(table):
         log(f"esnsweep: resuming {cfg.sweep_name}: {len(table) - len(pending):,} of "
             f"{len(table):,} networks already done in {cfg.output_dir}")
     chunks = plan_chunks(pending, cfg.chunk_size, cfg.shard_index, cfg.shard_count)
@@ -198,9 +189,7 @@ def run(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=print) -
         "git_revision": git_revision(),
         "command": argv,
     }
-    if os.environ.get(WORKER_ENV) == "stdout":
-        progress = WorkerProgress()
-    else:
+    if progress is None:
         progress = Progress(len(table), len(table) - len(pending), cfg.progress, cfg.sweep_name)
     computed = 0
     write_s = 0.0
@@ -235,19 +224,14 @@ def run(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=print) -
         "folder": str(cfg.output_dir),
         "interrupted": interrupted,
     }
-    if not interrupted:
-        def finish(m):
-            runs = m.setdefault("runs", [])
-            runs.append({**summary, "shard": f"{cfg.shard_index}/{cfg.shard_count}",
-                         "device": prov["device"], "finished_unix": time.time()})
-            rows_done = sum(p["rows"] for p in m.get("parts", {}).values())
-            m["complete"] = rows_done == m.get("total_networks")
-
-        store.update_manifest(finish)
+    if computed:
+        store.record_run({**summary, "shard": f"{cfg.shard_index}/{cfg.shard_count}",
+                          "device": prov["device"], "command": argv,
+                          "finished_unix": time.time()})
     return summary
 
 
-def _open_store(cfg) -> store_mod.ResultStore:
+def open_store(cfg) -> store_mod.ResultStore:
     """The results folder of ``cfg``: checked, created or resumed (nothing computed yet)."""
     header = {
         "sweep_name": cfg.sweep_name,
@@ -259,7 +243,7 @@ def _open_store(cfg) -> store_mod.ResultStore:
 
 
 @functools.lru_cache(maxsize=None)
-def _may_have_accelerator() -> bool:
+def may_have_accelerator() -> bool:
     """Whether JAX might choose a non-CPU backend, judged without importing it."""
     platforms = os.environ.get("JAX_PLATFORMS") or os.environ.get("JAX_PLATFORM_NAME") or ""
     if platforms:
@@ -271,150 +255,59 @@ def _may_have_accelerator() -> bool:
     return util.find_spec("jax_plugins") is not None or util.find_spec("libtpu") is not None
 
 
+def visible_gpus() -> list[str]:
+    """The NVIDIA GPUs this process may use (their CUDA_VISIBLE_DEVICES ids), found without
+    importing JAX: ``CUDA_VISIBLE_DEVICES`` if set, else ``nvidia-smi -L``."""
+    if not may_have_accelerator():
+        return []
+    visible = os.environ.get("CUDA_VISIBLE_DEVICES")
+    if visible is not None:
+        ids = [v.strip() for v in visible.split(",") if v.strip()]
+        return [] if ids[:1] == ["-1"] else ids
+    try:
+        out = subprocess.run(["nvidia-smi", "-L"], capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return []
+    return [str(i) for i, line in enumerate(out.stdout.splitlines()) if line.startswith("GPU ")]
+
+
+# Cores ``workers=auto`` may use, if set (the sweeper sets it for shard jobs that share one
+# machine); else the process's CPU affinity, the SLURM allocation or the Ray task's CPUs.
+CPUS_ENV = "ESNSWEEP_CPUS"
+
+
+def available_cpus() -> int:
+    if os.environ.get(CPUS_ENV, "").isdigit():
+        return max(1, int(os.environ[CPUS_ENV]))
+    try:
+        n = len(os.sched_getaffinity(0))
+    except AttributeError:
+        n = os.cpu_count() or 1
+    slurm = os.environ.get("SLURM_CPUS_PER_TASK", "")
+    if slurm.isdigit():
+        n = min(n, int(slurm))
+    if "ray" in sys.modules:
+        with contextlib.suppress(Exception):
+            import ray
+
+            if ray.is_initialized():
+                cpus = ray.get_runtime_context().get_assigned_resources().get("CPU")
+                if cpus:
+                    n = min(n, max(1, int(cpus)))
+    return max(1, n)
+
+
 def resolve_workers(cfg) -> int:
-    """``workers=auto``: one process per CPU core on the CPU backend (at most 8), else 1."""
+    """``workers=auto``: one process per visible GPU; on the CPU backend one per available
+    core (at most 8); 1 for other accelerators."""
     if cfg.workers != "auto":
         return int(cfg.workers)
-    if _may_have_accelerator():
+    gpus = visible_gpus()
+    if gpus:
+        return len(gpus)
+    if may_have_accelerator():
         import jax
 
         if jax.default_backend() != "cpu":
             return 1
-    return max(1, min(os.cpu_count() or 1, 8))
-
-
-def run_workers(cfg, store, workers: int, t_start: float) -> dict:
-    """Run the sweep as ``workers`` shard processes writing into one folder.
-
-    XLA:CPU runs these many small per-network programs mostly on one core, and two threads
-    executing programs concurrently deadlock in XLA, so processes (the shard mechanism) are
-    what uses every core. Each worker is single-threaded inside.
-    """
-    env = dict(os.environ)
-    total = grid_mod.n_networks(cfg.grid)
-
-    def rows_done() -> int:
-        m = store.read_manifest() or {}
-        return sum(p["rows"] for p in m.get("parts", {}).values())
-
-    start_done = rows_done()
-    progress = Progress(total, start_done, cfg.progress, cfg.sweep_name)
-    progress.message(f"{workers} worker processes ...")
-    spec = tempfile.NamedTemporaryFile("w", suffix=".json", prefix="esnsweep-worker-", delete=False)
-    with spec:
-        json.dump({**cfg.raw, "output_dir": str(cfg.output_dir), "overwrite": False,
-                   "workers": 1, "progress": False, "report": False}, spec)
-    logs = [tempfile.TemporaryFile("w+") for _ in range(workers)]
-    try:
-        procs = [
-            subprocess.Popen(
-                [sys.executable, "-m", "esnsweep.worker", spec.name, f"{i}/{workers}"],
-                env={**env, "ESNSWEEP_PARENT_PID": str(os.getpid()),
-                     WORKER_ENV: "stdout"},
-                stdout=subprocess.PIPE, stderr=logs[i],
-                # Own session: a terminal's Ctrl-C reaches only this parent, which forwards
-                # exactly one SIGINT (a second one would abort the workers mid-chunk).
-                start_new_session=True,
-            )
-            for i in range(workers)
-        ]
-        for p, f in zip(procs, logs):
-            p.log = f
-            os.set_blocking(p.stdout.fileno(), False)
-        return _supervise(cfg, store, procs, progress, rows_done, start_done, total, t_start,
-                          workers)
-    finally:
-        os.unlink(spec.name)
-        for f in logs:
-            f.close()
-
-
-def die_with_parent() -> None:
-    """Linux: this worker gets SIGKILL when its parent dies (a killed sweep leaves no
-    orphans). Called by the worker itself: a ``preexec_fn`` would fork a JAX process."""
-    parent = os.environ.get("ESNSWEEP_PARENT_PID")
-    try:
-        import ctypes
-
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-    except (OSError, AttributeError):
-        return
-    if parent and os.getppid() != int(parent):  # the parent died before prctl took effect
-        os._exit(137)
-
-
-def _worker_counts(procs, counts: list, partial: list) -> None:
-    """Latest complete ``progress N`` line of each worker's stdout (non-blocking); an
-    incomplete last line waits in ``partial`` for the rest."""
-    for i, p in enumerate(procs):
-        try:
-            data = os.read(p.stdout.fileno(), 1 << 16)
-        except (BlockingIOError, OSError, ValueError):
-            continue
-        *lines, partial[i] = (partial[i] + data.decode(errors="replace")).split("\n")
-        for line in lines:
-            if line.startswith("progress ") and line.split()[1].isdigit():
-                counts[i] = int(line.split()[1])
-
-
-def _supervise(cfg, store, procs, progress, rows_done, start_done, total, t_start, workers):
-    interrupted = False
-    counts, partial = [0] * len(procs), [""] * len(procs)
-    with _StopAfterChunk() as stop:
-        asked = False
-        while any(p.poll() is None for p in procs):
-            if stop.requested and not asked:
-                asked = True
-                for p in procs:
-                    if p.poll() is None:
-                        p.send_signal(signal.SIGINT)
-            _worker_counts(procs, counts, partial)
-            done = max(rows_done(), min(start_done + sum(counts), total))
-            if done > progress.done:
-                progress(done - progress.done)
-            time.sleep(0.25)
-    errors = []
-    for p in procs:
-        p.log.seek(0)
-        err = p.log.read()
-        if p.returncode == 130:
-            interrupted = True
-        elif p.returncode != 0:
-            lines = [ln for ln in err.strip().splitlines() if ln.strip()]
-            errors.append(lines[-1] if lines else f"worker exited with status {p.returncode}")
-    if errors:
-        raise store_mod.StoreError(errors[0].removeprefix("esnsweep: error: "))
-    done = rows_done()
-    progress(done - progress.done)
-    wall = time.perf_counter() - t_start
-    computed = done - start_done
-    # The workers' own timings (from their manifest entries), combined: stage seconds are
-    # averaged over the parallel workers, per-size networks summed.
-    started = time.time() - wall
-    mine = [r for r in (store.read_manifest() or {}).get("runs", [])
-            if r.get("finished_unix", 0) >= started and "/" in str(r.get("shard"))
-            and str(r.get("shard")).endswith(f"/{workers}")]
-    per_size: dict = {}
-    for r in mine:
-        for k, (n, sec) in r.get("per_size", {}).items():
-            slot = per_size.setdefault(k, [0, 0.0])
-            slot[0] += n
-            slot[1] += sec / workers
-    summary = {
-        "computed": computed, "wall_time_s": wall,
-        "networks_per_s": computed / wall if wall > 0 else 0.0,
-        "compile_s": sum(r.get("compile_s", 0.0) for r in mine) / workers,
-        "compute_s": sum(r.get("compute_s", 0.0) for r in mine) / workers,
-        "write_s": sum(r.get("write_s", 0.0) for r in mine) / workers,
-        "per_size": per_size, "folder": str(cfg.output_dir),
-        "interrupted": interrupted or stop.requested, "workers": workers,
-    }
-    if not summary["interrupted"]:
-        def finish(m):
-            device = next((r["device"] for r in mine if "device" in r), None)
-            m.setdefault("runs", []).append({**summary, "shard": f"0/1 ({workers} workers)",
-                                             "device": device, "finished_unix": time.time()})
-            m["complete"] = sum(p["rows"] for p in m.get("parts", {}).values()) == total
-
-        store.update_manifest(finish)
-    return summary
+    return max(1, min(available_cpus(), 8))

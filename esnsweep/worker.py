@@ -1,29 +1,78 @@
-"""A shard worker of ``workers=N``: ``python -m esnsweep.worker CONFIG.json i/n``.
+"""A local worker process (``python -m esnsweep.worker``), started by :mod:`esnsweep.workers`.
 
-The parent writes the validated, resolved config as JSON, so a worker computes exactly the
-parent's sweep (same identity) whatever the parent's command line was.
+Reads one job per line on stdin -- ``{"config": <validated, resolved config with its
+shard>}`` -- computes it in this process and answers JSON lines on its original stdout:
+``{"progress": N}`` at most every 0.3 s and ``{"done": code, "error": ..., "summary": ...}``.
+Anything else printed goes to stderr, which the parent keeps as this worker's log. Jobs of
+one multirun reuse this process, its JAX runtime and its compiled programs.
 """
 
 import json
+import os
+import signal
 import sys
+import time
 
 import esnsweep  # noqa: F401  (process set-up before numpy/jax load)
 
 
-def main(argv: list[str]) -> int:
+class _Progress:
+    """The parent's bar moves within a micro-batch instead of a part file."""
+
+    def __init__(self, out):
+        self.out, self.done, self.last = out, 0, 0.0
+
+    def message(self, text: str) -> None:
+        pass
+
+    def __call__(self, n: int) -> None:
+        self.done += n
+        now = time.perf_counter()
+        if now - self.last >= 0.3:
+            self.last = now
+            self.out.write(json.dumps({"progress": self.done}) + "\n")
+            self.out.flush()
+
+
+def die_with_parent() -> None:
+    """Linux: this worker gets SIGKILL when its parent dies (a killed sweep leaves no
+    orphans). Done by the worker itself: a ``preexec_fn`` would fork a JAX process."""
+    parent = os.environ.get("ESNSWEEP_PARENT_PID")
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        return
+    if parent and os.getppid() != int(parent):  # the parent died before prctl took effect
+        os._exit(137)
+
+
+def run_job(job: dict, out) -> dict:
     from esnsweep import config, store, sweep
 
-    sweep.die_with_parent()
-    raw = json.loads(open(argv[0]).read())
-    raw["shard"] = argv[1]
     try:
-        cfg = config.validate(raw)
-        summary = sweep.run(cfg, log=lambda *_: None)
+        cfg = config.validate(job["config"])
+        summary = sweep.run_local(cfg, log=lambda *_: None, progress=_Progress(out))
     except (config.ConfigError, store.StoreError, MemoryError) as e:
-        print(f"esnsweep: error: {e}", file=sys.stderr)
-        return 2
-    return 130 if summary["interrupted"] else 0
+        return {"done": 2, "error": str(e)}
+    return {"done": 130 if summary["interrupted"] else 0, "summary": summary}
+
+
+def main() -> int:
+    die_with_parent()
+    out = os.fdopen(os.dup(1), "w")
+    os.dup2(2, 1)  # stray prints (libraries) go to the log, not into the protocol
+    sys.stdout = sys.stderr
+    # Between jobs a Ctrl-C means nothing here (the parent decides); during a job it asks
+    # to stop after the current chunk (esnsweep.sweep._StopAfterChunk).
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for line in sys.stdin:
+        if line.strip():
+            out.write(json.dumps(run_job(json.loads(line), out), default=str) + "\n")
+            out.flush()
+    return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))
+    sys.exit(main())

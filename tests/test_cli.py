@@ -24,7 +24,7 @@ def esnsweep(*args, cwd):
     (["grid.n_units=[]"], "grid.n_units=[] is empty"),
     (["grid.feedback_range=[-1]"], "grid.feedback_range value -1"),
     (["grid.spectral_radious=[0.5]"], "grid.spectral_radious"),
-    (["--frobnicate"], "is not KEY=VALUE"),
+    (["--frobnicate"], "is not an option or a KEY=VALUE override"),
 ])
 def test_bad_input_one_line_exit_2_nothing_written(args, fragment, tmp_path):
     r = esnsweep(*args, cwd=tmp_path)

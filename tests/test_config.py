@@ -41,10 +41,9 @@ def test_default_output_dir_is_results_sweep_name(tmp_path, monkeypatch):
     ("esn.test=5", "esn.test=5 is shorter than one loop"),
     ("esn.sampling=10", "esn.sampling=10 is shorter than the largest reservoir"),
     ("grid.pairing=paired", "grid.pairing='paired' is not one of"),
-    ("seed=abc", "seed='abc'"),
+    ("seed=abc", "seed='abc' is not allowed"),
     ("shard=4/4", "shard='4/4'"),
     ("esn.readout=ridge", "esn.ridge=0.0 with esn.readout=ridge"),
-    ("grid.spectral_radius=0.9", "must be a list"),
     ("memory_budget_mb=0", "memory_budget_mb=0"),
 ])
 def test_bad_values_have_one_line_messages(override, fragment, tmp_path):
@@ -89,8 +88,5 @@ _BASE = {}
 
 def _base():
     if not _BASE:
-        from omegaconf import OmegaConf
-
-        _BASE.update(OmegaConf.to_container(config.compose(["output_dir=/tmp/esnsweep-hyp"]),
-                                            resolve=True))
+        _BASE.update(config._plain_node(config.compose(["output_dir=/tmp/esnsweep-hyp"])))
     return _BASE

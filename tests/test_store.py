@@ -37,13 +37,13 @@ def test_roundtrip_and_provenance(cfg_factory):
     for col in ("spectral_radius", "connectivity", "feedback_range", "n_units", "replicate",
                 "scheme", "nrmse", "train_nrmse", "status", "seed", "rng_stream"):
         assert col in df.columns
-    # Any parquet reader sees the same rows (hidden _manifest/_lock are skipped).
+    # Any parquet reader sees the same rows (hidden _sweep.json/_index are skipped).
     assert_same(_sorted(pd.read_parquet(cfg.output_dir)), df)
     meta = json.loads(pq.read_schema(next(cfg.output_dir.glob("part-*.parquet"))).metadata[b"esnsweep"])
     assert meta["config"]["grid"]["n_units"] == [6, 10, 18] and meta["versions"]["jax"]
     assert meta["device"]["backend"] == "cpu"
-    manifest = json.loads((cfg.output_dir / "_manifest.json").read_text())
-    assert manifest["complete"] and sum(p["rows"] for p in manifest["parts"].values()) == 36
+    index = store.read_index(cfg.output_dir)
+    assert index["complete"] and sum(p["rows"] for p in index["parts"].values()) == 36
 
 
 def test_chunk_size_and_resume_give_identical_rows(cfg_factory, tmp_path):
@@ -164,8 +164,8 @@ def test_two_shard_processes_equal_one_process(uninterrupted, tmp_path):
         _, err = p.communicate(timeout=300)
         assert p.returncode == 0, err
     assert_same(esnsweep.load_results(tmp_path / "out"), uninterrupted)
-    manifest = json.loads((tmp_path / "out" / "_manifest.json").read_text())
-    assert manifest["complete"] and len(manifest["runs"]) == 2
+    index = store.read_index(tmp_path / "out")
+    assert index["complete"] and len(index["runs"]) == 2
 
 
 def test_workers_give_identical_rows_and_die_with_parent(uninterrupted, tmp_path):

@@ -1,4 +1,7 @@
 # The motor-primitive task (SCIENCE.md §A): a 3-segment planar arm draws a figure eight.
+defaults:
+  - base_motor_primitives
+  - _self_
 name: motor_primitives
 # task_abs | task_rel | joint_abs | joint_rel
 scheme: task_rel

@@ -1,6 +1,9 @@
 # The navigation study (SCIENCE.md §C3-C7): an ESN learns the scripted teacher's wheel
 # commands from the simulated robot's camera, off-line, from two demonstration logs
 # (esnsweep.demonstrations; 475 and 880 steps, generated once and cached).
+defaults:
+  - base_navigation
+  - _self_
 name: navigation
 # img: the 8 x 6 HSV image (144 inputs) | x: the target's horizontal image coordinate
 inputs: img

@@ -1,5 +1,8 @@
 # The sine warm-up of the navigation paper (SCIENCE.md §C1-C2):
 # u(n) = sin(n / divisor) -> d(n) = amplitude * sin(n / divisor)^power, with output feedback.
+defaults:
+  - base_sine
+  - _self_
 name: sine
 divisor: 5.0
 amplitude: 0.5

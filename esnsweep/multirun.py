@@ -1,0 +1,325 @@
+"""esnsweep's Hydra sweeper: a multirun compiled into batched jobs, shards handed to a launcher.
+
+``esnsweep -m grid.spectral_radius=0.5,0.9 grid.n_units=10,20`` is *one* job, the 2 x 2 grid
+``grid.spectral_radius=[0.5,0.9] grid.n_units=[10,20]``: sweeps of grid axes (comma lists,
+``range(...)``, ``choice(...)``) become list values. Sweeps of any other key (``sweep=``,
+``task.scheme=``, ``esn.washout=``, ``seed=``, ...) change the task or a compiled program,
+so they give one batched job per combination. Each job is split into
+``hydra.sweeper.shards=K`` shard jobs (``shard=i/K``), which the configured launcher runs:
+Hydra's basic launcher in this process (one pool of local workers for every job, so JAX
+starts once), submitit (local processes or a SLURM job array) or Ray.
+
+Before anything is launched every job is composed and checked (values, memory budget,
+results folders), so a mistake writes nothing. After the last shard each group of jobs
+gets its report, rendered once here; jobs that differ only in ``task.scheme`` share one
+report with the schemes side by side. A failed or killed shard is named with its log, and
+the same command again computes only the missing networks.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import itertools
+import logging
+import os
+import re
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from esnsweep import config as config_mod
+from esnsweep import grid as grid_mod
+
+log = logging.getLogger("esnsweep")
+
+GRID_AXIS_KEYS = tuple(f"grid.{a}" for a in grid_mod.AXES)
+
+
+class ShardsFailed(RuntimeError):
+    """Shard jobs failed or were killed; their results so far are kept."""
+
+
+@dataclass(eq=False)
+class Job:
+    """One batched job: its overrides, validated config and shard jobs' results."""
+
+    number: int
+    overrides: list[str]
+    cfg: config_mod.SweepConfig
+    returns: list = field(default_factory=list)
+
+
+def plan(arguments: list[str], config_loader=None) -> list[list[str]]:
+    """The override lists of the batched jobs of a multirun's ``arguments``."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    parser = OverridesParser.create(config_loader=config_loader)
+    try:
+        overrides = parser.parse_overrides(arguments)
+    except Exception as e:
+        raise config_mod.ConfigError(config_mod.hydra_error_line(e)) from None
+    slots: list[list[str]] = []
+    for o in overrides:
+        key = o.get_key_element()
+        if not o.is_sweep_override():
+            slots.append([f"{key}={o.get_value_element_as_str()}"])
+            continue
+        if o.is_interval_sweep():
+            raise config_mod.ConfigError(
+                f"{o.input_line}: interval sweeps need a search, not a grid; give values "
+                f"({key}=a,b,c), range(start,stop,step) or choice(a,b,c)")
+        values = list(o.sweep_iterator())
+        texts = list(o.sweep_string_iterator())
+        if o.key_or_group in GRID_AXIS_KEYS and not o.is_delete() \
+                and all(not isinstance(v, (list, dict)) for v in values):
+            slots.append([f"{key}=[{','.join(texts)}]"])  # one batched axis
+        else:
+            slots.append([f"{key}={t}" for t in texts])
+    return [list(combo) for combo in itertools.product(*slots)]
+
+
+def _compose(sweeper, overrides: list[str]) -> config_mod.SweepConfig:
+    from hydra.errors import HydraException
+    from omegaconf.errors import OmegaConfBaseException
+
+    try:
+        composed = sweeper.hydra_context.config_loader.load_sweep_config(sweeper.config,
+                                                                         list(overrides))
+    except (HydraException, OmegaConfBaseException) as e:
+        raise config_mod.ConfigError(config_mod.hydra_error_line(e)) from None
+    return config_mod.validate(composed, list(overrides))
+
+
+def _check(jobs: list[Job], shards: int) -> None:
+    """Everything that must hold before a shard job starts (raises ConfigError/StoreError/
+    MemoryError, one line)."""
+    from esnsweep import settings, store, sweep
+
+    if not isinstance(shards, int) or shards < 1:
+        raise config_mod.ConfigError(f"hydra.sweeper.shards={shards!r} must be an integer >= 1")
+    folders: dict[Path, Job] = {}
+    for job in jobs:
+        cfg = job.cfg
+        if shards > 1 and cfg.shard_count > 1:
+            raise config_mod.ConfigError(
+                f"shard={cfg.shard_index}/{cfg.shard_count} and hydra.sweeper.shards={shards} "
+                f"both split the sweep; give one of them")
+        other = folders.setdefault(cfg.output_dir.resolve(), job)
+        if other is not job and other.cfg.identity() != cfg.identity():
+            raise config_mod.ConfigError(
+                f"jobs {other.number} and {job.number} would write different sweeps into "
+                f"output_dir={str(cfg.output_dir)!r}; leave output_dir unset (each job then "
+                f"gets its own folder) or let it depend on the swept keys, e.g. "
+                f"output_dir=results/${{seed}}")
+        if cfg.task["name"] == "navigation" and cfg.task["evaluation"] == "online":
+            continue
+        settings.check_budget(cfg, backend=None if sweep.may_have_accelerator() else "cpu")
+        store.check_folder(cfg.output_dir, cfg.identity(), cfg.overwrite)
+
+
+def report_groups(jobs: list[Job]) -> list[tuple[Path, list[Job]]]:
+    """Jobs whose results render into one report: those of one sweep that differ only in
+    ``task.scheme`` (the schemes side by side); every other job its own report."""
+    groups: dict[tuple, list[Job]] = {}
+    for job in jobs:
+        rest = tuple(sorted(o for o in job.cfg.overrides
+                            if not o.startswith(("task.scheme=", "shard=", "overwrite="))))
+        key = (job.cfg.sweep_name, rest, str(job.cfg.report_dir) if
+               any(o.startswith("report_dir=") for o in job.cfg.overrides) else None)
+        groups.setdefault(key, []).append(job)
+    out = []
+    seen: dict[Path, tuple] = {}
+    for key, members in groups.items():
+        cfg = members[0].cfg
+        if len(members) == 1 or key[2] is not None:
+            folder = cfg.report_dir
+        else:
+            schemes = "+".join(dict.fromkeys(m.cfg.task.get("scheme", "") for m in members))
+            common = config_mod.variant([o for o in cfg.overrides
+                                         if not o.startswith("task.scheme=")], cfg.raw)
+            suffix = ",".join(x for x in (common, f"task.scheme={schemes}") if x)
+            folder = config_mod.default_folder("reports", cfg.sweep_name, suffix)
+        if folder.resolve() in seen and seen[folder.resolve()] != key:
+            raise config_mod.ConfigError(
+                f"report_dir={str(folder)!r} would hold the reports of different sweeps; leave "
+                f"report_dir unset or let it depend on the swept keys, e.g. "
+                f"report_dir=reports/${{sweep_name}}")
+        seen[folder.resolve()] = key
+        out.append((folder, members))
+    return out
+
+
+def _dry_run(jobs: list[Job], shards: int) -> list:
+    from esnsweep import sweep
+
+    for job in jobs:
+        print(f"job {job.number}: {' '.join(job.overrides) or '(no overrides)'} -> "
+              f"{job.cfg.output_dir}")
+        print(sweep.dry_run_text(job.cfg))
+        if shards > 1:
+            total = grid_mod.n_networks(job.cfg.grid)
+            sizes = [len(range(i, total, shards)) for i in range(shards)]
+            print(f"  {shards} shard jobs of {min(sizes):,}-{max(sizes):,} networks")
+    return []
+
+
+def _launcher_kind(launcher) -> str:
+    name = type(launcher).__module__ + "." + type(launcher).__name__
+    if name.endswith("basic_launcher.BasicLauncher"):
+        return "basic"
+    if "submitit" in name:
+        return "submitit_local" if name.endswith("LocalLauncher") else "submitit_slurm"
+    if "ray" in name:
+        return "ray"
+    return "other"
+
+
+def _ask_ray_for_gpus(launcher) -> None:
+    """On a Ray cluster with GPUs, each shard job asks for one (unless the user said)."""
+    from omegaconf import open_dict
+
+    with contextlib.suppress(Exception):
+        from hydra_plugins.hydra_ray_launcher._launcher_util import start_ray
+
+        launcher.ray_cfg.init.setdefault("object_store_memory", 78643200)
+        start_ray(launcher.ray_cfg.init)
+        import ray
+
+        if ray.cluster_resources().get("GPU", 0) >= 1 and \
+                "num_gpus" not in (launcher.ray_cfg.remote or {}):
+            with open_dict(launcher.ray_cfg):
+                launcher.ray_cfg.remote["num_gpus"] = 1
+
+
+def sweep(sweeper, arguments: list[str]) -> list:
+    """The Sweeper's ``sweep``: plan, check, launch, report (see the module docstring)."""
+    from omegaconf import OmegaConf
+
+    from esnsweep import app, store, sweep as sweep_mod, workers
+
+    shards = sweeper.shards
+    jobs = [Job(n, overrides, _compose(sweeper, overrides))
+            for n, overrides in enumerate(plan(arguments, sweeper.hydra_context.config_loader))]
+    if any(job.cfg.dry_run for job in jobs):
+        return _dry_run(jobs, shards)
+    _check(jobs, shards)
+    groups = report_groups(jobs)
+    for job in jobs:
+        if job.cfg.overwrite and job.cfg.output_dir.is_dir():
+            store.clear_folder(job.cfg.output_dir)  # once here, not by every shard
+    sweep_dir = Path(str(sweeper.config.hydra.sweep.dir))
+    sweep_dir.mkdir(parents=True, exist_ok=True)
+    OmegaConf.save(sweeper.config, sweep_dir / "multirun.yaml")
+
+    kind = _launcher_kind(sweeper.launcher)
+    shard_jobs = [(job, [*job.overrides, *([f"shard={i}/{shards}"] if shards > 1 else []),
+                         *(["overwrite=false"] if job.cfg.overwrite else [])])
+                  for job in jobs for i in range(shards)]
+    log.info(f"esnsweep: {len(jobs)} batched job(s), {len(shard_jobs)} shard job(s) "
+             f"({kind} launcher); Hydra's records in {sweep_dir}")
+    failures: list[str] = []
+    if kind == "basic":
+        # One job at a time, in this process, sharing one pool of workers.
+        with workers.keep():
+            for k, (job, overrides) in enumerate(shard_jobs):
+                (ret,) = sweeper.launcher.launch([overrides], initial_job_idx=k)
+                job.returns.append(ret)
+                error = _job_error(ret)
+                if isinstance(error, (config_mod.ConfigError, store.StoreError, MemoryError,
+                                      app.Interrupted)):
+                    raise error
+                if error is not None:
+                    failures.append(f"shard job {k} ({' '.join(overrides)}) failed: "
+                                    f"{_one_line(error)} (log: {_job_dir(ret)})")
+    else:
+        if kind == "submitit_local" and sweep_mod.CPUS_ENV not in os.environ:
+            # Every shard job runs at once on this machine: share its cores.
+            os.environ[sweep_mod.CPUS_ENV] = str(max(1, sweep_mod.available_cpus()
+                                                     // len(shard_jobs)))
+        if kind == "ray":
+            _ask_ray_for_gpus(sweeper.launcher)
+        try:
+            returns = sweeper.launcher.launch([o for _, o in shard_jobs], initial_job_idx=0)
+            for (job, overrides), ret in zip(shard_jobs, returns):
+                job.returns.append(ret)
+                error = _job_error(ret)
+                if error is not None:
+                    failures.append(f"shard job ({' '.join(overrides)}) failed: "
+                                    f"{_one_line(error)} (log: {_job_dir(ret)})")
+        except Exception as e:  # submitit and Ray raise when a job failed or was killed
+            failures.append(f"{type(e).__name__}: {_one_line(e)}" +
+                            "".join(f" (log: {p})" for p in _log_paths(str(e))))
+    incomplete = _report_missing(jobs, shards, failures)
+    for folder, members in groups:
+        if any(m in incomplete for m in members) or not members[0].cfg.report:
+            continue
+        if members[0].cfg.task.get("evaluation") == "online":
+            continue  # the on-line study renders its own report in its job
+        app.render_report([m.cfg.output_dir for m in members], folder)
+    for line in failures:
+        print(f"esnsweep: {line}", file=sys.stderr)
+    if failures or incomplete:
+        missing = sum(n for n in incomplete.values())
+        raise ShardsFailed(f"{len(failures) or len(incomplete)} shard job(s) failed; "
+                           f"{missing:,} networks are missing; completed parts are intact, "
+                           f"run the same command again to compute only those")
+    return [[r for job in jobs for r in job.returns]]
+
+
+def _job_error(ret):
+    from hydra.core.utils import JobStatus
+
+    if ret is None or ret.status == JobStatus.COMPLETED:
+        return None
+    return ret._return_value
+
+
+def _one_line(e) -> str:
+    lines = [ln.strip() for ln in str(e).splitlines() if ln.strip()]
+    return lines[0] if lines else type(e).__name__
+
+
+def _job_dir(ret) -> str:
+    from omegaconf import OmegaConf
+
+    out = OmegaConf.select(ret.hydra_cfg, "hydra.runtime.output_dir") if ret.hydra_cfg else None
+    return f"{out}/.hydra/esnsweep.log" if out else "?"
+
+
+def _log_paths(text: str) -> list[str]:
+    return list(dict.fromkeys(re.findall(r"(/\S+?_log\.(?:err|out))", text)))
+
+
+def _report_missing(jobs: list[Job], shards: int, failures: list[str]) -> dict:
+    """Jobs whose results are incomplete -> missing networks; one line per missing shard."""
+    from esnsweep import store
+
+    incomplete = {}
+    for job in jobs:
+        cfg = job.cfg
+        if cfg.task["name"] == "navigation" and cfg.task["evaluation"] == "online":
+            continue
+        index = store.read_index(cfg.output_dir) if cfg.output_dir.is_dir() else {"rows": 0}
+        total = len(range(cfg.shard_index, grid_mod.n_networks(cfg.grid), cfg.shard_count))
+        if index["rows"] >= total:
+            continue
+        incomplete[job] = total - index["rows"]
+        done = _ids(cfg.output_dir, index)
+        for i in range(shards):
+            want = len(range(i, grid_mod.n_networks(cfg.grid), shards))
+            have = sum(1 for n in done if n % shards == i)
+            if have < want:
+                line = (f"{cfg.output_dir}: shard {i}/{shards} is missing {want - have:,} "
+                        f"networks")
+                if not failures:
+                    failures.append(line)
+    return incomplete
+
+
+def _ids(folder: Path, index: dict) -> list[int]:
+    import pyarrow.parquet as pq
+
+    out: list[int] = []
+    for name in index.get("parts", {}):
+        out += pq.read_table(folder / name, columns=["network_id"]).column("network_id").to_pylist()
+    return out

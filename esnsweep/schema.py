@@ -1,0 +1,120 @@
+"""The configuration schema: dataclasses registered in Hydra's ConfigStore.
+
+The dataclasses give every key and its type; the YAML files in ``configs/`` and ``sweeps/``
+give the values (Hydra's "structured config schema" pattern: ``configs/config.yaml`` starts
+its defaults list with ``esnsweep_schema``, each ``configs/task/<name>.yaml`` with
+``base_<name>``). OmegaConf then refuses unknown keys (typos, ``+key=...`` appends) and
+values of the wrong type while composing; :mod:`esnsweep.config` adds the range checks a
+type cannot express and turns every refusal into one line.
+
+A grid axis is typed ``Any``: it takes a list of values or a single value (a one-value
+axis), which :func:`esnsweep.config.validate` checks and turns into a list.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, List, Optional
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING
+
+@dataclass
+class GridConfig:
+    spectral_radius: Any = MISSING
+    connectivity: Any = MISSING
+    feedback_range: Any = MISSING
+    n_units: Any = MISSING
+    input_scaling: Any = MISSING
+    noise_level: Any = MISSING
+    replicates: int = MISSING
+    pairing: str = MISSING
+
+
+@dataclass
+class EsnConfig:
+    washout: int = MISSING
+    sampling: int = MISSING
+    test: int = MISSING
+    readout: str = MISSING
+    recurrent: bool = MISSING
+    ridge: float = MISSING
+    dtype: str = MISSING
+    spectral_squarings: int = MISSING
+    max_redraws: int = MISSING
+
+
+@dataclass
+class MotorPrimitivesTask:
+    name: str = "motor_primitives"
+    scheme: str = MISSING
+    normalisation: str = MISSING
+    samples_per_loop: int = MISSING
+    center: List[float] = MISSING
+    half_width: float = MISSING
+    half_height: float = MISSING
+    segment_lengths: List[float] = MISSING
+    end_orientation: float = MISSING
+    elbow: int = MISSING
+
+
+@dataclass
+class SineTask:
+    name: str = "sine"
+    divisor: float = MISSING
+    amplitude: float = MISSING
+    power: int = MISSING
+    recovery: bool = MISSING
+    noise_std: float = MISSING
+    noise_steps: int = MISSING
+    clean_steps: int = MISSING
+    jump_steps: int = MISSING
+
+
+@dataclass
+class NavigationTask:
+    name: str = "navigation"
+    inputs: str = MISSING
+    train_log: int = MISSING
+    presentations: int = MISSING
+    evaluation: str = MISSING
+    controllers: int = MISSING
+    tries: int = MISSING
+    repeats: int = MISSING
+
+
+TASK_SCHEMAS = {"motor_primitives": MotorPrimitivesTask, "sine": SineTask,
+                "navigation": NavigationTask}
+
+
+@dataclass
+class Config:
+    sweep_name: str = MISSING
+    seed: int = MISSING
+    # The task's own schema comes with its config group option (configs/task/<name>.yaml).
+    task: Any = MISSING
+    grid: GridConfig = field(default_factory=GridConfig)
+    esn: EsnConfig = field(default_factory=EsnConfig)
+    output_dir: Optional[str] = None
+    overwrite: bool = False
+    dry_run: bool = False
+    shard: str = "0/1"
+    memory_budget_mb: float = MISSING
+    # An integer >= 1 or "auto".
+    workers: Any = "auto"
+    batch_size: Optional[int] = None
+    chunk_size: int = MISSING
+    progress: bool = True
+    report: bool = True
+    report_dir: Optional[str] = None
+
+
+def register() -> None:
+    """Store the schema in Hydra's ConfigStore (idempotent; done on import)."""
+    cs = ConfigStore.instance()
+    cs.store(name="esnsweep_schema", node=Config, provider="esnsweep")
+    for name, node in TASK_SCHEMAS.items():
+        cs.store(group="task", name=f"base_{name}", node=node, provider="esnsweep")
+
+
+register()

@@ -1,0 +1,52 @@
+"""Hydra's plugin entry for esnsweep's batched sweeper (``hydra/sweeper=esnsweep``).
+
+Hydra finds sweepers in the ``hydra_plugins`` namespace and imports every plugin module of
+every installed package whenever any Hydra application starts, so this module stays tiny:
+its config and a class that hands the work to :mod:`esnsweep.multirun`.
+"""
+
+from dataclasses import dataclass
+from typing import Any, Dict, List, Optional
+
+from hydra.core.config_store import ConfigStore
+from hydra.plugins.sweeper import Sweeper
+
+
+@dataclass
+class EsnsweepSweeperConf:
+    _target_: str = "hydra_plugins.esnsweep_sweeper.esnsweep_sweeper.EsnsweepSweeper"
+    # Shard jobs per batched job, handed to the launcher (shard=i/shards each).
+    shards: int = 1
+    # Sweeps given in the config instead of the command line, as in Hydra's basic sweeper.
+    params: Optional[Dict[str, str]] = None
+
+
+ConfigStore.instance().store(group="hydra/sweeper", name="esnsweep", node=EsnsweepSweeperConf,
+                             provider="esnsweep")
+
+
+class EsnsweepSweeper(Sweeper):
+    """Compiles a multirun's sweeps of grid axes into one batched job per combination of the
+    other swept keys, splits each into ``shards`` shard jobs and hands them to the launcher;
+    renders each report once, after the last shard."""
+
+    def __init__(self, shards: int = 1, params: Optional[Dict[str, str]] = None) -> None:
+        self.shards = shards
+        self.params = dict(params or {})
+        self.hydra_context: Any = None
+        self.config: Any = None
+        self.launcher: Any = None
+
+    def setup(self, *, hydra_context: Any, task_function: Any, config: Any) -> None:
+        from hydra.core.plugins import Plugins
+
+        self.hydra_context = hydra_context
+        self.config = config
+        self.launcher = Plugins.instance().instantiate_launcher(
+            hydra_context=hydra_context, task_function=task_function, config=config)
+
+    def sweep(self, arguments: List[str]) -> Any:
+        from esnsweep import multirun
+
+        params = [f"{k}={v}" for k, v in self.params.items()]
+        return multirun.sweep(self, params + list(arguments))

@@ -1,0 +1,299 @@
+"""esnsweep as the Hydra application a Hydra user expects: flags, schema, folders, multirun."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from conftest import FAST
+
+import esnsweep
+from esnsweep import config, store
+
+ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
+
+
+def esnsweep_cli(*args, cwd, timeout=300, env=None):
+    return subprocess.run([sys.executable, "-m", "esnsweep", *args], cwd=cwd, env=env or ENV,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def one_line_error(r, fragment):
+    assert r.returncode == 2, r.stdout + r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("esnsweep: error:"), r.stderr
+    assert fragment in lines[0], lines[0]
+    assert "Traceback" not in r.stderr
+
+
+SMALL = [*FAST, "grid.spectral_radius=[0.6,0.9]", "grid.feedback_range=[1e-15,0.05]",
+         "grid.n_units=[6,12]", "grid.replicates=2"]
+
+
+# -- Hydra's flags ---------------------------------------------------------------------------
+def test_help_lists_sweeps_and_groups_then_hydra_flags(tmp_path):
+    r = esnsweep_cli("--help", cwd=tmp_path)
+    assert r.returncode == 0
+    assert "motor_primitives/set3" in r.stdout and "sine/warmup" in r.stdout
+    assert "Tasks (task=NAME): motor_primitives, navigation, sine" in r.stdout
+    assert "--multirun,-m" in r.stdout and "--hydra-help" in r.stdout
+    r = esnsweep_cli("--hydra-help", cwd=tmp_path)
+    assert r.returncode == 0 and "hydra/launcher" in r.stdout and "hydra/sweeper" in r.stdout
+    assert "esnsweep" in r.stdout
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_cfg_package_info_completion(tmp_path):
+    r = esnsweep_cli("--cfg", "job", "sweep=motor_primitives/set1", cwd=tmp_path)
+    assert r.returncode == 0 and "sweep_name: motor_primitives/set1" in r.stdout
+    assert "hydra:" not in r.stdout
+    r = esnsweep_cli("--cfg", "hydra", cwd=tmp_path)
+    assert r.returncode == 0 and "sweeper:" in r.stdout and "EsnsweepSweeper" in r.stdout
+    r = esnsweep_cli("--cfg", "all", cwd=tmp_path)
+    assert r.returncode == 0 and "sweep_name: demo" in r.stdout and "hydra:" in r.stdout
+    r = esnsweep_cli("--cfg", "job", "--package", "grid", "grid.n_units=[7]", cwd=tmp_path)
+    assert r.returncode == 0 and "n_units:\n- 7" in r.stdout and "sweep_name" not in r.stdout
+    r = esnsweep_cli("--info", "searchpath", cwd=tmp_path)
+    assert r.returncode == 0 and "configs" in r.stdout
+    r = esnsweep_cli("--info", "defaults", "sweep=sine/warmup", cwd=tmp_path)
+    assert r.returncode == 0 and "sweep/sine/warmup" in r.stdout
+    r = esnsweep_cli("--shell-completion", "install=bash", cwd=tmp_path)
+    assert r.returncode == 0 and "complete" in r.stdout
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_config_dir_and_config_name(tmp_path):
+    extra = tmp_path / "extra" / "sweep"
+    extra.mkdir(parents=True)
+    (extra / "mine.yaml").write_text("# @package _global_\nsweep_name: mine\n"
+                                     "grid:\n  n_units: [5, 7]\n  replicates: 3\n")
+    r = esnsweep_cli("--config-dir", str(tmp_path / "extra"), "sweep=mine", "dry_run=true",
+                     cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "sweep mine" in r.stdout and "n_units=   7" in r.stdout
+    r = esnsweep_cli("-cn", "config", "-cp", str(config.CONFIG_DIR), "dry_run=true", cwd=tmp_path)
+    assert r.returncode == 0 and "total: 1,400 networks" in r.stdout, r.stderr
+    r = esnsweep_cli("-cn", "nope", "dry_run=true", cwd=tmp_path)
+    one_line_error(r, "nope")
+
+
+def test_run_records_hydra_files_and_honours_run_dir(tmp_path):
+    r = esnsweep_cli(*SMALL, "hydra.verbose=true", "hydra.run.dir=runs/one", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    run = tmp_path / "runs" / "one"
+    for name in ("config.yaml", "hydra.yaml", "overrides.yaml"):
+        assert (run / ".hydra" / name).is_file()
+    assert "grid.n_units=[6,12]" in (run / ".hydra" / "overrides.yaml").read_text()
+    assert len(pd.read_parquet(run)) == 16  # the results are there, a clean dataset
+    assert not (tmp_path / "results").exists()
+
+
+# -- the schema ------------------------------------------------------------------------------
+@pytest.mark.parametrize("override,fragment", [
+    ("+newkey=1", "newkey is not a key"),
+    ("++newkey=1", "newkey is not a key"),
+    ("+grid.spectral_radus=[0.5]", "grid.spectral_radus is not a key; did you mean "
+                                   "grid.spectral_radius?"),
+    ("grid.spectral_radus=[0.5]", "grid.spectral_radus is not a key; did you mean"),
+    ("task.schem=joint_abs", "task.schem is not a key; did you mean task.scheme?"),
+    ("+task.extra=1", "task.extra is not a key"),
+    ("+esn.leak=0.5", "esn.leak is not a key"),
+    ("seed=abc", "seed='abc' is not allowed"),
+    ("task.elbow=1.5", "task.elbow='1.5' is not allowed"),
+    ("grid.replicates=two", "grid.replicates='two' is not allowed"),
+    ("report=maybe", "report='maybe' is not allowed"),
+    ("~grid.n_units", "cannot be deleted"),
+    ("task=sine", "task.scheme is not a key"),
+    ("task=nope", "task='nope' is not an option of task; available: motor_primitives"),
+    ("hydra/launcher=nope", "hydra/launcher='nope' is not an option"),
+    ("grid.spectral_radius=0.5,0.9", "is ambiguous: a list is grid.spectral_radius=[0.5,0.9]"),
+    ("frobnicate", "cannot parse the overrides"),
+])
+def test_unknown_keys_and_wrong_types_are_one_line(override, fragment, tmp_path):
+    one_line_error(esnsweep_cli(override, cwd=tmp_path), fragment)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_one_value_is_a_one_value_axis(tmp_path):
+    scalar = config.validate(config.compose(["grid.spectral_radius=0.5", "grid.n_units=12"]))
+    listed = config.validate(config.compose(["grid.spectral_radius=[0.5]", "grid.n_units=[12]"]))
+    assert scalar.grid == listed.grid and scalar.grid["spectral_radius"] == [0.5]
+    assert scalar.identity() == listed.identity() and scalar.output_dir == listed.output_dir
+
+
+def test_bad_flag_values_are_one_line(tmp_path):
+    one_line_error(esnsweep_cli("--cfg", "nope", cwd=tmp_path), "--cfg")
+    one_line_error(esnsweep_cli("--frobnicate", cwd=tmp_path), "'--frobnicate'")
+
+
+# -- folders ---------------------------------------------------------------------------------
+def test_distinct_runs_get_distinct_folders(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+
+    def cfg(*o):
+        return config.validate(config.compose(list(o)))
+
+    plain = cfg("sweep=motor_primitives/set2")
+    variant = cfg("sweep=motor_primitives/set2", "grid.n_units=[10,15]", "grid.replicates=5",
+                  "task.scheme=joint_abs")
+    assert str(plain.output_dir) == "results/motor_primitives/set2"
+    assert str(plain.report_dir) == "reports/motor_primitives/set2"
+    assert str(variant.output_dir) == ("results/motor_primitives/set2,grid.n_units=10_15,"
+                                       "grid.replicates=5,task.scheme=joint_abs")
+    assert variant.report_dir.name == variant.output_dir.name
+    # Order, spelling and where/how keys do not matter; output_dir/report_dir name exactly.
+    same = cfg("task.scheme=joint_abs", "workers=1", "grid.replicates=5", "chunk_size=64",
+               "sweep=motor_primitives/set2", "grid.n_units=[10, 15]")
+    assert same.output_dir == variant.output_dir
+    exact = cfg("sweep=motor_primitives/set2", "task.scheme=joint_abs", "output_dir=/data/x",
+                "report_dir=/data/r")
+    assert str(exact.output_dir) == "/data/x" and str(exact.report_dir) == "/data/r"
+
+
+def test_variant_run_does_not_collide_with_plain_run(tmp_path):
+    base = [a for a in SMALL if not a.startswith("report")]
+    assert esnsweep_cli(*base, cwd=tmp_path).returncode == 0
+    r = esnsweep_cli(*base, "grid.replicates=1", "task.scheme=joint_abs", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    folders = sorted(p.name for p in (tmp_path / "results").iterdir())
+    assert len(folders) == 2 and all(len(pd.read_parquet(tmp_path / "results" / f)) > 0
+                                     for f in folders)
+
+
+def test_unwritable_report_dir_is_refused_before_compute(tmp_path):
+    (tmp_path / "f").write_text("x")
+    r = esnsweep_cli(*[a for a in SMALL if a != "report=false"], "report=true",
+                     "report_dir=f/rep", "output_dir=out", cwd=tmp_path)
+    one_line_error(r, "report_dir='f/rep' is not writable")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f"]
+
+
+# -- multirun --------------------------------------------------------------------------------
+def test_multirun_is_one_batched_job_equal_to_the_list_run(tmp_path):
+    base = [*FAST, "grid.feedback_range=[1e-15,0.05]", "grid.replicates=2"]
+    r = esnsweep_cli("-m", *base, "grid.spectral_radius=0.5,0.9", "grid.n_units=6,12",
+                     "output_dir=multi", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "1 batched job(s), 1 shard job(s)" in r.stdout + r.stderr
+    r = esnsweep_cli(*base, "grid.spectral_radius=[0.5,0.9]", "grid.n_units=[6,12]",
+                     "output_dir=single", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    multi, single = (esnsweep.load_results(tmp_path / d) for d in ("multi", "single"))
+    assert len(multi) == 16
+    pd.testing.assert_frame_equal(multi, single, check_exact=True)
+    # Without output_dir both spell the same folder: the list run resumes the multirun's.
+    a = config.validate(config.compose([*base, "grid.spectral_radius=[0.5,0.9]"]))
+    assert "grid.spectral_radius=0.5_0.9" in str(a.output_dir)
+
+
+def test_multirun_over_static_keys_one_job_each_and_one_report(tmp_path):
+    r = esnsweep_cli("-m", *[a for a in SMALL if a != "report=false"], "report=true",
+                     "task.scheme=task_rel,joint_abs", "hydra.sweep.dir=mr", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "2 batched job(s)" in r.stdout + r.stderr
+    results = sorted((tmp_path / "results").iterdir())
+    assert [p.name.rsplit("task.scheme=", 1)[1] for p in results] == ["joint_abs", "task_rel"]
+    reports = list((tmp_path / "reports").iterdir())
+    assert len(reports) == 1 and reports[0].name.endswith("task.scheme=task_rel+joint_abs")
+    html = (reports[0] / "index.html").read_text()
+    assert "task_rel" in html and "joint_abs" in html
+    assert (tmp_path / "mr" / "multirun.yaml").is_file()
+    assert (tmp_path / "mr" / "0" / ".hydra" / "overrides.yaml").is_file()
+
+
+def test_multirun_mistakes_write_nothing(tmp_path):
+    one_line_error(esnsweep_cli("-m", "grid.connectivity=0.5,1.5", cwd=tmp_path),
+                   "grid.connectivity value 1.5")
+    one_line_error(esnsweep_cli("-m", "grid.spectral_radius=interval(0.1,1)", cwd=tmp_path),
+                   "interval sweeps need a search")
+    one_line_error(esnsweep_cli("-m", "seed=1,2", "output_dir=same", cwd=tmp_path),
+                   "would write different sweeps into output_dir='same'")
+    one_line_error(esnsweep_cli("-m", "hydra.sweeper.shards=0", cwd=tmp_path),
+                   "hydra.sweeper.shards=0")
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("launcher,extra", [("submitit_slurm", "slurm"), ("ray", "ray")])
+def test_missing_launcher_names_the_extra(launcher, extra):
+    from hydra.errors import MissingConfigException
+
+    e = MissingConfigException(f"In 'hydra/config': Could not find 'hydra/launcher/{launcher}'"
+                               "\n\nAvailable options in 'hydra/launcher':\n\tbasic\n",
+                               missing_cfg_file=f"hydra/launcher/{launcher}")
+    assert config.hydra_error_line(e) == (f"hydra/launcher={launcher} is not installed; "
+                                          f"install it with pip install 'esnsweep[{extra}]'")
+
+
+def test_multirun_dry_run_shows_jobs_and_shards(tmp_path):
+    r = esnsweep_cli("-m", "sweep=motor_primitives/set1,motor_primitives/set2", "dry_run=true",
+                     "hydra.sweeper.shards=3", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "total: 11,340 networks" in r.stdout and "total: 30,800 networks" in r.stdout
+    assert "3 shard jobs of 10,266-10,267 networks" in r.stdout
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_basic_sweeper_gives_one_job_per_point(tmp_path):
+    r = esnsweep_cli("-m", *SMALL, "hydra/sweeper=basic", "grid.spectral_radius=0.6,0.9",
+                     cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    folders = sorted(p.name for p in (tmp_path / "results").iterdir())
+    assert len(folders) == 2 and folders[0].endswith("grid.spectral_radius=0.6")
+    assert all(len(pd.read_parquet(tmp_path / "results" / f)) == 8 for f in folders)
+
+
+# -- the results folder as the truth ---------------------------------------------------------
+def test_lost_index_and_header_are_rebuilt_from_the_parts(cfg_factory):
+    from esnsweep import sweep
+
+    cfg = cfg_factory("grid.n_units=[6,10]", "grid.replicates=3", "chunk_size=4")
+    sweep.run(cfg, log=lambda *_: None)
+    ref = esnsweep.load_results(cfg.output_dir)
+    # A torn legacy manifest, a lost header and index: nothing is recomputed, nothing lost.
+    (cfg.output_dir / "_manifest.json").write_text('{"identity": "abc", "par')
+    (cfg.output_dir / "_sweep.json").unlink()
+    for p in (cfg.output_dir / "_index").iterdir():
+        p.unlink()
+    messages = []
+    s = sweep.run(cfg, log=messages.append)
+    assert s["computed"] == 0
+    assert any("unreadable; rebuilding the index from the parts" in m for m in messages)
+    index = store.read_index(cfg.output_dir)
+    assert index["complete"] and index["rows"] == len(ref)
+    pd.testing.assert_frame_equal(esnsweep.load_results(cfg.output_dir), ref, check_exact=True)
+
+
+def test_deleted_part_is_recomputed_and_counted(tmp_path):
+    args = [*SMALL, "chunk_size=4", "output_dir=out", "progress=true"]
+    assert esnsweep_cli(*args, cwd=tmp_path).returncode == 0
+    ref = esnsweep.load_results(tmp_path / "out")
+    victim = sorted((tmp_path / "out").glob("part-*.parquet"))[1]
+    n = len(pd.read_parquet(victim))
+    victim.unlink()
+    r = esnsweep_cli(*args, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert f"esnsweep: {n} networks in" in r.stdout and "ETA inf" not in r.stderr
+    pd.testing.assert_frame_equal(esnsweep.load_results(tmp_path / "out"), ref, check_exact=True)
+
+
+def test_four_shard_processes_lose_and_duplicate_nothing(tmp_path):
+    args = [*FAST, "grid.spectral_radius=[0.5,0.7,0.9]", "grid.feedback_range=[1e-15,0.05]",
+            "grid.n_units=[6,12]", "grid.replicates=3", "chunk_size=3"]
+    total = 36
+    for rep in range(3):
+        out = f"out{rep}"
+        procs = [subprocess.Popen([sys.executable, "-m", "esnsweep", *args, f"output_dir={out}",
+                                   f"shard={i}/4"], cwd=tmp_path, env=ENV,
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                 for i in range(4)]
+        for p in procs:
+            _, err = p.communicate(timeout=300)
+            assert p.returncode == 0, err
+        df = esnsweep.load_results(tmp_path / out)
+        assert sorted(df["network_id"]) == list(range(total))
+        index = store.read_index(tmp_path / out)
+        parts = sorted(p.name for p in (tmp_path / out).glob("part-*.parquet"))
+        assert sorted(index["parts"]) == parts and index["complete"]
+        assert index["rows"] == total and len(index["runs"]) == 4
