@@ -21,22 +21,45 @@ def _fail(msg: str, code: int = 2) -> int:
     return code
 
 
-def _check_flags(argv: list[str]) -> None:
-    """Unknown flags and malformed Hydra flags as one line (argparse would print usage)."""
+def _flags_first(argv: list[str]) -> list[str]:
+    """Hydra's flags (with their values) before the overrides: argparse takes overrides only
+    before the first flag, so ``esnsweep a=1 -m b=2`` would otherwise refuse ``b=2``.
+    Unknown flags and malformed Hydra flags become one line (argparse would print usage)."""
     from hydra._internal.utils import get_args_parser
 
     from esnsweep.config import ConfigError
 
     parser = get_args_parser()
+    # Values each flag takes: argparse's nargs (0 for store_true and the like, None for one).
+    arity = {opt: (1 if a.nargs is None else a.nargs)
+             for a in parser._actions for opt in a.option_strings}
+    flags, overrides, last, i = [], [], [], 0
+    while i < len(argv):
+        token = argv[i]
+        if token.startswith("-") and token in arity:
+            n = arity[token]
+            if n == "?":  # an optional value: kept only if it is no override
+                take = int(i + 1 < len(argv) and not argv[i + 1].startswith("-")
+                           and "=" not in argv[i + 1])
+                (flags if take else last).extend(argv[i:i + 1 + take])
+            else:
+                take = n if isinstance(n, int) else 0
+                flags += argv[i:i + 1 + take]
+            i += 1 + take
+            continue
+        (flags if token.startswith("-") else overrides).append(token)
+        i += 1
+    ordered = flags + overrides + last
 
     def error(message):
         raise ConfigError(f"{message}; see {PROG} --help")
 
     parser.error = error
-    _, unknown = parser.parse_known_args(argv)
+    _, unknown = parser.parse_known_args(ordered)
     if unknown:
         raise ConfigError(f"argument {unknown[0]!r} is not an option or a KEY=VALUE override; "
                           f"see {PROG} --help")
+    return ordered
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -47,14 +70,14 @@ def main(argv: list[str] | None = None) -> int:
     from esnsweep import app, config, multirun, store, workers
 
     try:
-        _check_flags(argv)
+        hydra_argv = _flags_first(argv)
     except config.ConfigError as e:
         return _fail(str(e))
     # Hydra prints its own (multi-line) report of an exception and exits 1 unless
     # HYDRA_FULL_ERROR=1; with it set, exceptions reach this function and become one line.
     saved_env, saved_argv = os.environ.get("HYDRA_FULL_ERROR"), sys.argv
     os.environ["HYDRA_FULL_ERROR"] = "1"
-    sys.argv = [PROG, *argv]
+    sys.argv = [PROG, *hydra_argv]
     app.COMMAND = [PROG, *argv]
     try:
         app.hydra_main()

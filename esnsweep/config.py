@@ -131,7 +131,10 @@ def hydra_error_line(e: BaseException) -> str:
             fk = re.search(r"full_key: (\S+)", text)
             full_key = fk.group(1) if fk else unknown.group(1)
         where = re.search(r"In '([^']+)'", text)
-        return _unknown_key_line(full_key) + (f" (set in {where.group(1)})" if where else "")
+        task = next((n for n, c in schema.TASK_SCHEMAS.items() if c.__name__ == unknown.group(2)),
+                    None)
+        return (_unknown_key_line(full_key, task)
+                + (f" (set in {where.group(1)})" if where else ""))
     merging = re.search(r"Error merging override (.+)$", _first_line(text))
     if merging and cause is not None:
         override = merging.group(1)
@@ -244,8 +247,8 @@ def variant(overrides: list[str], raw: dict) -> str:
             value = [value]
         items[key] = f"{key}={_value_text(value)}"
     text = ",".join(items[k] for k in sorted(items))
-    if len(text) > 180:  # file names are limited (255 bytes); keep it readable and unique
-        text = f"{text[:160]}~{hashlib.sha256(text.encode()).hexdigest()[:10]}"
+    if len(text) > 200:  # file names are limited (255 bytes); keep it readable and unique
+        text = f"{text[:180]}~{hashlib.sha256(text.encode()).hexdigest()[:10]}"
     return text
 
 

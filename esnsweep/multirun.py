@@ -22,7 +22,6 @@ import contextlib
 import itertools
 import logging
 import os
-import re
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -178,11 +177,8 @@ def _ask_ray_for_gpus(launcher) -> None:
     """On a Ray cluster with GPUs, each shard job asks for one (unless the user said)."""
     from omegaconf import open_dict
 
+    _start_ray(launcher)
     with contextlib.suppress(Exception):
-        from hydra_plugins.hydra_ray_launcher._launcher_util import start_ray
-
-        launcher.ray_cfg.init.setdefault("object_store_memory", 78643200)
-        start_ray(launcher.ray_cfg.init)
         import ray
 
         if ray.cluster_resources().get("GPU", 0) >= 1 and \
@@ -212,8 +208,13 @@ def sweep(sweeper, arguments: list[str]) -> list:
     OmegaConf.save(sweeper.config, sweep_dir / "multirun.yaml")
 
     kind = _launcher_kind(sweeper.launcher)
+    # Remote jobs may start in another working directory (a Ray worker does): they get the
+    # folders as absolute paths.
+    where = [] if kind == "basic" else [f"hydra.sweep.dir={_quoted(sweep_dir.resolve())}"]
     shard_jobs = [(job, [*job.overrides, *([f"shard={i}/{shards}"] if shards > 1 else []),
-                         *(["overwrite=false"] if job.cfg.overwrite else [])])
+                         *(["overwrite=false"] if job.cfg.overwrite else []),
+                         *([] if kind == "basic" else
+                           [f"output_dir={_quoted(job.cfg.output_dir.resolve())}"]), *where])
                   for job in jobs for i in range(shards)]
     log.info(f"esnsweep: {len(jobs)} batched job(s), {len(shard_jobs)} shard job(s) "
              f"({kind} launcher); Hydra's records in {sweep_dir}")
@@ -238,17 +239,18 @@ def sweep(sweeper, arguments: list[str]) -> list:
                                                      // len(shard_jobs)))
         if kind == "ray":
             _ask_ray_for_gpus(sweeper.launcher)
-        try:
-            returns = sweeper.launcher.launch([o for _, o in shard_jobs], initial_job_idx=0)
-            for (job, overrides), ret in zip(shard_jobs, returns):
-                job.returns.append(ret)
-                error = _job_error(ret)
-                if error is not None:
-                    failures.append(f"shard job ({' '.join(overrides)}) failed: "
-                                    f"{_one_line(error)} (log: {_job_dir(ret)})")
-        except Exception as e:  # submitit and Ray raise when a job failed or was killed
-            failures.append(f"{type(e).__name__}: {_one_line(e)}" +
-                            "".join(f" (log: {p})" for p in _log_paths(str(e))))
+        launch = {"submitit_local": _launch_submitit, "submitit_slurm": _launch_submitit,
+                  "ray": _launch_ray}.get(kind, _launch_other)
+        for (job, overrides), (ret, error) in zip(shard_jobs,
+                                                  launch(sweeper.launcher,
+                                                         [o for _, o in shard_jobs])):
+            job.returns.append(ret)
+            error = error or (_one_line(_job_error(ret)) + f" (log: {_job_dir(ret)})"
+                              if _job_error(ret) is not None else None)
+            if error is not None:
+                shard = next((o for o in overrides if o.startswith("shard=")), "")
+                failures.append(f"{job.cfg.output_dir}: shard job {shard or '0/1'} failed: "
+                                f"{error}")
     incomplete = _report_missing(jobs, shards, failures)
     for folder, members in groups:
         if any(m in incomplete for m in members) or not members[0].cfg.report:
@@ -260,10 +262,100 @@ def sweep(sweeper, arguments: list[str]) -> list:
         print(f"esnsweep: {line}", file=sys.stderr)
     if failures or incomplete:
         missing = sum(n for n in incomplete.values())
-        raise ShardsFailed(f"{len(failures) or len(incomplete)} shard job(s) failed; "
-                           f"{missing:,} networks are missing; completed parts are intact, "
+        raise ShardsFailed(f"{missing:,} networks are missing; completed parts are intact, "
                            f"run the same command again to compute only those")
     return [[r for job in jobs for r in job.returns]]
+
+
+def _quoted(path) -> str:
+    """A path as a quoted value of Hydra's override grammar (folder names hold , and =)."""
+    return "'" + str(path).replace("'", "\\'") + "'"
+
+
+def _launch_other(launcher, job_overrides):
+    """Any other launcher: all shard jobs in one call; a failure fails the call."""
+    try:
+        return [(r, None) for r in launcher.launch(job_overrides, initial_job_idx=0)]
+    except Exception as e:
+        return [(None, f"{type(e).__name__}: {_one_line(e)}")] * len(job_overrides)
+
+
+def _launch_submitit(launcher, job_overrides):
+    """As hydra-submitit-launcher 1.2's ``BaseSubmititLauncher.launch`` (one job array), but
+    waiting for every job and keeping each one's failure and log apart: the plugin's own
+    ``launch`` raises at the first failed job while the others still run."""
+    import submitit
+    from hydra.core.singleton import Singleton
+    from hydra_plugins.hydra_submitit_launcher.config import BaseQueueConf
+    from omegaconf import OmegaConf
+
+    params, kind = launcher.params, launcher._EXECUTOR
+    init_keys = {"max_num_timeout", "submitit_folder"}
+    executor = submitit.AutoExecutor(
+        cluster=kind, folder=params["submitit_folder"],
+        **{f"{kind}_{k}": v for k, v in params.items() if k == "max_num_timeout"})
+    base = set(OmegaConf.structured(BaseQueueConf).keys())
+    executor.update_parameters(**{k if k in base else f"{kind}_{k}": v
+                                  for k, v in params.items() if k not in init_keys})
+    Path(str(launcher.config.hydra.sweep.dir)).mkdir(parents=True, exist_ok=True)
+    args = [(list(o), "hydra.sweep.dir", i, f"job_id_for_{i}", Singleton.get_state())
+            for i, o in enumerate(job_overrides)]
+    jobs = executor.map_array(launcher, *zip(*args))
+    print(f"esnsweep: submitted {len(jobs)} {kind} job(s): "
+          f"{', '.join(str(j.job_id) for j in jobs)}", flush=True)
+    out = []
+    for j in jobs:
+        try:
+            out.append((j.results()[0], None))
+        except Exception as e:  # killed, timed out, failed: its log says why
+            out.append((None, f"job {j.job_id}: {type(e).__name__} (log: {j.paths.stderr})"))
+    return out
+
+
+def _start_ray(launcher) -> None:
+    """Start a local Ray cluster, or connect to ``hydra.launcher.ray.init.address``."""
+    from hydra_plugins.hydra_ray_launcher._launcher_util import start_ray
+
+    init = launcher.ray_cfg.init
+    if init.get("address") is None:
+        # As the plugin does for a local cluster (its small default object store); Ray
+        # refuses this key when it connects to an existing cluster.
+        init.setdefault("object_store_memory", 78643200)
+    try:
+        start_ray(init)
+    except Exception as e:
+        raise config_mod.ConfigError(f"hydra/launcher=ray cannot start or reach Ray: "
+                                     f"{_one_line(e)}") from None
+
+
+def _launch_ray(launcher, job_overrides):
+    """As hydra-ray-launcher 1.2's ``launch`` (one Ray task per job), but waiting for every
+    task and keeping each one's failure apart."""
+    import ray
+    from hydra.core.singleton import Singleton
+    from hydra.core.utils import setup_globals
+    from hydra_plugins.hydra_ray_launcher._launcher_util import launch_job_on_ray
+    from omegaconf import open_dict
+
+    setup_globals()
+    _start_ray(launcher)
+    Path(str(launcher.config.hydra.sweep.dir)).mkdir(parents=True, exist_ok=True)
+    tasks = []
+    for i, overrides in enumerate(job_overrides):
+        cfg = launcher.hydra_context.config_loader.load_sweep_config(launcher.config,
+                                                                     list(overrides))
+        with open_dict(cfg):
+            cfg.hydra.job.id = f"job_id_for_{i}"
+            cfg.hydra.job.num = i
+        tasks.append(launch_job_on_ray(launcher.hydra_context, launcher.ray_cfg.remote, cfg,
+                                       launcher.task_function, Singleton.get_state()))
+    out = []
+    for i, task in enumerate(tasks):
+        try:
+            out.append((ray.get(task), None))
+        except Exception as e:
+            out.append((None, f"Ray task {i}: {type(e).__name__}: {_one_line(e)}"))
+    return out
 
 
 def _job_error(ret):
@@ -286,10 +378,6 @@ def _job_dir(ret) -> str:
     return f"{out}/.hydra/esnsweep.log" if out else "?"
 
 
-def _log_paths(text: str) -> list[str]:
-    return list(dict.fromkeys(re.findall(r"(/\S+?_log\.(?:err|out))", text)))
-
-
 def _report_missing(jobs: list[Job], shards: int, failures: list[str]) -> dict:
     """Jobs whose results are incomplete -> missing networks; one line per missing shard."""
     from esnsweep import store
@@ -309,10 +397,8 @@ def _report_missing(jobs: list[Job], shards: int, failures: list[str]) -> dict:
             want = len(range(i, grid_mod.n_networks(cfg.grid), shards))
             have = sum(1 for n in done if n % shards == i)
             if have < want:
-                line = (f"{cfg.output_dir}: shard {i}/{shards} is missing {want - have:,} "
-                        f"networks")
-                if not failures:
-                    failures.append(line)
+                failures.append(f"{cfg.output_dir}: shard {i}/{shards} is missing "
+                                f"{want - have:,} networks")
     return incomplete
 
 

@@ -194,7 +194,8 @@ def test_multirun_over_static_keys_one_job_each_and_one_report(tmp_path):
     assert r.returncode == 0, r.stderr
     assert "2 batched job(s)" in r.stdout + r.stderr
     results = sorted((tmp_path / "results").iterdir())
-    assert [p.name.rsplit("task.scheme=", 1)[1] for p in results] == ["joint_abs", "task_rel"]
+    assert ["task.scheme=joint_abs" in results[0].name, "task.scheme=task_rel" in
+            results[1].name] == [True, True]
     reports = list((tmp_path / "reports").iterdir())
     assert len(reports) == 1 and reports[0].name.endswith("task.scheme=task_rel+joint_abs")
     html = (reports[0] / "index.html").read_text()
@@ -240,7 +241,7 @@ def test_basic_sweeper_gives_one_job_per_point(tmp_path):
                      cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     folders = sorted(p.name for p in (tmp_path / "results").iterdir())
-    assert len(folders) == 2 and folders[0].endswith("grid.spectral_radius=0.6")
+    assert len(folders) == 2 and "grid.spectral_radius=0.6," in folders[0]
     assert all(len(pd.read_parquet(tmp_path / "results" / f)) == 8 for f in folders)
 
 

@@ -1,0 +1,14 @@
+- esn.washout=20
+- esn.sampling=200
+- esn.test=60
+- task.samples_per_loop=20
+- progress=False
+- report=False
+- workers=1
+- grid.spectral_radius=[0.5,0.7,0.9]
+- grid.feedback_range=[1e-15,0.05,1.0]
+- grid.n_units=[8,16]
+- grid.replicates=4
+- chunk_size=6
+- output_dir=out
+- shard=0/2

@@ -1,0 +1,105 @@
+"""Shard jobs through Hydra's launchers (the extras [slurm] and [ray]): submitit's local
+executor (the same code path as its SLURM job arrays) and a Ray cluster started here.
+Every launcher's rows equal one process's, bit for bit."""
+
+import os
+import shutil
+import tempfile
+import secrets
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from conftest import FAST
+
+import esnsweep
+
+ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
+ARGS = [*FAST, "grid.spectral_radius=[0.5,0.7,0.9]", "grid.feedback_range=[1e-15,0.05,1.0]",
+        "grid.n_units=[8,16]", "grid.replicates=4", "chunk_size=6"]
+
+
+def _run(args, cwd, timeout=600):
+    return subprocess.run([sys.executable, "-m", "esnsweep", *args], cwd=cwd, env=ENV,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def one_process(tmp_path_factory):
+    d = tmp_path_factory.mktemp("one")
+    r = _run([*ARGS, "workers=1", "output_dir=ref"], d)
+    assert r.returncode == 0, r.stderr
+    return esnsweep.load_results(d / "ref")
+
+
+def test_submitit_local_three_shards_equal_one_process(one_process, tmp_path):
+    pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
+    r = _run(["-m", *ARGS, "hydra/launcher=submitit_local", "hydra.sweeper.shards=3",
+              "output_dir=out", "hydra.sweep.dir=mr"], tmp_path)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "3 shard job(s) (submitit_local launcher)" in r.stdout + r.stderr
+    pd.testing.assert_frame_equal(esnsweep.load_results(tmp_path / "out"), one_process,
+                                  check_exact=True)
+    assert len(list((tmp_path / "mr" / ".submitit").iterdir())) >= 3  # one job each
+    runs = esnsweep.store.read_index(tmp_path / "out")["runs"]
+    assert sorted(r["shard"] for r in runs) == ["0/3", "1/3", "2/3"]
+
+
+def _job_pids() -> list[int]:
+    out = subprocess.run(["pgrep", "-f", "submitit.core._submit"], capture_output=True,
+                         text=True).stdout
+    return [int(p) for p in out.split()]
+
+
+def test_submitit_shard_killed_then_same_command_completes(one_process, tmp_path):
+    pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
+    # Small chunks and a slow first shard: the kill lands while shards are computing.
+    # The default folder (its name holds , and =) reaches the shard jobs intact.
+    args = ["-m", *[a for a in ARGS if not a.startswith("chunk_size")], "chunk_size=2",
+            "hydra/launcher=submitit_local", "hydra.sweeper.shards=3", "hydra.sweep.dir=mr"]
+    p = subprocess.Popen([sys.executable, "-m", "esnsweep", *args], cwd=tmp_path, env=ENV,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    t0 = time.time()
+    while time.time() - t0 < 180 and not list(tmp_path.glob("results/*/part-*.parquet")):
+        time.sleep(0.05)
+    pids = _job_pids()
+    assert pids, "no shard job was running"
+    os.kill(pids[0], signal.SIGKILL)
+    out, err = p.communicate(timeout=600)
+    assert p.returncode == 1, out + err
+    assert "failed" in err and "run the same command again" in err
+    assert "_log.err" in err or ".submitit" in err  # the failed shard's log is named
+    (out,) = (tmp_path / "results").iterdir()
+    assert "," in out.name and "grid.n_units=8_16" in out.name
+    assert len(pd.read_parquet(out)) < len(one_process)  # it was interrupted
+    r = _run(args, tmp_path)
+    assert r.returncode == 0, r.stdout + r.stderr
+    pd.testing.assert_frame_equal(esnsweep.load_results(out), one_process, check_exact=True)
+
+
+def test_ray_cluster_two_shards_equal_one_process(one_process, tmp_path):
+    pytest.importorskip("hydra_plugins.hydra_ray_launcher")
+    ray_dir = Path(tempfile.mkdtemp(prefix="ray-", dir="/tmp"))  # AF_UNIX paths are short
+    # Ray >= 2.61 requires token authentication for every cluster: a fresh token for this one.
+    env = {**ENV, "RAY_USAGE_STATS_ENABLED": "0", "RAY_AUTH_MODE": "token",
+           "RAY_AUTH_TOKEN": secrets.token_hex(16)}
+    start = subprocess.run(["ray", "start", "--head", "--num-cpus=2", "--include-dashboard=false",
+                            f"--temp-dir={ray_dir}", "--disable-usage-stats"],
+                           capture_output=True, text=True, env=env, timeout=180)
+    assert start.returncode == 0, start.stdout + start.stderr
+    try:
+        r = subprocess.run([sys.executable, "-m", "esnsweep", "-m", *ARGS, "hydra/launcher=ray",
+                            "hydra.launcher.ray.init.address=auto", "hydra.sweeper.shards=2",
+                            "output_dir=out"], cwd=tmp_path, env=env, capture_output=True,
+                           text=True, timeout=600)
+        assert r.returncode == 0, r.stdout + r.stderr
+    finally:
+        subprocess.run(["ray", "stop", "--force"], capture_output=True, env=env, timeout=120)
+        shutil.rmtree(ray_dir, ignore_errors=True)
+    assert "2 shard job(s) (ray launcher)" in r.stdout + r.stderr
+    pd.testing.assert_frame_equal(esnsweep.load_results(tmp_path / "out"), one_process,
+                                  check_exact=True)
