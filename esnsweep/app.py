@@ -11,6 +11,7 @@ JAX: a run with worker processes leaves JAX to the workers.
 from __future__ import annotations
 
 import logging
+import shlex
 import sys
 from pathlib import Path
 
@@ -137,7 +138,7 @@ def run_task(cfg: DictConfig) -> dict:
     single = hc.mode != RunMode.MULTIRUN
     sweep_cfg = config_mod.validate(cfg, list(hc.overrides.task),
                                     results_dir=hc.run.dir if single else None)
-    command = " ".join(COMMAND) if COMMAND else None
+    command = shlex.join(COMMAND) if COMMAND else None
     return execute(sweep_cfg, render=sweep_cfg.report and not _is_batched_multirun(hc),
                    command=command)
 
@@ -145,14 +146,14 @@ def run_task(cfg: DictConfig) -> dict:
 def execute(cfg: config_mod.SweepConfig, render: bool = True, command: str | None = None) -> dict:
     """Compute every missing network of ``cfg`` into its results folder and, if ``render``,
     write its report. Returns the sweep summary; raises :class:`Interrupted` after Ctrl-C."""
-    command = command or "esnsweep " + " ".join(cfg.overrides)
+    command = command or shlex.join(["esnsweep", *cfg.overrides])
     if cfg.dry_run:
         print(sweep_mod.dry_run_text(cfg))
         return {"computed": 0, "dry_run": True, "folder": str(cfg.output_dir)}
     if cfg.task["name"] == "navigation" and cfg.task["evaluation"] == "online":
         return _online(cfg, render)
     try:
-        summary = sweep_mod.run(cfg, argv=command.split()[1:])
+        summary = sweep_mod.run(cfg, argv=shlex.split(command)[1:])
     except KeyboardInterrupt:
         raise Interrupted(f"aborted; completed parts in {cfg.output_dir} are intact. Resume "
                           f"with the same command: {command}") from None
@@ -164,6 +165,7 @@ def execute(cfg: config_mod.SweepConfig, render: bool = True, command: str | Non
              f"({summary['networks_per_s']:,.0f} net/s) -> {summary['folder']}")
     if render:
         summary["report"] = str(render_report([cfg.output_dir], cfg.report_dir))
+        log.info(f"esnsweep: report -> {summary['report']}")
     return summary
 
 
@@ -174,7 +176,6 @@ def render_report(folders: list, report_dir) -> Path:
         out = render.render_report(folders[0] if len(folders) == 1 else folders, report_dir)
     except (FileNotFoundError, OSError) as e:
         raise config_mod.ConfigError(f"report: {e}") from None
-    log.info(f"esnsweep: report -> {out}")
     return out
 
 

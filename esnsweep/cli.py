@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shlex
 import sys
 
 PROG = "esnsweep"
@@ -92,7 +93,7 @@ def main(argv: list[str] | None = None) -> int:
         return _fail(str(e), 1)
     except KeyboardInterrupt:
         print(f"{PROG}: aborted; completed parts are intact. Resume with the same command: "
-              f"{PROG} {' '.join(argv)}", file=sys.stderr)
+              f"{shlex.join([PROG, *argv])}", file=sys.stderr)
         return 130
     except (HydraException, OmegaConfBaseException) as e:
         return _fail(config.hydra_error_line(e))

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import contextlib
 import itertools
-import logging
 import os
 import sys
 from dataclasses import dataclass, field
@@ -28,8 +27,6 @@ from pathlib import Path
 
 from esnsweep import config as config_mod
 from esnsweep import grid as grid_mod
-
-log = logging.getLogger("esnsweep")
 
 GRID_AXIS_KEYS = tuple(f"grid.{a}" for a in grid_mod.AXES)
 
@@ -216,8 +213,8 @@ def sweep(sweeper, arguments: list[str]) -> list:
                          *([] if kind == "basic" else
                            [f"output_dir={_quoted(job.cfg.output_dir.resolve())}"]), *where])
                   for job in jobs for i in range(shards)]
-    log.info(f"esnsweep: {len(jobs)} batched job(s), {len(shard_jobs)} shard job(s) "
-             f"({kind} launcher); Hydra's records in {sweep_dir}")
+    print(f"esnsweep: {len(jobs)} batched job(s), {len(shard_jobs)} shard job(s) "
+          f"({kind} launcher); Hydra's records in {sweep_dir}", flush=True)
     failures: list[str] = []
     if kind == "basic":
         # One job at a time, in this process, sharing one pool of workers.
@@ -257,7 +254,8 @@ def sweep(sweeper, arguments: list[str]) -> list:
             continue
         if members[0].cfg.task.get("evaluation") == "online":
             continue  # the on-line study renders its own report in its job
-        app.render_report([m.cfg.output_dir for m in members], folder)
+        out = app.render_report([m.cfg.output_dir for m in members], folder)
+        print(f"esnsweep: report -> {out}", flush=True)
     for line in failures:
         print(f"esnsweep: {line}", file=sys.stderr)
     if failures or incomplete:

@@ -92,31 +92,45 @@ def dry_run_text(cfg) -> str:
 
 
 class Progress:
-    """A one-line progress bar on stderr with networks/s and ETA."""
+    """A one-line progress bar on stderr with networks/s and ETA.
+
+    The rate is measured from the first update on: before it, the programs compile, and
+    counting that time would make the first ETA many times too long."""
 
     def __init__(self, total: int, done: int, enabled: bool, label: str):
         self.total, self.done, self.enabled, self.label = total, done, enabled, label
-        self.start = time.perf_counter()
         self.start_done = done
+        self.first: tuple[float, int] | None = None
         self.last = 0.0
+        self.open_line = False
 
     def message(self, text: str) -> None:
         if self.enabled:
             print(f"\r[{self.label}] {text}".ljust(79), file=sys.stderr, flush=True)
+            self.open_line = False
 
     def __call__(self, n: int) -> None:
         self.done += n
         now = time.perf_counter()
+        if self.first is None:
+            self.first = (now, self.done)
         if not self.enabled or (now - self.last < 0.5 and self.done < self.total):
             return
         self.last = now
-        rate = (self.done - self.start_done) / max(now - self.start, 1e-9)
+        t0, d0 = self.first
+        rate = (self.done - d0) / (now - t0) if now > t0 and self.done > d0 else 0.0
         eta = f"{(self.total - self.done) / rate:,.0f}s" if rate > 0 else "--"
-        print(
-            f"\r[{self.label}] {self.done:,}/{self.total:,} networks  {rate:,.0f} net/s  "
-            f"ETA {eta}".ljust(79),
-            end="" if self.done < self.total else "\n", file=sys.stderr, flush=True,
-        )
+        shown = f"{rate:,.0f} net/s" if rate > 0 else "-- net/s"
+        end = "" if self.done < self.total else "\n"
+        print(f"\r[{self.label}] {self.done:,}/{self.total:,} networks  {shown}  "
+              f"ETA {eta}".ljust(79), end=end, file=sys.stderr, flush=True)
+        self.open_line = not end
+
+    def close(self) -> None:
+        """End a bar left mid-line (an interrupted run), so the next message starts anew."""
+        if self.enabled and self.open_line:
+            print(file=sys.stderr, flush=True)
+            self.open_line = False
 
 
 class _StopAfterChunk:
@@ -212,6 +226,8 @@ def run_local(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=pr
             write_s += time.perf_counter() - t1
             computed += len(rows)
         interrupted = interrupted or (stop.requested and computed < len(pending))
+    if hasattr(progress, "close"):
+        progress.close()
     wall = time.perf_counter() - t_start
     summary = {
         "computed": computed,
@@ -226,7 +242,7 @@ def run_local(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=pr
     }
     if computed:
         store.record_run({**summary, "shard": f"{cfg.shard_index}/{cfg.shard_count}",
-                          "device": prov["device"], "command": argv,
+                          "device": prov["device"], "command": argv, "pid": os.getpid(),
                           "finished_unix": time.time()})
     return summary
 

@@ -205,6 +205,7 @@ def run_sharded(cfg, store, n_workers: int, t_start: float, argv=None) -> dict:
         with sweep_mod._StopAfterChunk() as stop:
             summaries = pool.run(cfg, progress, stop)
     except BaseException:
+        progress.close()
         close_shared()  # a failed or interrupted pool is not reused
         raise
     finally:
@@ -212,6 +213,7 @@ def run_sharded(cfg, store, n_workers: int, t_start: float, argv=None) -> dict:
             close_shared()
     if progress.done < mine and not any(s["interrupted"] for s in summaries):
         progress(mine - progress.done)
+    progress.close()
     wall = time.perf_counter() - t_start
     computed = sum(int(s.get("computed", 0)) for s in summaries)
     # Stage seconds are averaged over the parallel workers, per-size networks summed.

@@ -298,3 +298,71 @@ def test_four_shard_processes_lose_and_duplicate_nothing(tmp_path):
         parts = sorted(p.name for p in (tmp_path / out).glob("part-*.parquet"))
         assert sorted(index["parts"]) == parts and index["complete"]
         assert index["rows"] == total and len(index["runs"]) == 4
+
+
+def test_multirun_jobs_share_one_pool_of_workers(tmp_path):
+    r = esnsweep_cli("-m", *[a for a in SMALL if a != "workers=1"], "workers=2", "seed=1,2",
+                     cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    folders = sorted((tmp_path / "results").iterdir())
+    assert len(folders) == 2
+    pids = [{run["pid"] for run in store.read_index(f)["runs"] if "pid" in run} for f in folders]
+    assert len(pids[0]) == 2 and pids[0] == pids[1]  # the same two worker processes
+
+
+# -- workers=auto ----------------------------------------------------------------------------
+def test_auto_workers_one_per_gpu_each_seeing_one(monkeypatch):
+    from esnsweep import sweep, workers
+
+    monkeypatch.setattr(sweep, "may_have_accelerator", lambda: True)
+    monkeypatch.setenv("CUDA_VISIBLE_DEVICES", "2,5,7")
+    cfg = config.validate(config.compose(["workers=auto"]))
+    assert sweep.resolve_workers(cfg) == 3
+    assert workers.worker_envs(3) == [{"CUDA_VISIBLE_DEVICES": g} for g in ("2", "5", "7")]
+    monkeypatch.setenv("CUDA_VISIBLE_DEVICES", "")
+    monkeypatch.setattr(sweep, "may_have_accelerator", lambda: False)
+    assert workers.worker_envs(2) == [{}, {}]
+
+
+def test_auto_workers_follow_the_cpus_this_job_may_use(monkeypatch):
+    from esnsweep import sweep
+
+    monkeypatch.setattr(sweep, "may_have_accelerator", lambda: False)
+    cfg = config.validate(config.compose(["workers=auto"]))
+    monkeypatch.delenv(sweep.CPUS_ENV, raising=False)
+    monkeypatch.setenv("SLURM_CPUS_PER_TASK", "1")
+    assert sweep.resolve_workers(cfg) == 1
+    monkeypatch.delenv("SLURM_CPUS_PER_TASK")
+    assert sweep.resolve_workers(cfg) == min(len(os.sched_getaffinity(0)), 8)
+    monkeypatch.setenv(sweep.CPUS_ENV, "3")
+    assert sweep.resolve_workers(cfg) == 3
+
+
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_multirun_ctrl_c_then_same_command_completes(tmp_path, workers):
+    import signal
+    import time
+
+    args = ["-m", *[a for a in FAST if not a.startswith("workers=")], f"workers={workers}",
+            "grid.spectral_radius=[0.5,0.7,0.9]", "grid.feedback_range=[1e-15,1.0]",
+            "grid.n_units=[8,16]", "grid.replicates=8", "chunk_size=4", "seed=1,2"]
+    p = subprocess.Popen([sys.executable, "-m", "esnsweep", *args], cwd=tmp_path, env=ENV,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    t0 = time.time()
+    while time.time() - t0 < 120 and not list(tmp_path.glob("results/*/part-*.parquet")):
+        time.sleep(0.05)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=300)
+    assert p.returncode == 130, err
+    assert "Resume with the same command: esnsweep -m" in err and "Traceback" not in err
+    (first,) = (tmp_path / "results").iterdir()  # the second job never started
+    assert len(pd.read_parquet(first)) < 96
+    r = esnsweep_cli(*args, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    folders = sorted((tmp_path / "results").iterdir())
+    assert [store.read_index(f)["complete"] for f in folders] == [True, True]
+    ref = [a for a in args[1:] if not a.startswith("seed=")] + ["seed=1", "output_dir=ref"]
+    assert esnsweep_cli(*ref, cwd=tmp_path).returncode == 0
+    seed1 = next(f for f in folders if "seed=1" in f.name)
+    pd.testing.assert_frame_equal(esnsweep.load_results(seed1),
+                                  esnsweep.load_results(tmp_path / "ref"), check_exact=True)
