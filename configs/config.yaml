@@ -88,6 +88,11 @@ hydra:
   # lands in its results folder; a multirun's in multirun/<date>/<time>/<job number>/.
   run:
     dir: ${esnsweep_results_dir:}
+  hydra_logging:
+    # Hydra's own messages at INFO; JAX's start-up notes only as warnings.
+    loggers:
+      jax:
+        level: WARNING
   job_logging:
     # esnsweep's own messages at INFO; other libraries (JAX, matplotlib) only warnings.
     root:

@@ -111,9 +111,10 @@ class Checks(Callback):
         try:
             cfg = config_mod.validate(config, results_dir=OmegaConf.select(config,
                                                                            "hydra.run.dir"))
-            settings.check_budget(cfg, backend=None if sweep_mod.may_have_accelerator()
-                                  else "cpu")
-            store.check_folder(cfg.output_dir, cfg.identity(), cfg.overwrite)
+            if cfg.task.get("evaluation") != "online":  # the on-line study is no grid
+                settings.check_budget(cfg, backend=None if sweep_mod.may_have_accelerator()
+                                      else "cpu")
+                store.check_folder(cfg.output_dir, cfg.identity(), cfg.overwrite)
         except (config_mod.ConfigError, store.StoreError, MemoryError) as e:
             _fail_early(str(e))
         if cfg.dry_run:
