@@ -13,6 +13,7 @@ from __future__ import annotations
 import logging
 import shlex
 import sys
+import textwrap
 from pathlib import Path
 
 import hydra
@@ -46,9 +47,9 @@ HELP = """esnsweep: JAX-batched hyperparameter sweeps of echo state networks (a 
   esnsweep sweep=motor_primitives/set3 dry_run=true     networks per size, no compute
   esnsweep --cfg job sweep=motor_primitives/set1        the composed configuration
 
-Sweeps (sweep=NAME): {sweeps}
-Tasks (task=NAME): {tasks}
-Keys (KEY=VALUE; configs/config.yaml explains each): {keys}
+{sweeps}
+{tasks}
+{keys}
 Results go to results/<sweep>[,<overrides>]/ (one parquet row per network), reports to
 reports/<sweep>[,<overrides>]/index.html; run the same command again to resume.
 
@@ -71,9 +72,13 @@ def _help_resolver() -> str:
             keys.append("task.*")
         else:
             keys.append(f.name)
-    # Braces of the text are Hydra interpolation syntax once resolved, so none are left.
-    return HELP.format(sweeps=", ".join(config_mod.available_sweeps()),
-                       tasks=", ".join(config_mod.available_tasks()), keys=", ".join(keys))
+    def wrapped(title: str, items: list[str]) -> str:
+        return textwrap.fill(", ".join(items), width=92, initial_indent=title + " ",
+                             subsequent_indent="    ", break_on_hyphens=False)
+
+    return HELP.format(sweeps=wrapped("Sweeps (sweep=NAME):", config_mod.available_sweeps()),
+                       tasks=wrapped("Tasks (task=NAME):", config_mod.available_tasks()),
+                       keys=wrapped("Keys (KEY=VALUE; configs/config.yaml explains each):", keys))
 
 
 OmegaConf.register_new_resolver("esnsweep_results_dir", _results_dir_resolver, replace=True)

@@ -91,6 +91,9 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except (workers.WorkerError, multirun.ShardsFailed) as e:
         return _fail(str(e), 1)
+    except BrokenPipeError:  # output piped into head & co.: they have seen enough
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except KeyboardInterrupt:
         print(f"{PROG}: aborted; completed parts are intact. Resume with the same command: "
               f"{shlex.join([PROG, *argv])}", file=sys.stderr)

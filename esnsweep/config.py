@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from esnsweep import arm, schema
+from esnsweep import grid as grid_mod
 
 PACKAGE_ROOT = Path(__file__).resolve().parent
 REPO_ROOT = PACKAGE_ROOT.parent
@@ -411,8 +412,7 @@ def validate(cfg, overrides: list[str] | None = None,
     p = t.get("samples_per_loop", 0)
 
     g = dict(raw["grid"])
-    for axis in ("spectral_radius", "connectivity", "feedback_range", "n_units", "input_scaling",
-                 "noise_level"):
+    for axis in grid_mod.AXES:
         if not isinstance(g[axis], (list, tuple, dict)):  # one value: a one-value axis
             g[axis] = [g[axis]]
     g["spectral_radius"] = _number_list(
