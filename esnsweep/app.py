@@ -142,11 +142,21 @@ def run_task(cfg: DictConfig) -> dict:
 
     hc = HydraConfig.get()
     single = hc.mode != RunMode.MULTIRUN
-    sweep_cfg = config_mod.validate(cfg, list(hc.overrides.task),
-                                    results_dir=hc.run.dir if single else None)
-    command = shlex.join(COMMAND) if COMMAND else None
-    return execute(sweep_cfg, render=sweep_cfg.report and not _is_batched_multirun(hc),
-                   command=command)
+    try:
+        sweep_cfg = config_mod.validate(cfg, list(hc.overrides.task),
+                                        results_dir=hc.run.dir if single else None)
+        command = shlex.join(COMMAND) if COMMAND else None
+        return execute(sweep_cfg, render=sweep_cfg.report and not _is_batched_multirun(hc),
+                       command=command)
+    except Exception as e:
+        from esnsweep.cli import describe
+
+        outcome = describe(e) if single else None
+        if outcome is None:
+            raise  # a multirun's sweeper reports its jobs' failures itself
+        # Hydra would print "Error executing job with overrides: ..." before our line.
+        print(outcome[0], file=sys.stderr)
+        raise SystemExit(outcome[1]) from None
 
 
 def execute(cfg: config_mod.SweepConfig, render: bool = True, command: str | None = None) -> dict:
@@ -167,8 +177,13 @@ def execute(cfg: config_mod.SweepConfig, render: bool = True, command: str | Non
         raise Interrupted(f"interrupted after {summary['computed']:,} networks; completed "
                           f"parts are in {summary['folder']}. Resume with the same command: "
                           f"{command}")
-    log.info(f"esnsweep: {summary['computed']:,} networks in {summary['wall_time_s']:.1f} s "
-             f"({summary['networks_per_s']:,.0f} net/s) -> {summary['folder']}")
+    shard = f"shard {cfg.shard_index}/{cfg.shard_count}: " if cfg.shard_count > 1 else ""
+    if summary["computed"] == 0:
+        log.info(f"esnsweep: {shard}{summary['folder']} is complete; nothing to compute")
+    else:
+        log.info(f"esnsweep: {shard}{summary['computed']:,} networks in "
+                 f"{summary['wall_time_s']:.1f} s ({summary['networks_per_s']:,.0f} net/s) "
+                 f"-> {summary['folder']}")
     if render:
         summary["report"] = str(render_report([cfg.output_dir], cfg.report_dir))
         log.info(f"esnsweep: report -> {summary['report']}")

@@ -63,13 +63,37 @@ def _flags_first(argv: list[str]) -> list[str]:
     return ordered
 
 
-def main(argv: list[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
+def describe(e: BaseException) -> tuple[str, int] | None:
+    """The line to print and the exit status for an expected way for a command to end (a
+    user mistake: 2; an interrupted run: 130; failed workers or shard jobs: 1); None for a
+    bug, which keeps its traceback."""
     from hydra.errors import HydraException
     from omegaconf.errors import OmegaConfBaseException
 
     from esnsweep import app, config, multirun, store, workers
 
+    if isinstance(e, (config.ConfigError, store.StoreError, MemoryError)):
+        return f"{PROG}: error: {e}", 2
+    if isinstance(e, app.Interrupted):
+        return f"{PROG}: {e}", 130
+    if isinstance(e, (workers.WorkerError, multirun.ShardsFailed)):
+        return f"{PROG}: error: {e}", 1
+    if isinstance(e, (HydraException, OmegaConfBaseException)):
+        return f"{PROG}: error: {config.hydra_error_line(e)}", 2
+    if isinstance(e, OSError) and e.filename:  # e.g. Hydra cannot create the run folder
+        return f"{PROG}: error: cannot write {e.filename!r}: {e.strerror}", 2
+    return None
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    from esnsweep import __version__, app, config
+
+    if "--version" in argv:
+        import hydra
+
+        print(f"{PROG} {__version__} (Hydra {hydra.__version__})")
+        return 0
     try:
         hydra_argv = _flags_first(argv)
     except config.ConfigError as e:
@@ -84,13 +108,6 @@ def main(argv: list[str] | None = None) -> int:
         app.hydra_main()
     except SystemExit as e:
         return e.code if isinstance(e.code, int) else (0 if e.code is None else _fail(str(e.code)))
-    except (config.ConfigError, store.StoreError, MemoryError) as e:
-        return _fail(str(e))
-    except app.Interrupted as e:
-        print(f"{PROG}: {e}", file=sys.stderr)
-        return 130
-    except (workers.WorkerError, multirun.ShardsFailed) as e:
-        return _fail(str(e), 1)
     except BrokenPipeError:  # output piped into head & co.: they have seen enough
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
@@ -98,8 +115,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{PROG}: aborted; completed parts are intact. Resume with the same command: "
               f"{shlex.join([PROG, *argv])}", file=sys.stderr)
         return 130
-    except (HydraException, OmegaConfBaseException) as e:
-        return _fail(config.hydra_error_line(e))
+    except Exception as e:
+        outcome = describe(e)
+        if outcome is None:
+            raise
+        print(outcome[0], file=sys.stderr)
+        return outcome[1]
     finally:
         sys.argv = saved_argv
         if saved_env is None:

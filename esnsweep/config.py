@@ -111,7 +111,9 @@ def hydra_error_line(e: BaseException) -> str:
             return (f"hydra/launcher={name} is not installed; install it with "
                     f"pip install 'esnsweep[{extra}]'")
         if group == "sweep":
-            return f"sweep={name!r} is not a sweep; available: {', '.join(available_sweeps())}"
+            return (f"sweep={name!r} is not a sweep; available: {', '.join(available_sweeps())} "
+                    f"(a sweep is a file sweeps/<name>.yaml, or sweep/<name>.yaml in a folder "
+                    f"given with --config-dir)")
         options = re.findall(r"^\t(\S+)$", text, flags=re.M)
         options = [o for o in options if not o.startswith("base_")]
         if group == "task":
@@ -132,6 +134,9 @@ def hydra_error_line(e: BaseException) -> str:
             fk = re.search(r"full_key: (\S+)", text)
             full_key = fk.group(1) if fk else unknown.group(1)
         where = re.search(r"In '([^']+)'", text)
+        if where and where.group(1).startswith("sweep/") and full_key.split(".")[0] == "sweep":
+            return (f"{where.group(1)} puts its keys under 'sweep': a sweep file starts with the "
+                    f"line '# @package _global_' (its keys, e.g. grid.n_units, are top-level)")
         task = next((n for n, c in schema.TASK_SCHEMAS.items() if c.__name__ == unknown.group(2)),
                     None)
         return (_unknown_key_line(full_key, task)
@@ -221,11 +226,13 @@ def _lookup(raw: dict, key: str):
     return node
 
 
-def variant(overrides: list[str], raw: dict) -> str:
+def variant(overrides: list[str], raw: dict, base: dict | None = None) -> str:
     """The folder suffix of a run: ``key=value`` for each override of a key that changes
-    the results (``seed``, ``task``, ``grid.*``, ``esn.*``), sorted, joined by ``,``; values
-    are the composed ones (a one-value grid axis and its list read alike), lists joined by
-    ``_``. Other overrides (where and how it runs, ``sweep=``) do not count."""
+    the results (``seed``, ``task``, ``grid.*``, ``esn.*``) to a value other than the
+    sweep's own (``base``: the sweep composed without the other overrides; None = list every
+    such override), sorted, joined by ``,``; values are the composed ones (a one-value grid
+    axis and its list read alike), lists joined by ``_``. Other overrides (where and how it
+    runs, ``sweep=``) do not count."""
     from hydra.core.override_parser.overrides_parser import OverridesParser
 
     parser = OverridesParser.create()
@@ -242,6 +249,8 @@ def variant(overrides: list[str], raw: dict) -> str:
             items[key] = f"~{key}"
             continue
         value = _lookup(raw, key)
+        if base is not None and _canonical(key, value) == _canonical(key, _lookup(base, key)):
+            continue  # set to the sweep's own value: the same results, the same folder
         if isinstance(value, dict) or value is None:  # a group choice (task=sine)
             value = o.get_value_element_as_str()
         elif key.startswith("grid.") and not isinstance(value, list):
@@ -251,6 +260,61 @@ def variant(overrides: list[str], raw: dict) -> str:
     if len(text) > 200:  # file names are limited (255 bytes); keep it readable and unique
         text = f"{text[:180]}~{hashlib.sha256(text.encode()).hexdigest()[:10]}"
     return text
+
+
+def _canonical(key: str, value):
+    if key.startswith("grid.") and value is not None and not isinstance(value, (list, dict)):
+        value = [value]
+    return json.dumps(value, sort_keys=True, default=str)
+
+
+_BASES: dict = {}
+
+
+def sweep_base(overrides: list[str], config_name: str = "config") -> dict | None:
+    """The run's sweep composed without its other overrides (what ``variant`` compares
+    with), through the running Hydra app's config loader (its search path, --config-dir
+    included) or, outside an app, through the compose API; None if it cannot be composed."""
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    keep = tuple(o for o in overrides if o.split("=", 1)[0].lstrip("+") == "sweep")
+    gh = GlobalHydra.instance()
+    key = (config_name, keep, id(gh.hydra) if gh.is_initialized() else None)
+    if key not in _BASES:
+        try:
+            if gh.is_initialized():
+                cfg = hydra_compose(config_name, overrides=list(keep))
+            else:
+                with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+                    cfg = hydra_compose(config_name, overrides=list(keep))
+                gh.clear()
+            _BASES[key] = _plain_node(cfg)
+        except Exception:
+            _BASES[key] = None
+    return _BASES[key]
+
+
+def _config_name(cfg) -> str:
+    from omegaconf import OmegaConf
+
+    name = OmegaConf.select(cfg, "hydra.job.config_name") if OmegaConf.is_config(cfg) else None
+    if not name:
+        from hydra.core.hydra_config import HydraConfig
+
+        name = HydraConfig.get().job.config_name if HydraConfig.initialized() else None
+    return str(name or "config")
+
+
+def _suffix(cfg, overrides: list[str], raw: dict) -> str:
+    """``variant`` against the sweep's own values (composed only if an identity key is
+    overridden)."""
+    identity = [o for o in overrides
+                if o.lstrip("+~").split("=", 1)[0].split(".")[0] in IDENTITY_KEYS]
+    if not identity:
+        return ""
+    return variant(identity, raw, sweep_base(overrides, _config_name(cfg)))
 
 
 def default_folder(root: str, sweep_name: str, suffix: str) -> Path:
@@ -268,8 +332,10 @@ def results_dir_of(cfg) -> str:
     if out:
         return str(out)
     raw = _plain_node(cfg)
+    if "sweep_name" not in raw:  # e.g. --cfg hydra --resolve: only Hydra's node is there
+        return "results/<sweep_name>[,<overrides>]"
     overrides = list(OmegaConf.select(cfg, "hydra.overrides.task") or [])
-    return str(default_folder("results", str(raw.get("sweep_name")), variant(overrides, raw)))
+    return str(default_folder("results", str(raw["sweep_name"]), _suffix(cfg, overrides, raw)))
 
 
 def _plain_node(cfg) -> dict:
@@ -399,7 +465,7 @@ def validate(cfg, overrides: list[str] | None = None,
             if OmegaConf.is_config(cfg) else []
     raw = _plain(_plain_node(cfg))
     _unknown_keys(raw)
-    suffix = variant(overrides, raw)
+    suffix = _suffix(cfg, overrides, raw)
 
     name = raw.get("sweep_name")
     if not isinstance(name, str) or not name:

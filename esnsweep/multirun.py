@@ -22,6 +22,7 @@ import contextlib
 import itertools
 import os
 import sys
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -131,8 +132,9 @@ def report_groups(jobs: list[Job]) -> list[tuple[Path, list[Job]]]:
             folder = cfg.report_dir
         else:
             schemes = "+".join(dict.fromkeys(m.cfg.task.get("scheme", "") for m in members))
-            common = config_mod.variant([o for o in cfg.overrides
-                                         if not o.startswith("task.scheme=")], cfg.raw)
+            common = config_mod.variant(
+                [o for o in cfg.overrides if not o.startswith("task.scheme=")], cfg.raw,
+                config_mod.sweep_base(list(cfg.overrides)))
             suffix = ",".join(x for x in (common, f"task.scheme={schemes}") if x)
             folder = config_mod.default_folder("reports", cfg.sweep_name, suffix)
         if folder.resolve() in seen and seen[folder.resolve()] != key:
@@ -145,9 +147,10 @@ def report_groups(jobs: list[Job]) -> list[tuple[Path, list[Job]]]:
     return out
 
 
-def _dry_run(jobs: list[Job], shards: int) -> list:
+def _dry_run(jobs: list[Job], shards: int, kind: str) -> list:
     from esnsweep import sweep
 
+    print(f"{len(jobs)} batched job(s) x {shards} shard job(s), {kind} launcher")
     for job in jobs:
         print(f"job {job.number}: {' '.join(job.overrides) or '(no overrides)'} -> "
               f"{job.cfg.output_dir}")
@@ -155,7 +158,9 @@ def _dry_run(jobs: list[Job], shards: int) -> list:
         if shards > 1:
             total = grid_mod.n_networks(job.cfg.grid)
             sizes = [len(range(i, total, shards)) for i in range(shards)]
-            print(f"  {shards} shard jobs of {min(sizes):,}-{max(sizes):,} networks")
+            each = (f"{sizes[0]:,}" if min(sizes) == max(sizes)
+                    else f"{min(sizes):,}-{max(sizes):,}")
+            print(f"  {shards} shard jobs of {each} networks each")
     return []
 
 
@@ -193,9 +198,12 @@ def sweep(sweeper, arguments: list[str]) -> list:
     shards = sweeper.shards
     jobs = [Job(n, overrides, _compose(sweeper, overrides))
             for n, overrides in enumerate(plan(arguments, sweeper.hydra_context.config_loader))]
+    kind = _launcher_kind(sweeper.launcher)
     if any(job.cfg.dry_run for job in jobs):
-        return _dry_run(jobs, shards)
+        return _dry_run(jobs, shards, kind)
     _check(jobs, shards)
+    if kind in ("submitit_local", "submitit_slurm"):
+        _submitit_executor(sweeper.launcher)  # refuses (one line) before anything is written
     groups = report_groups(jobs)
     for job in jobs:
         if job.cfg.overwrite and job.cfg.output_dir.is_dir():
@@ -204,15 +212,17 @@ def sweep(sweeper, arguments: list[str]) -> list:
     sweep_dir.mkdir(parents=True, exist_ok=True)
     OmegaConf.save(sweeper.config, sweep_dir / "multirun.yaml")
 
-    kind = _launcher_kind(sweeper.launcher)
     # Remote jobs may start in another working directory (a Ray worker does): they get the
     # folders as absolute paths.
-    where = [] if kind == "basic" else [f"hydra.sweep.dir={_quoted(sweep_dir.resolve())}"]
+    # Their progress bars would only fill log files (or Ray's driver output).
+    where = [] if kind == "basic" else [f"hydra.sweep.dir={_quoted(sweep_dir.resolve())}",
+                                        "progress=false"]
     shard_jobs = [(job, [*job.overrides, *([f"shard={i}/{shards}"] if shards > 1 else []),
                          *(["overwrite=false"] if job.cfg.overwrite else []),
                          *([] if kind == "basic" else
                            [f"output_dir={_quoted(job.cfg.output_dir.resolve())}"]), *where])
                   for job in jobs for i in range(shards)]
+    t0 = time.perf_counter()
     print(f"esnsweep: {len(jobs)} batched job(s), {len(shard_jobs)} shard job(s) "
           f"({kind} launcher); Hydra's records in {sweep_dir}", flush=True)
     failures: list[str] = []
@@ -249,6 +259,11 @@ def sweep(sweeper, arguments: list[str]) -> list:
                 failures.append(f"{job.cfg.output_dir}: shard job {shard or '0/1'} failed: "
                                 f"{error}")
     incomplete = _report_missing(jobs, shards, failures)
+    for job in jobs if kind != "basic" else []:  # the basic launcher's jobs said it already
+        if job not in incomplete and job.cfg.task.get("evaluation") != "online":
+            index = store.read_index(job.cfg.output_dir)
+            print(f"esnsweep: {index['rows']:,} networks in {time.perf_counter() - t0:.1f} s "
+                  f"({shards} shard jobs) -> {job.cfg.output_dir}", flush=True)
     for folder, members in groups:
         if any(m in incomplete for m in members) or not members[0].cfg.report:
             continue
@@ -278,23 +293,37 @@ def _launch_other(launcher, job_overrides):
         return [(None, f"{type(e).__name__}: {_one_line(e)}")] * len(job_overrides)
 
 
-def _launch_submitit(launcher, job_overrides):
-    """As hydra-submitit-launcher 1.2's ``BaseSubmititLauncher.launch`` (one job array), but
-    waiting for every job and keeping each one's failure and log apart: the plugin's own
-    ``launch`` raises at the first failed job while the others still run."""
+def _submitit_executor(launcher):
+    """The submitit executor of hydra-submitit-launcher 1.2's ``BaseSubmititLauncher.launch``
+    (its folder, parameters and partition), or a one-line ConfigError (no SLURM here, a
+    parameter submitit refuses)."""
     import submitit
-    from hydra.core.singleton import Singleton
     from hydra_plugins.hydra_submitit_launcher.config import BaseQueueConf
     from omegaconf import OmegaConf
 
     params, kind = launcher.params, launcher._EXECUTOR
     init_keys = {"max_num_timeout", "submitit_folder"}
-    executor = submitit.AutoExecutor(
-        cluster=kind, folder=params["submitit_folder"],
-        **{f"{kind}_{k}": v for k, v in params.items() if k == "max_num_timeout"})
-    base = set(OmegaConf.structured(BaseQueueConf).keys())
-    executor.update_parameters(**{k if k in base else f"{kind}_{k}": v
-                                  for k, v in params.items() if k not in init_keys})
+    try:
+        executor = submitit.AutoExecutor(
+            cluster=kind, folder=params["submitit_folder"],
+            **{f"{kind}_{k}": v for k, v in params.items() if k == "max_num_timeout"})
+        base = set(OmegaConf.structured(BaseQueueConf).keys())
+        executor.update_parameters(**{k if k in base else f"{kind}_{k}": v
+                                      for k, v in params.items() if k not in init_keys})
+    except Exception as e:
+        raise config_mod.ConfigError(f"hydra/launcher=submitit_{kind} cannot submit jobs here: "
+                                     f"{_one_line(e)}") from None
+    return executor
+
+
+def _launch_submitit(launcher, job_overrides):
+    """As hydra-submitit-launcher 1.2's ``BaseSubmititLauncher.launch`` (one job array), but
+    waiting for every job and keeping each one's failure and log apart: the plugin's own
+    ``launch`` raises at the first failed job while the others still run."""
+    from hydra.core.singleton import Singleton
+
+    kind = launcher._EXECUTOR
+    executor = _submitit_executor(launcher)
     Path(str(launcher.config.hydra.sweep.dir)).mkdir(parents=True, exist_ok=True)
     args = [(list(o), "hydra.sweep.dir", i, f"job_id_for_{i}", Singleton.get_state())
             for i, o in enumerate(job_overrides)]

@@ -174,7 +174,7 @@ def run(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=print) -
         settings_mod.check_budget(cfg, backend=None if may_have_accelerator() else "cpu")
         store = open_store(cfg)
         store.scan(log=log)
-        return workers_mod.run_sharded(cfg, store, workers, t_start, argv)
+        return workers_mod.run_sharded(cfg, store, workers, t_start, argv, log)
     return run_local(cfg, argv, log)
 
 

@@ -192,12 +192,15 @@ def acquire(n: int) -> Pool:
     return _shared
 
 
-def run_sharded(cfg, store, n_workers: int, t_start: float, argv=None) -> dict:
+def run_sharded(cfg, store, n_workers: int, t_start: float, argv=None, log=print) -> dict:
     """Compute ``cfg`` (its shard) with ``n_workers`` worker processes writing into
     ``store``'s folder; a summary as :func:`esnsweep.sweep.run_local` gives."""
     table_total = grid_mod.n_networks(cfg.grid)
     mine = len(range(cfg.shard_index, table_total, cfg.shard_count))
     done_before = _rows_of_shard(store, cfg)
+    if 0 < done_before < mine:
+        log(f"esnsweep: resuming {cfg.sweep_name}: {done_before:,} of {mine:,} networks "
+            f"already done in {cfg.output_dir}")
     progress = sweep_mod.Progress(mine, done_before, cfg.progress, cfg.sweep_name)
     progress.message(f"{n_workers} worker processes ...")
     pool = acquire(n_workers)

@@ -107,6 +107,7 @@ def test_run_records_hydra_files_and_honours_run_dir(tmp_path):
     ("~grid.n_units", "cannot be deleted"),
     ("task=sine", "task.scheme is not a key"),
     ("task=nope", "task='nope' is not an option of task; available: motor_primitives"),
+    ("sweep=nope", "sweep='nope' is not a sweep; available: demo"),
     ("hydra/launcher=nope", "hydra/launcher='nope' is not an option"),
     ("grid.spectral_radius=0.5,0.9", "is ambiguous: a list is grid.spectral_radius=[0.5,0.9]"),
     ("frobnicate", "cannot parse the overrides"),
@@ -143,6 +144,11 @@ def test_distinct_runs_get_distinct_folders(tmp_path, monkeypatch):
     assert str(variant.output_dir) == ("results/motor_primitives/set2,grid.n_units=10_15,"
                                        "grid.replicates=5,task.scheme=joint_abs")
     assert variant.report_dir.name == variant.output_dir.name
+    # A key set to the sweep's own value changes nothing, so it names no folder either.
+    assert cfg("sweep=motor_primitives/set2", "task.scheme=task_rel", "seed=0").output_dir == \
+        plain.output_dir
+    assert "esn.washout=50" in str(cfg("sweep=sine/warmup", "esn.washout=50").output_dir)
+    assert str(cfg("sweep=sine/warmup", "esn.washout=100").output_dir) == "results/sine/warmup"
     # Order, spelling and where/how keys do not matter; output_dir/report_dir name exactly.
     same = cfg("task.scheme=joint_abs", "workers=1", "grid.replicates=5", "chunk_size=64",
                "sweep=motor_primitives/set2", "grid.n_units=[10, 15]")
@@ -193,9 +199,9 @@ def test_multirun_over_static_keys_one_job_each_and_one_report(tmp_path):
                      "task.scheme=task_rel,joint_abs", "hydra.sweep.dir=mr", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert "2 batched job(s)" in r.stdout + r.stderr
-    results = sorted((tmp_path / "results").iterdir())
-    assert ["task.scheme=joint_abs" in results[0].name, "task.scheme=task_rel" in
-            results[1].name] == [True, True]
+    results = sorted((tmp_path / "results").iterdir())  # task_rel is the demo's own scheme
+    assert [p.name.count("task.scheme=") for p in results] == [0, 1]
+    assert "task.scheme=joint_abs" in results[1].name
     reports = list((tmp_path / "reports").iterdir())
     assert len(reports) == 1 and reports[0].name.endswith("task.scheme=task_rel+joint_abs")
     html = (reports[0] / "index.html").read_text()
@@ -366,3 +372,27 @@ def test_multirun_ctrl_c_then_same_command_completes(tmp_path, workers):
     seed1 = next(f for f in folders if "seed=1" in f.name)
     pd.testing.assert_frame_equal(esnsweep.load_results(seed1),
                                   esnsweep.load_results(tmp_path / "ref"), check_exact=True)
+
+
+def test_sweep_file_without_package_header_gets_the_fix(tmp_path):
+    (tmp_path / "my" / "sweep").mkdir(parents=True)
+    (tmp_path / "my" / "sweep" / "mine.yaml").write_text("grid:\n  n_units: [5]\n")
+    r = esnsweep_cli("--config-dir", "my", "sweep=mine", "dry_run=true", cwd=tmp_path)
+    one_line_error(r, "a sweep file starts with the line '# @package _global_'")
+
+
+def test_cluster_launcher_that_cannot_submit_is_one_line(tmp_path):
+    pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
+    import shutil
+
+    if shutil.which("srun"):
+        pytest.skip("a SLURM cluster is reachable: the jobs would be submitted")
+    r = esnsweep_cli("-m", *SMALL, "hydra/launcher=submitit_slurm", "hydra.sweeper.shards=2",
+                     cwd=tmp_path)
+    one_line_error(r, "hydra/launcher=submitit_slurm cannot submit jobs here")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_version_names_esnsweep(tmp_path):
+    r = esnsweep_cli("--version", cwd=tmp_path)
+    assert r.returncode == 0 and r.stdout.startswith(f"esnsweep {esnsweep.__version__} (Hydra ")

@@ -150,7 +150,7 @@ def test_sigint_stops_after_chunk_and_says_how_to_resume(uninterrupted, tmp_path
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=300)
     assert p.returncode in (0, 130)
-    assert "Traceback" not in err
+    assert "Traceback" not in err and "Error executing job" not in err
     if p.returncode == 130:
         assert "Resume with the same command" in err
     r = _cli([*args, "output_dir=out"], tmp_path)
