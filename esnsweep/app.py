@@ -104,6 +104,13 @@ def _fail_early(message: str) -> None:
     raise SystemExit(2)
 
 
+def _no_chdir(config) -> None:
+    if OmegaConf.select(config, "hydra.job.chdir"):
+        raise config_mod.ConfigError(
+            "hydra.job.chdir=true is not supported: results and reports are folders relative "
+            "to the directory the command runs in; give output_dir= or hydra.run.dir= instead")
+
+
 class Checks(Callback):
     """Hydra creates a run's folder and writes ``.hydra/`` before it calls the task, so the
     checks that must leave nothing behind (config values, memory budget, a folder holding
@@ -114,6 +121,7 @@ class Checks(Callback):
         from esnsweep import settings, store
 
         try:
+            _no_chdir(config)
             cfg = config_mod.validate(config, results_dir=OmegaConf.select(config,
                                                                            "hydra.run.dir"))
             if cfg.task.get("evaluation") != "online":  # the on-line study is no grid

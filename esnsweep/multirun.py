@@ -201,6 +201,7 @@ def sweep(sweeper, arguments: list[str]) -> list:
     kind = _launcher_kind(sweeper.launcher)
     if any(job.cfg.dry_run for job in jobs):
         return _dry_run(jobs, shards, kind)
+    app._no_chdir(sweeper.config)
     _check(jobs, shards)
     if kind in ("submitit_local", "submitit_slurm"):
         _submitit_executor(sweeper.launcher)  # refuses (one line) before anything is written

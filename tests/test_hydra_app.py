@@ -111,6 +111,7 @@ def test_run_records_hydra_files_and_honours_run_dir(tmp_path):
     ("hydra/launcher=nope", "hydra/launcher='nope' is not an option"),
     ("grid.spectral_radius=0.5,0.9", "is ambiguous: a list is grid.spectral_radius=[0.5,0.9]"),
     ("frobnicate", "cannot parse the overrides"),
+    ("hydra.job.chdir=true", "hydra.job.chdir=true is not supported"),
 ])
 def test_unknown_keys_and_wrong_types_are_one_line(override, fragment, tmp_path):
     one_line_error(esnsweep_cli(override, cwd=tmp_path), fragment)

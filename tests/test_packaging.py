@@ -18,6 +18,11 @@ def test_every_package_is_listed_in_pyproject():
     found = {".".join(p.parent.relative_to(REPO).parts)
              for root in ("esnsweep", "hydra_plugins")
              for p in (REPO / root).rglob("__init__.py") if "__pycache__" not in p.parts}
+    configs = REPO / "configs"  # configs/sweep links to sweeps/
+    found |= {".".join(("esnsweep._configs", *Path(d).relative_to(configs).parts))
+              for d, _, files in os.walk(configs, followlinks=True)
+              if any(f.endswith(".yaml") for f in files)}
+    assert "esnsweep._configs.sweep.motor_primitives" in found
     assert found - listed == set(), "add these to [tool.setuptools] packages"
 
 
