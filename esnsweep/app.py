@@ -11,6 +11,7 @@ JAX: a run with worker processes leaves JAX to the workers.
 from __future__ import annotations
 
 import logging
+import os
 import shlex
 import sys
 import textwrap
@@ -25,8 +26,10 @@ from esnsweep import schema  # noqa: F401  (registers the schema in the ConfigSt
 from esnsweep import sweep as sweep_mod
 
 log = logging.getLogger("esnsweep")
-# The command the user typed (set by esnsweep.cli), named in "resume with" messages.
+# The command the user typed (set by esnsweep.cli), named in "resume with" messages and
+# recorded with the results; shard jobs in other processes find it in the environment.
 COMMAND: list[str] | None = None
+COMMAND_ENV = "ESNSWEEP_COMMAND"
 
 
 class Interrupted(Exception):
@@ -170,7 +173,7 @@ def run_task(cfg: DictConfig) -> dict:
 def execute(cfg: config_mod.SweepConfig, render: bool = True, command: str | None = None) -> dict:
     """Compute every missing network of ``cfg`` into its results folder and, if ``render``,
     write its report. Returns the sweep summary; raises :class:`Interrupted` after Ctrl-C."""
-    command = command or shlex.join(["esnsweep", *cfg.overrides])
+    command = command or os.environ.get(COMMAND_ENV) or shlex.join(["esnsweep", *cfg.overrides])
     if cfg.dry_run:
         print(sweep_mod.dry_run_text(cfg))
         return {"computed": 0, "dry_run": True, "folder": str(cfg.output_dir)}
@@ -193,19 +196,24 @@ def execute(cfg: config_mod.SweepConfig, render: bool = True, command: str | Non
                  f"{summary['wall_time_s']:.1f} s ({summary['networks_per_s']:,.0f} net/s) "
                  f"-> {summary['folder']}")
     if render:
-        summary["report"] = str(render_report([cfg.output_dir], cfg.report_dir))
-        log.info(f"esnsweep: report -> {summary['report']}")
+        out, fresh = render_report([cfg.output_dir], cfg.report_dir)
+        summary["report"] = str(out)
+        log.info(f"esnsweep: report -> {out}" + ("" if fresh else " (up to date)"))
     return summary
 
 
-def render_report(folders: list, report_dir) -> Path:
+def render_report(folders: list, report_dir) -> tuple[Path, bool]:
+    """Render the report of ``folders`` unless ``report_dir`` holds it already for exactly
+    these results; returns its page and whether it was rendered now."""
     from esnsweep.report import render
 
+    results = folders[0] if len(folders) == 1 else folders
     try:
-        out = render.render_report(folders[0] if len(folders) == 1 else folders, report_dir)
+        if render.is_current(results, report_dir):
+            return Path(report_dir) / "index.html", False
+        return render.render_report(results, report_dir), True
     except (FileNotFoundError, OSError) as e:
         raise config_mod.ConfigError(f"report: {e}") from None
-    return out
 
 
 def _online(cfg, render: bool) -> dict:

@@ -211,8 +211,14 @@ def figures(logs: dict, out: Path) -> list[Path]:
 
 
 def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    out = Path(argv[0] if argv else "results/navigation/demonstrations")
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m esnsweep.demonstrations",
+                                 description="Write the two demonstration logs, the arena with "
+                                 "the robot's paths and the Fig. 6 histogram.")
+    ap.add_argument("out", nargs="?", default="results/navigation/demonstrations",
+                    help="output folder (default: %(default)s)")
+    out = Path(ap.parse_args(argv).out)
     out.mkdir(parents=True, exist_ok=True)
     logs, summary = {}, {}
     for seed, steps in LOG_STEPS.items():

@@ -21,6 +21,7 @@ from __future__ import annotations
 import contextlib
 import itertools
 import os
+import shlex
 import sys
 import time
 from dataclasses import dataclass, field
@@ -223,6 +224,8 @@ def sweep(sweeper, arguments: list[str]) -> list:
                          *([] if kind == "basic" else
                            [f"output_dir={_quoted(job.cfg.output_dir.resolve())}"]), *where])
                   for job in jobs for i in range(shards)]
+    if app.COMMAND:  # recorded with the results by shard jobs in other processes
+        os.environ.setdefault(app.COMMAND_ENV, shlex.join(app.COMMAND))
     t0 = time.perf_counter()
     print(f"esnsweep: {len(jobs)} batched job(s), {len(shard_jobs)} shard job(s) "
           f"({kind} launcher); Hydra's records in {sweep_dir}", flush=True)
@@ -270,8 +273,8 @@ def sweep(sweeper, arguments: list[str]) -> list:
             continue
         if members[0].cfg.task.get("evaluation") == "online":
             continue  # the on-line study renders its own report in its job
-        out = app.render_report([m.cfg.output_dir for m in members], folder)
-        print(f"esnsweep: report -> {out}", flush=True)
+        out, fresh = app.render_report([m.cfg.output_dir for m in members], folder)
+        print(f"esnsweep: report -> {out}" + ("" if fresh else " (up to date)"), flush=True)
     for line in failures:
         print(f"esnsweep: {line}", file=sys.stderr)
     if failures or incomplete:

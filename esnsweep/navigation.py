@@ -215,8 +215,14 @@ def expectation_lines(rows) -> str:
 
 
 def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    out = Path(argv[0] if argv else "results/navigation/offline_study")
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m esnsweep.navigation",
+                                 description="The whole off-line table of the navigation "
+                                 "paper's Fig. 4: every learner, setup and direction.")
+    ap.add_argument("out", nargs="?", default="results/navigation/offline_study",
+                    help="output folder (default: %(default)s)")
+    out = Path(ap.parse_args(argv).out)
     result = offline_study(out)
     from esnsweep.report.tables import page
 

@@ -43,6 +43,8 @@ INDEX_DIR = "_index"
 LEGACY_MANIFEST = "_manifest.json"
 LEGACY_LOCK = "_lock"
 FORMAT_VERSION = 2
+# The report's cached sections (esnsweep.report.render.CACHE_DIR).
+REPORT_CACHE = ".esnsweep-cache"
 
 
 class StoreError(RuntimeError):
@@ -196,7 +198,7 @@ def clear_folder(folder: Path) -> None:
                 or p.name.startswith(".tmp-"):
             with contextlib.suppress(FileNotFoundError):
                 p.unlink()
-        elif p.name == INDEX_DIR and p.is_dir():
+        elif p.name in (INDEX_DIR, REPORT_CACHE) and p.is_dir():
             shutil.rmtree(p, ignore_errors=True)
 
 

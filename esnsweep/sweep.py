@@ -243,6 +243,7 @@ def run_local(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=pr
     if computed:
         store.record_run({**summary, "shard": f"{cfg.shard_index}/{cfg.shard_count}",
                           "device": prov["device"], "command": argv, "pid": os.getpid(),
+                          "in_worker": bool(os.environ.get("ESNSWEEP_PARENT_PID")),
                           "finished_unix": time.time()})
     return summary
 

@@ -201,6 +201,11 @@ def run_sharded(cfg, store, n_workers: int, t_start: float, argv=None, log=print
     if 0 < done_before < mine:
         log(f"esnsweep: resuming {cfg.sweep_name}: {done_before:,} of {mine:,} networks "
             f"already done in {cfg.output_dir}")
+    if done_before >= mine:  # nothing to compute: no worker needs to start
+        return {"computed": 0, "wall_time_s": time.perf_counter() - t_start,
+                "networks_per_s": 0.0, "compile_s": 0.0, "compute_s": 0.0, "write_s": 0.0,
+                "per_size": {}, "folder": str(cfg.output_dir), "interrupted": False,
+                "workers": 0}
     progress = sweep_mod.Progress(mine, done_before, cfg.progress, cfg.sweep_name)
     progress.message(f"{n_workers} worker processes ...")
     pool = acquire(n_workers)

@@ -189,3 +189,23 @@ def test_two_jax_devices_give_identical_rows(uninterrupted, tmp_path):
     _, err = p.communicate(timeout=300)
     assert p.returncode == 0, err
     assert_same(esnsweep.load_results(tmp_path / "out"), uninterrupted)
+
+
+def test_every_reader_reads_a_results_folder_with_its_one_liner(cfg_factory):
+    """pandas and pyarrow read the folder; duckdb and polars (which read every file of a
+    folder) take the parts' glob, as their documentation has it."""
+    import duckdb
+    import polars as pl
+
+    cfg = cfg_factory(*SMALL, "chunk_size=10")
+    sweep.run(cfg, log=lambda *_: None)
+    folder = str(cfg.output_dir)
+    ref = _sorted(pd.read_parquet(folder))
+    assert len(ref) == 36 and (cfg.output_dir / "_sweep.json").is_file()
+    assert pq.read_table(folder).num_rows == 36
+    via_duckdb = duckdb.sql(f"select * from read_parquet('{folder}/*.parquet')").df()
+    via_polars = pl.read_parquet(f"{folder}/*.parquet").to_pandas()
+    for other in (via_duckdb, via_polars):
+        other = _sorted(other)
+        assert list(other["network_id"]) == list(ref["network_id"])
+        pd.testing.assert_series_equal(other["nrmse"], ref["nrmse"], check_exact=True)

@@ -10,6 +10,7 @@ import base64
 import html
 import io
 import json
+import shlex
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -31,6 +32,10 @@ SWEPT_AXES = ("spectral_radius", "connectivity", "feedback_range", "n_units", "i
 PARAM_COLUMNS = ("network_id", "scheme", "n_units", "connectivity", "spectral_radius",
                  "feedback_range", "input_scaling", "noise_level", "replicate", "seed",
                  "pairing", "rng_stream")
+# The keys that determine a sweep's results (esnsweep.config.SweepConfig.identity).
+IDENTITY_KEYS = ("sweep_name", "seed", "task", "grid", "esn")
+# Expensive report sections cached beside the results (hidden from dataset readers).
+CACHE_DIR = ".esnsweep-cache"  # esnsweep.store.REPORT_CACHE
 METRIC_COLUMNS = ("nrmse", "nrmse_aligned", "nrmse_pooled", "train_nrmse", "test_mse",
                   "max_abs_w_out", "saturation_fraction", "fb_stable", "recovered", "status")
 
@@ -58,6 +63,23 @@ def _png(fig, path: Path) -> str:
 def _table(df: pd.DataFrame) -> str:
     return df.to_html(index=False, border=0, classes="tbl", float_format=lambda v: f"{v:.4g}",
                       escape=True)
+
+
+def _commands(runs: list[dict]) -> dict:
+    """The commands that computed a results folder, each with its networks and wall time: a
+    command's worker processes and shard jobs record runs of their own, which add up."""
+    out: dict = {}
+    for r in runs:
+        if r.get("in_worker"):
+            continue  # counted by the command's own record
+        command = r.get("command")
+        command = (shlex.join(["esnsweep", *command]) if isinstance(command, list)
+                   else str(command or "?"))
+        slot = out.setdefault(command, {"computed": 0, "wall_time_s": 0.0, "jobs": 0})
+        slot["computed"] += int(r.get("computed", 0))
+        slot["wall_time_s"] = max(slot["wall_time_s"], float(r.get("wall_time_s", 0.0)))
+        slot["jobs"] += 1
+    return out
 
 
 def _cell_table(df: pd.DataFrame, axes: list[str]) -> pd.DataFrame:
@@ -95,14 +117,55 @@ def _trajectory_figures(df: pd.DataFrame, out: Path) -> list[tuple[str, str, str
     return figs
 
 
-def _generalisation(df: pd.DataFrame, out: Path, sample: int):
-    """§A8: E_shape under displaced start postures, as a figure and a table."""
+def inputs_key(results, generalisation_sample: int) -> str:
+    """What a report depends on: the results' parts (by checksum), the options and the
+    code's version. Unchanged inputs render the same report, so it is not rendered again."""
+    import hashlib
+
+    from esnsweep import __version__
+    from esnsweep.store import read_index
+    from esnsweep.sweep import git_revision
+
+    paths = list(results) if isinstance(results, (list, tuple)) else [results]
+    parts = []
+    for p in paths:
+        p = Path(p)
+        index = read_index(p) if p.is_dir() else {"parts": {p.name: {"size": p.stat().st_size}}}
+        parts.append(sorted((n, e.get("sha256") or e.get("size")) for n, e in
+                            index["parts"].items()))
+    blob = json.dumps({"parts": parts, "sample": generalisation_sample, "version": __version__,
+                       "git": git_revision()}, sort_keys=True, default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()[:20]
+
+
+def is_current(results, out, generalisation_sample: int = 100) -> bool:
+    """Whether ``out`` already holds the report of exactly these inputs."""
+    stamp = Path(out) / ".inputs.json"
+    try:
+        return (Path(out) / "index.html").is_file() and json.loads(stamp.read_text()).get(
+            "key") == inputs_key(results, generalisation_sample)
+    except (OSError, ValueError):
+        return False
+
+
+def _generalisation(df: pd.DataFrame, out: Path, sample: int, cache: Path | None = None):
+    """§A8: E_shape under displaced start postures, as a figure and a table. The replays (the
+    report's most expensive part) are cached in ``cache`` (beside the results, keyed by the
+    inputs), so a report of the same results is drawn again without them."""
     from esnsweep import generalisation
     from esnsweep.report.trajectories import generalisation_figure
 
     if sample <= 0 or not (df["status"] == "ok").any():
         return None
-    res = generalisation.study(df, sample)
+    if cache is not None and cache.is_file():
+        res = pd.read_parquet(cache)
+    else:
+        res = generalisation.study(df, sample)
+        if cache is not None:
+            from esnsweep.store import atomic_write
+
+            cache.parent.mkdir(parents=True, exist_ok=True)
+            atomic_write(cache, lambda f: res.to_parquet(f))
     summary = generalisation.summary(res)
     res.to_parquet(out / "generalisation.parquet")
     fig = generalisation_figure(summary)
@@ -191,6 +254,10 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
     postures (§A8); 0 skips that section.
     """
     df, prov = _load(results)
+    paths = list(results) if isinstance(results, (list, tuple)) else [results]
+    key = inputs_key(results, generalisation_sample)
+    first = Path(paths[0]) if Path(paths[0]).is_dir() else Path(paths[0]).parent
+    cache = first / CACHE_DIR / f"generalisation-{key}.parquet"
     names = list(dict.fromkeys(df["sweep_name"].astype(str)))
     sweep_name = names[0] if len(names) == 1 else " + ".join(names)
     if out is None:
@@ -224,7 +291,7 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
             figures.append((name, ttl, _png(fig, out / name)))
 
     trajectories = _trajectory_figures(df, out) if is_motor else []
-    gen = _generalisation(df, out, generalisation_sample) if is_motor else None
+    gen = _generalisation(df, out, generalisation_sample, cache) if is_motor else None
     is_sine = (df["task"] == "sine").all()
     is_navigation = (df["task"] == "navigation").all()
     from esnsweep.report.sine import check as sine_checks
@@ -286,15 +353,15 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
         "git revision": prov.get("git_revision"),
         "identity": prov.get("identity"),
     }
-    for i, r in enumerate(runs):
-        prov_rows[f"run {i + 1}"] = (f"{r.get('computed', 0):,} networks in "
-                                     f"{r.get('wall_time_s', 0):.1f} s "
-                                     f"({r.get('networks_per_s', 0):,.0f} net/s), shard "
-                                     f"{r.get('shard')}")
+    for i, (command, r) in enumerate(_commands(runs).items()):
+        prov_rows[f"command {i + 1}"] = (f"{command}: {r['computed']:,} networks in "
+                                         f"{r['wall_time_s']:.1f} s ({r['jobs']} job(s))")
     prov_df = pd.DataFrame({"item": list(prov_rows), "value": [str(v) for v in prov_rows.values()]})
     parts.append("<h2>Provenance</h2>" + _table(prov_df))
-    parts.append("<h2>Resolved configuration</h2><pre>"
-                 + html.escape(json.dumps(prov.get("config"), indent=1)) + "</pre>")
+    config = {k: v for k, v in (manifest.get("config") or prov.get("config") or {}).items()
+              if k in IDENTITY_KEYS}
+    parts.append("<h2>Configuration (everything that determines the results)</h2><pre>"
+                 + html.escape(json.dumps(config, indent=1)) + "</pre>")
     style = ("body{font-family:sans-serif;max-width:1200px;margin:1em auto;padding:0 1em}"
              "img{max-width:100%;border:1px solid #ddd}.tbl{border-collapse:collapse;"
              "font-size:12px}.tbl td,.tbl th{padding:2px 6px;border-bottom:1px solid #eee}"
@@ -304,4 +371,5 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
             f"<title>esnsweep: {html.escape(sweep_name)}</title><style>{style}</style></head>"
             "<body>" + "\n".join(parts) + "</body></html>")
     (out / "index.html").write_text(page, encoding="utf-8")
+    (out / ".inputs.json").write_text(json.dumps({"key": key}))
     return out / "index.html"
