@@ -23,13 +23,13 @@ _PIN = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
 if "xla_cpu_multi_thread_eigen" not in os.environ.get("XLA_FLAGS", ""):
     os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + _PIN).strip()
 
-from esnsweep.store import load_results as load_results  # noqa: E402
+from esnsweep.run.store import load_results as load_results  # noqa: E402
 
 __version__ = "0.1.0"
 
 
 def rebuild(row):
-    """The network of one result row; see :func:`esnsweep.rebuilding.rebuild`."""
-    from esnsweep.rebuilding import rebuild as _rebuild
+    """The network of one result row; see :func:`esnsweep.run.rebuilding.rebuild`."""
+    from esnsweep.run.rebuilding import rebuild as _rebuild
 
     return _rebuild(row)

@@ -1,5 +1,5 @@
 import sys
 
-from esnsweep.cli import main
+from esnsweep.run.cli import main
 
 sys.exit(main())

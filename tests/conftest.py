@@ -22,7 +22,7 @@ FAST = [
 
 
 def make_cfg(tmp_path, *overrides):
-    from esnsweep import config
+    from esnsweep.run import config
 
     return config.validate(config.compose([*FAST, f"output_dir={tmp_path}/results", *overrides]))
 

@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from esnsweep import arena, demonstrations
+from esnsweep.studies.navigation import arena, demonstrations
 
 
 def _state(x, y, th, bx, by):
@@ -83,7 +83,7 @@ def test_demonstrations_are_reproducible_and_teach_the_task(tmp_path):
 
 
 def test_offline_learners_fit_a_learnable_mapping():
-    from esnsweep import navigation
+    from esnsweep.studies.navigation import offline as navigation
 
     rng = np.random.default_rng(0)
     u = rng.uniform(size=(300, 144))
@@ -97,7 +97,7 @@ def test_offline_learners_fit_a_learnable_mapping():
 
 
 def test_navigation_task_sequences(monkeypatch, tmp_path):
-    from esnsweep import tasks
+    from esnsweep.run import tasks
 
     monkeypatch.setenv("ESNSWEEP_CACHE_DIR", str(tmp_path))
     small = {1: demonstrations.demonstration(1, 40), 2: demonstrations.demonstration(2, 60)}
@@ -114,14 +114,14 @@ def test_logs_are_the_same_from_any_entry_point():
     import subprocess
     import sys
 
-    code = ("from esnsweep import demonstrations as d; "
+    code = ("from esnsweep.studies.navigation import demonstrations as d; "
             "print(d.checksum(d.demonstration(1, 50)))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.stdout.strip() == demonstrations.checksum(demonstrations.demonstration(1, 50))
 
 
 def test_teacher_controller_reaches_the_ball_in_closed_loop():
-    from esnsweep import online
+    from esnsweep.studies.navigation import online
 
     ctrl = online.teacher_controller(2)
     e1 = online.find_and_reach(ctrl, jax.random.PRNGKey(0), tries=2)
@@ -132,7 +132,7 @@ def test_teacher_controller_reaches_the_ball_in_closed_loop():
 
 
 def test_esn_controller_runs_batched():
-    from esnsweep import online
+    from esnsweep.studies.navigation import online
 
     class Net:
         def __init__(self, seed):
@@ -149,7 +149,7 @@ def test_esn_controller_runs_batched():
 def test_online_and_offline_expectations_are_computed():
     import pandas as pd
 
-    from esnsweep import navigation, online
+    from esnsweep.studies.navigation import offline as navigation, online
 
     rows = [{"method": m, "experiment": "find_and_reach", "controller": 0, "try": 0,
              "outcome": o, "seconds": 5.0}
@@ -170,13 +170,15 @@ def test_online_and_offline_expectations_are_computed():
 def test_navigation_online_sweep_writes_parquet_and_report(tmp_path, monkeypatch):
     import pandas as pd
 
-    from esnsweep import cli, navigation, tasks
+    from esnsweep.run import cli, tasks
+
+    from esnsweep.studies.navigation import offline as navigation
 
     small = {1: demonstrations.demonstration(1, 40), 2: demonstrations.demonstration(2, 60)}
     monkeypatch.setattr(tasks, "navigation_logs", lambda: small)
     monkeypatch.setattr(navigation, "REPEATS", 2)
-    monkeypatch.setattr("esnsweep.online.TRY_STEPS", 60)
-    monkeypatch.setattr("esnsweep.online.REACH_STEPS", 60)
+    monkeypatch.setattr("esnsweep.studies.navigation.online.TRY_STEPS", 60)
+    monkeypatch.setattr("esnsweep.studies.navigation.online.REACH_STEPS", 60)
     rc = cli.main(["sweep=navigation/online", "task.controllers=2", "task.tries=1",
                    "task.repeats=1", f"output_dir={tmp_path}/res", f"report_dir={tmp_path}/rep"])
     assert rc == 0

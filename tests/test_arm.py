@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from esnsweep import arm
+from esnsweep.studies.motor import arm
 
 
 def test_ik_inverts_fk_on_the_figure_eight():

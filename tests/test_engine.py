@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
-from esnsweep import engine, esn, grid, settings
+from esnsweep.core import engine, esn, grid, settings
 
 METRICS = ["raw_spectral_radius", "reservoir_redraws", "readout_rank", "max_abs_w_out",
            "train_nrmse", "nrmse", "nrmse_mean", "nrmse_pooled", "nrmse_aligned",

@@ -5,12 +5,12 @@ import pytest
 import reference
 
 import esnsweep
-from esnsweep import engine
+from esnsweep.core import engine
 
 
 def _rows(cfg):
     eng = engine.Engine(cfg)
-    from esnsweep import grid
+    from esnsweep.core import grid
 
     return eng, eng.run(grid.build(cfg.grid))
 

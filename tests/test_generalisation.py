@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 
 import esnsweep
-from esnsweep import arm, generalisation, reproduce, sweep
+from esnsweep.studies.motor import arm, generalisation, reproduce
+from esnsweep.run import sweep
 
 
 def test_shape_error_is_translation_invariant_and_scaled():

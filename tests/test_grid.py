@@ -1,6 +1,8 @@
 import pytest
 
-from esnsweep import config, grid
+from esnsweep.run import config
+
+from esnsweep.core import grid
 
 
 @pytest.mark.parametrize("name,total", [("motor_primitives/set1", 11_340),

@@ -10,7 +10,7 @@ import pytest
 from conftest import FAST
 
 import esnsweep
-from esnsweep import config, store
+from esnsweep.run import config, store
 
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
 
@@ -254,7 +254,7 @@ def test_basic_sweeper_gives_one_job_per_point(tmp_path):
 
 # -- the results folder as the truth ---------------------------------------------------------
 def test_lost_index_and_header_are_rebuilt_from_the_parts(cfg_factory):
-    from esnsweep import sweep
+    from esnsweep.run import sweep
 
     cfg = cfg_factory("grid.n_units=[6,10]", "grid.replicates=3", "chunk_size=4")
     sweep.run(cfg, log=lambda *_: None)
@@ -319,7 +319,7 @@ def test_multirun_jobs_share_one_pool_of_workers(tmp_path):
 
 # -- workers=auto ----------------------------------------------------------------------------
 def test_auto_workers_one_per_gpu_each_seeing_one(monkeypatch):
-    from esnsweep import sweep, workers
+    from esnsweep.run import sweep, workers
 
     monkeypatch.setattr(sweep, "may_have_accelerator", lambda: True)
     monkeypatch.setenv("CUDA_VISIBLE_DEVICES", "2,5,7")
@@ -332,7 +332,7 @@ def test_auto_workers_one_per_gpu_each_seeing_one(monkeypatch):
 
 
 def test_auto_workers_follow_the_cpus_this_job_may_use(monkeypatch):
-    from esnsweep import sweep
+    from esnsweep.run import sweep
 
     monkeypatch.setattr(sweep, "may_have_accelerator", lambda: False)
     cfg = config.validate(config.compose(["workers=auto"]))

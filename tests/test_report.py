@@ -2,7 +2,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from esnsweep import sweep
+from esnsweep.run import sweep
 from esnsweep.report import boxplot as bp
 from esnsweep.report import render
 
@@ -77,7 +77,8 @@ def test_two_results_folders_in_one_report(cfg_factory, tmp_path):
 
 
 def test_navigation_report_sections(tmp_path, monkeypatch):
-    from esnsweep import config, demonstrations, tasks
+    from esnsweep.run import config, tasks
+    from esnsweep.studies.navigation import demonstrations
 
     small = {1: demonstrations.demonstration(1, 40), 2: demonstrations.demonstration(2, 60)}
     monkeypatch.setattr(tasks, "navigation_logs", lambda: small)

@@ -2,7 +2,7 @@ import jax
 import numpy as np
 import pytest
 
-from esnsweep import reservoir
+from esnsweep.core import reservoir
 
 
 def _raw(n, c, n_pad, count=200, seed=0):

@@ -5,7 +5,7 @@ import pytest
 import reference
 
 import esnsweep
-from esnsweep import config, sweep, tasks
+from esnsweep.run import config, sweep, tasks
 
 
 def _cfg(tmp_path, *overrides):

@@ -32,10 +32,10 @@ SWEPT_AXES = ("spectral_radius", "connectivity", "feedback_range", "n_units", "i
 PARAM_COLUMNS = ("network_id", "scheme", "n_units", "connectivity", "spectral_radius",
                  "feedback_range", "input_scaling", "noise_level", "replicate", "seed",
                  "pairing", "rng_stream")
-# The keys that determine a sweep's results (esnsweep.config.SweepConfig.identity).
+# The keys that determine a sweep's results (esnsweep.run.config.SweepConfig.identity).
 IDENTITY_KEYS = ("sweep_name", "seed", "task", "grid", "esn")
 # Expensive report sections cached beside the results (hidden from dataset readers).
-CACHE_DIR = ".esnsweep-cache"  # esnsweep.store.REPORT_CACHE
+CACHE_DIR = ".esnsweep-cache"  # esnsweep.run.store.REPORT_CACHE
 METRIC_COLUMNS = ("nrmse", "nrmse_aligned", "nrmse_pooled", "train_nrmse", "test_mse",
                   "max_abs_w_out", "saturation_fraction", "fb_stable", "recovered", "status")
 
@@ -43,7 +43,7 @@ METRIC_COLUMNS = ("nrmse", "nrmse_aligned", "nrmse_pooled", "train_nrmse", "test
 def _load(results) -> tuple[pd.DataFrame, dict]:
     """One results folder, or several (a list) rendered together: each sweep keeps its own
     box plots, and the generalisation test compares the schemes side by side."""
-    from esnsweep.store import load_results, read_provenance
+    from esnsweep.run.store import load_results, read_provenance
 
     paths = list(results) if isinstance(results, (list, tuple)) else [results]
     frames = [load_results(p) for p in paths]
@@ -95,9 +95,9 @@ def _cell_table(df: pd.DataFrame, axes: list[str]) -> pd.DataFrame:
 
 def _trajectory_figures(df: pd.DataFrame, out: Path) -> list[tuple[str, str, str]]:
     """Best ok network per scheme, rebuilt and replayed on the arm (Figs. 4 and 7)."""
-    from esnsweep import reproduce
-    from esnsweep.rebuilding import rebuild
-    from esnsweep.report.trajectories import trajectory_figure
+    from esnsweep.studies.motor import reproduce
+    from esnsweep.run.rebuilding import rebuild
+    from esnsweep.studies.motor.figures import trajectory_figure
 
     figs = []
     for scheme, sub in df[df["status"] == "ok"].groupby("scheme"):
@@ -123,8 +123,8 @@ def inputs_key(results, generalisation_sample: int) -> str:
     import hashlib
 
     from esnsweep import __version__
-    from esnsweep.store import read_index
-    from esnsweep.sweep import git_revision
+    from esnsweep.run.store import read_index
+    from esnsweep.run.sweep import git_revision
 
     paths = list(results) if isinstance(results, (list, tuple)) else [results]
     parts = []
@@ -152,8 +152,8 @@ def _generalisation(df: pd.DataFrame, out: Path, sample: int, cache: Path | None
     """§A8: E_shape under displaced start postures, as a figure and a table. The replays (the
     report's most expensive part) are cached in ``cache`` (beside the results, keyed by the
     inputs), so a report of the same results is drawn again without them."""
-    from esnsweep import generalisation
-    from esnsweep.report.trajectories import generalisation_figure
+    from esnsweep.studies.motor import generalisation
+    from esnsweep.studies.motor.figures import generalisation_figure
 
     if sample <= 0 or not (df["status"] == "ok").any():
         return None
@@ -162,7 +162,7 @@ def _generalisation(df: pd.DataFrame, out: Path, sample: int, cache: Path | None
     else:
         res = generalisation.study(df, sample)
         if cache is not None:
-            from esnsweep.store import atomic_write
+            from esnsweep.run.store import atomic_write
 
             cache.parent.mkdir(parents=True, exist_ok=True)
             atomic_write(cache, lambda f: res.to_parquet(f))
@@ -174,14 +174,14 @@ def _generalisation(df: pd.DataFrame, out: Path, sample: int, cache: Path | None
 
 
 def _navigation_logs():
-    from esnsweep import tasks
+    from esnsweep.run import tasks
 
     return {f"log{k}": v for k, v in tasks.navigation_logs().items()}
 
 
 def _navigation_sections(df: pd.DataFrame, out: Path) -> list[str]:
     """The demonstration logs (arena paths, Fig. 6) and the off-line errors of the sweep."""
-    from esnsweep import demonstrations
+    from esnsweep.studies.navigation import demonstrations
 
     parts = []
     cfg = json.loads(df["task_config"].iloc[0])
@@ -193,7 +193,7 @@ def _navigation_sections(df: pd.DataFrame, out: Path) -> list[str]:
                  f"{cfg['train_log']} x {cfg['presentations']}, tested on log "
                  f"{3 - cfg['train_log']} (mean and SD over the networks)</h2>" + _table(table)
                  + "<p class='cap'>The whole table of the paper's Fig. 4 (all learners, both "
-                 "directions): <code>python -m esnsweep.navigation</code>.</p>")
+                 "directions): <code>python -m esnsweep.studies.navigation.offline</code>.</p>")
     for path in demonstrations.figures(_navigation_logs(), out):
         data = base64.b64encode(path.read_bytes()).decode()
         parts.append(f"<h2>{html.escape(path.stem.replace('_', ' '))}</h2>"
@@ -202,7 +202,7 @@ def _navigation_sections(df: pd.DataFrame, out: Path) -> list[str]:
 
 
 def _navigation_checks():
-    from esnsweep import demonstrations
+    from esnsweep.studies.navigation import demonstrations
     from esnsweep.report.expectations import Expectation
 
     out = []
@@ -294,7 +294,7 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
     gen = _generalisation(df, out, generalisation_sample, cache) if is_motor else None
     is_sine = (df["task"] == "sine").all()
     is_navigation = (df["task"] == "navigation").all()
-    from esnsweep.report.sine import check as sine_checks
+    from esnsweep.studies.sine.report import check as sine_checks
 
     sine_parts = (_sine_sections(df, out) if is_sine
                   else _navigation_sections(df, out) if is_navigation else [])

@@ -1,6 +1,6 @@
 """One echo state network, end to end: weights, teacher forcing, readout, free run, metrics.
 
-Pure, unbatched JAX functions of ``(key, params, data)``; ``esnsweep.engine`` applies
+Pure, unbatched JAX functions of ``(key, params, data)``; ``esnsweep.core.engine`` applies
 ``vmap`` and ``jit`` at one boundary. Equations (SCIENCE.md §1.1):
 
     x(n) = tanh(W x(n-1) + W_in u(n) + W_fb y_fb(n-1)) + nu(n)          (E1)
@@ -23,8 +23,8 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from esnsweep import metrics, reservoir
-from esnsweep.settings import Settings
+from esnsweep.core import metrics, reservoir
+from esnsweep.core.settings import Settings
 
 EPS64 = float(jnp.finfo(jnp.float64).eps)
 

@@ -21,12 +21,12 @@ import hydra
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
-from esnsweep import config as config_mod
-from esnsweep import schema  # noqa: F401  (registers the schema in the ConfigStore)
-from esnsweep import sweep as sweep_mod
+from esnsweep.run import config as config_mod
+from esnsweep.run import schema  # noqa: F401  (registers the schema in the ConfigStore)
+from esnsweep.run import sweep as sweep_mod
 
 log = logging.getLogger("esnsweep")
-# The command the user typed (set by esnsweep.cli), named in "resume with" messages and
+# The command the user typed (set by esnsweep.run.cli), named in "resume with" messages and
 # recorded with the results; shard jobs in other processes find it in the environment.
 COMMAND: list[str] | None = None
 COMMAND_ENV = "ESNSWEEP_COMMAND"
@@ -121,7 +121,8 @@ class Checks(Callback):
     callback's exceptions into warnings, so a refusal ends the command with SystemExit."""
 
     def on_run_start(self, config: DictConfig, **kwargs) -> None:
-        from esnsweep import settings, store
+        from esnsweep.core import settings
+        from esnsweep.run import store
 
         try:
             _no_chdir(config)
@@ -160,7 +161,7 @@ def run_task(cfg: DictConfig) -> dict:
         return execute(sweep_cfg, render=sweep_cfg.report and not _is_batched_multirun(hc),
                        command=command)
     except Exception as e:
-        from esnsweep.cli import describe
+        from esnsweep.run.cli import describe
 
         outcome = describe(e) if single else None
         if outcome is None:
@@ -218,7 +219,8 @@ def render_report(folders: list, report_dir) -> tuple[Path, bool]:
 
 def _online(cfg, render: bool) -> dict:
     """``sweep=navigation/online``: the closed-loop study (not a grid of networks)."""
-    from esnsweep import online, store
+    from esnsweep.studies.navigation import online
+    from esnsweep.run import store
 
     out = cfg.output_dir
     if out.exists() and any(p for p in out.iterdir() if p.name != ".hydra") and not cfg.overwrite:

@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from esnsweep import arm
+from esnsweep.studies.motor import arm
 
 MAGNITUDES = (0.0, 0.05, 0.1, 0.2, 0.4)
 _s = 1 / np.sqrt(3.0)
@@ -157,8 +157,8 @@ def study(df: pd.DataFrame, sample: int = 100, seed: int = 0) -> pd.DataFrame:
     """§A8 on a results table: per scheme, the best network, ``sample`` random networks with
     NRMSE below the scheme's median, and the kinematic floor. One row per (scheme, group,
     network, magnitude, direction). Rebuilds networks, so it imports JAX via ``rebuild``."""
-    from esnsweep import reproduce
-    from esnsweep.rebuilding import rebuild
+    from esnsweep.studies.motor import reproduce
+    from esnsweep.run.rebuilding import rebuild
 
     rng = np.random.default_rng(seed)
     frames = []

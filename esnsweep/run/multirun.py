@@ -27,8 +27,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from esnsweep import config as config_mod
-from esnsweep import grid as grid_mod
+from esnsweep.run import config as config_mod
+from esnsweep.core import grid as grid_mod
 
 GRID_AXIS_KEYS = tuple(f"grid.{a}" for a in grid_mod.AXES)
 
@@ -91,7 +91,8 @@ def _compose(sweeper, overrides: list[str]) -> config_mod.SweepConfig:
 def _check(jobs: list[Job], shards: int) -> None:
     """Everything that must hold before a shard job starts (raises ConfigError/StoreError/
     MemoryError, one line)."""
-    from esnsweep import settings, store, sweep
+    from esnsweep.core import settings
+    from esnsweep.run import store, sweep
 
     if not isinstance(shards, int) or shards < 1:
         raise config_mod.ConfigError(f"hydra.sweeper.shards={shards!r} must be an integer >= 1")
@@ -149,7 +150,7 @@ def report_groups(jobs: list[Job]) -> list[tuple[Path, list[Job]]]:
 
 
 def _dry_run(jobs: list[Job], shards: int, kind: str) -> list:
-    from esnsweep import sweep
+    from esnsweep.run import sweep
 
     print(f"{len(jobs)} batched job(s) x {shards} shard job(s), {kind} launcher")
     for job in jobs:
@@ -194,7 +195,7 @@ def sweep(sweeper, arguments: list[str]) -> list:
     """The Sweeper's ``sweep``: plan, check, launch, report (see the module docstring)."""
     from omegaconf import OmegaConf
 
-    from esnsweep import app, store, sweep as sweep_mod, workers
+    from esnsweep.run import app, store, sweep as sweep_mod, workers
 
     shards = sweeper.shards
     jobs = [Job(n, overrides, _compose(sweeper, overrides))
@@ -411,7 +412,7 @@ def _job_dir(ret) -> str:
 
 def _report_missing(jobs: list[Job], shards: int, failures: list[str]) -> dict:
     """Jobs whose results are incomplete -> missing networks; one line per missing shard."""
-    from esnsweep import store
+    from esnsweep.run import store
 
     incomplete = {}
     for job in jobs:

@@ -96,8 +96,8 @@ def check(df: pd.DataFrame) -> list[Expectation]:
 
 def replay(row):
     """Outputs, teacher and inputs of one network over its whole free run (NumPy)."""
-    from esnsweep import reproduce
-    from esnsweep.rebuilding import rebuild
+    from esnsweep.studies.motor import reproduce
+    from esnsweep.run.rebuilding import rebuild
 
     net = rebuild(row)
     ys = reproduce.free_run(net)

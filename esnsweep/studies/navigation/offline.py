@@ -1,6 +1,6 @@
 """The off-line validation of the navigation study (SCIENCE.md §C6-C7), all learners.
 
-    python -m esnsweep.navigation [OUT_DIR]
+    python -m esnsweep.studies.navigation.offline [OUT_DIR]
 
 trains, for both input setups (img: 144 HSV inputs; x: the target coordinate) and both
 directions (log 1 -> log 2, log 2 -> log 1), 11 instances each of
@@ -29,7 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
-from esnsweep import tasks
+from esnsweep.run import tasks
 
 REPEATS = 11
 
@@ -125,7 +125,7 @@ def mpl_approx(rng, train, test, pixels=4, sigma=0.1, return_rules=False):
 
 
 def esn_runs(setup: str, train_log: int, recurrent: bool, workdir: Path) -> pd.DataFrame:
-    from esnsweep import config, store, sweep
+    from esnsweep.run import config, store, sweep
 
     out = workdir / f"esn_{setup}_{train_log}_{int(recurrent)}"
     cfg = config.validate(config.compose([
@@ -217,7 +217,7 @@ def expectation_lines(rows) -> str:
 def main(argv=None) -> int:
     import argparse
 
-    ap = argparse.ArgumentParser(prog="python -m esnsweep.navigation",
+    ap = argparse.ArgumentParser(prog="python -m esnsweep.studies.navigation.offline",
                                  description="The whole off-line table of the navigation "
                                  "paper's Fig. 4: every learner, setup and direction.")
     ap.add_argument("out", nargs="?", default="results/navigation/offline_study",

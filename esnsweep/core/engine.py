@@ -26,9 +26,11 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
-from esnsweep import esn, grid, metrics, reservoir, tasks
-from esnsweep.config import cache_dir
-from esnsweep.settings import batch_shape, padded_size, settings_for
+from esnsweep.core import esn, grid, metrics, reservoir
+
+from esnsweep.run import tasks
+from esnsweep.run.config import cache_dir
+from esnsweep.core.settings import batch_shape, padded_size, settings_for
 
 jax.config.update("jax_enable_x64", True)
 # Pinned: the per-row 1-D draws of reservoir.uniform_rows rely on partitionable threefry.

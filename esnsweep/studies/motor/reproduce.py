@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from esnsweep import arm
+from esnsweep.studies.motor import arm
 
 
 def free_run(net) -> np.ndarray:

@@ -4,11 +4,11 @@ The dataclasses give every key and its type; the YAML files in ``configs/`` and 
 give the values (Hydra's "structured config schema" pattern: ``configs/config.yaml`` starts
 its defaults list with ``esnsweep_schema``, each ``configs/task/<name>.yaml`` with
 ``base_<name>``). OmegaConf then refuses unknown keys (typos, ``+key=...`` appends) and
-values of the wrong type while composing; :mod:`esnsweep.config` adds the range checks a
+values of the wrong type while composing; :mod:`esnsweep.run.config` adds the range checks a
 type cannot express and turns every refusal into one line.
 
 A grid axis is typed ``Any``: it takes a list of values or a single value (a one-value
-axis), which :func:`esnsweep.config.validate` checks and turns into a list.
+axis), which :func:`esnsweep.run.config.validate` checks and turns into a list.
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 Host-side NumPy; the result is shared by every network of a sweep.
 
 - ``motor_primitives`` (SCIENCE.md §A): no input; the teacher is the arm's figure eight in
-  one of four codings (``esnsweep.arm``).
+  one of four codings (``esnsweep.studies.motor.arm``).
 - ``sine`` (SCIENCE.md §C1-C2): input u(n) = sin(n / divisor), teacher
   d(n) = amplitude * sin(n / divisor)^power, with output feedback. With ``recovery: true``
   the free run continues after the test window with ``noise_steps`` of white noise
@@ -19,7 +19,7 @@ import functools
 
 import numpy as np
 
-from esnsweep import arm
+from esnsweep.studies.motor import arm
 
 TASKS = ("motor_primitives", "sine", "navigation")
 # Running-MSE window (steps) of the recovery time.
@@ -81,8 +81,8 @@ def free_run_steps(task: dict, esn: dict) -> int:
 def navigation_logs() -> dict:
     """The two demonstration logs (generated once, cached on disk with their checksums, and
     kept in memory: rebuilding or training many networks reads them once)."""
-    from esnsweep import demonstrations
-    from esnsweep.config import cache_dir
+    from esnsweep.studies.navigation import demonstrations
+    from esnsweep.run.config import cache_dir
 
     folder = cache_dir() / "demonstrations"
     logs = {}

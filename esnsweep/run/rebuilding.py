@@ -16,7 +16,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from esnsweep import arm, engine, esn, settings, tasks
+from esnsweep.studies.motor import arm
+
+from esnsweep.core import engine, esn, settings
+
+from esnsweep.run import tasks
 
 
 @dataclasses.dataclass

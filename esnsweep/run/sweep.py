@@ -1,7 +1,7 @@
 """Run a validated sweep: grid -> chunks -> engine -> crash-safe parquet parts.
 
 :func:`run` is the entry: with several workers it checks, opens the folder and hands the
-shards to worker processes (:mod:`esnsweep.workers`; this process then never imports JAX),
+shards to worker processes (:mod:`esnsweep.run.workers`; this process then never imports JAX),
 else it computes in this process (:func:`run_local`, also what each worker runs).
 """
 
@@ -19,10 +19,10 @@ from importlib import metadata as importlib_metadata
 
 import pandas as pd
 
-from esnsweep import config as config_mod
-from esnsweep import settings as settings_mod
-from esnsweep import grid as grid_mod
-from esnsweep import store as store_mod
+from esnsweep.run import config as config_mod
+from esnsweep.core import settings as settings_mod
+from esnsweep.core import grid as grid_mod
+from esnsweep.run import store as store_mod
 
 
 def versions() -> dict:
@@ -167,7 +167,7 @@ def run(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=print) -
     t_start = time.perf_counter()
     workers = resolve_workers(cfg)
     if workers > 1:
-        from esnsweep import workers as workers_mod
+        from esnsweep.run import workers as workers_mod
 
         # The parent only checks, opens the folder and supervises: it never imports JAX
         # (a second before the workers can start) unless an accelerator may be present.
@@ -181,7 +181,7 @@ def run(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=print) -
 def run_local(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=print,
               progress=None) -> dict:
     """Compute the missing networks of ``cfg`` (or its shard) in this process."""
-    from esnsweep import engine as engine_mod
+    from esnsweep.core import engine as engine_mod
 
     t_start = time.perf_counter()
     table = grid_mod.shard(grid_mod.build(cfg.grid), cfg.shard_index, cfg.shard_count)

@@ -1,9 +1,9 @@
 """Compose the Hydra configuration and check every value before any compute.
 
-The keys and their types are the schema of :mod:`esnsweep.schema` (registered in Hydra's
+The keys and their types are the schema of :mod:`esnsweep.run.schema` (registered in Hydra's
 ConfigStore); the values are ``configs/config.yaml``, ``configs/task/`` and the ``sweep``
 group (``sweeps/``, linked as ``configs/sweep``). ``compose(overrides)`` runs Hydra's compose
-API on them (the command line is the Hydra application of :mod:`esnsweep.app`).
+API on them (the command line is the Hydra application of :mod:`esnsweep.run.app`).
 ``validate(cfg)`` returns a :class:`SweepConfig` or raises :class:`ConfigError` whose
 message is one line naming the key, the bad value and what is allowed; Hydra's own errors
 (unknown key, wrong type, unknown config group option) are turned into such lines by
@@ -23,10 +23,12 @@ import re
 from pathlib import Path
 from typing import Any
 
-from esnsweep import arm, schema
-from esnsweep import grid as grid_mod
+from esnsweep.studies.motor import arm
 
-PACKAGE_ROOT = Path(__file__).resolve().parent
+from esnsweep.run import schema
+from esnsweep.core import grid as grid_mod
+
+PACKAGE_ROOT = Path(__file__).resolve().parents[1]  # the esnsweep package
 REPO_ROOT = PACKAGE_ROOT.parent
 
 
@@ -81,7 +83,7 @@ def compose(overrides: list[str]):
     from hydra import initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
 
-    from esnsweep import app  # noqa: F401  (resolvers and plugins the config refers to)
+    from esnsweep.run import app  # noqa: F401  (resolvers and plugins the config refers to)
 
     GlobalHydra.instance().clear()
     try:

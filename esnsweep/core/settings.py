@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from esnsweep import tasks
+from esnsweep.run import tasks
 
 
 def default_backend() -> str:

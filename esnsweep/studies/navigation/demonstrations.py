@@ -8,7 +8,7 @@ until it sees the ball, then drives at it keeping it centred; it reacts with a 0
 +- 30 deg); in 25 % of the episodes it rolls at 15 mm/s. A spot closer than 8 cm to a wall
 teleports the robot to the centre with a random heading first (flagged in the log).
 
-``python -m esnsweep.demonstrations [OUT_DIR]`` writes the two logs of the study (475 and
+``python -m esnsweep.studies.navigation.demonstrations [OUT_DIR]`` writes the two logs of the study (475 and
 880 steps, teacher seeds 1 and 2) as ``log1.npz``/``log2.npz`` with a SHA-256 of their
 arrays, a picture of the arena with the robot's path and the Fig. 6 histogram of where the
 target appears in the image.
@@ -26,7 +26,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from esnsweep import arena
+from esnsweep.studies.navigation import arena
 
 LOG_STEPS = {1: 475, 2: 880}
 LATENCY = 2
@@ -213,7 +213,7 @@ def figures(logs: dict, out: Path) -> list[Path]:
 def main(argv=None) -> int:
     import argparse
 
-    ap = argparse.ArgumentParser(prog="python -m esnsweep.demonstrations",
+    ap = argparse.ArgumentParser(prog="python -m esnsweep.studies.navigation.demonstrations",
                                  description="Write the two demonstration logs, the arena with "
                                  "the robot's paths and the Fig. 6 histogram.")
     ap.add_argument("out", nargs="?", default="results/navigation/demonstrations",

@@ -1,6 +1,6 @@
 """On-line validation of the navigation study (SCIENCE.md §C8): controllers in closed loop.
 
-    python -m esnsweep.online [OUT_DIR] [--controllers 11] [--tries 11] [--repeats 3]
+    python -m esnsweep.studies.navigation.online [OUT_DIR] [--controllers 11] [--tries 11] [--repeats 3]
 
 Every controller drives the simulated robot from its own camera frames (8 x 6 HSV, setup
 IMG), batched with ``vmap`` over controllers and ``lax.scan`` over time:
@@ -32,8 +32,8 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
-from esnsweep import arena, demonstrations
-from esnsweep.report.sine import wilson
+from esnsweep.studies.navigation import arena, demonstrations
+from esnsweep.studies.sine.report import wilson
 
 TRY_STEPS = 300  # 30 s
 REACH_STEPS = 1200  # 120 s
@@ -67,7 +67,7 @@ def esn_controller(name, nets) -> Controller:
 
 
 def perceptron_controller(params_list) -> Controller:
-    from esnsweep.navigation import perceptron_forward
+    from esnsweep.studies.navigation.offline import perceptron_forward
 
     params = jax.tree_util.tree_map(lambda *a: jnp.stack(a), *params_list)
 
@@ -217,7 +217,8 @@ def time_to_reach(ctrl: Controller, key, repeats: int) -> pd.DataFrame:
 
 def controllers(count: int, workdir: Path) -> list[Controller]:
     """Every method's ``count`` controllers, trained on log 2 (IMG setup)."""
-    from esnsweep import navigation, rebuilding
+    from esnsweep.studies.navigation import offline as navigation
+    from esnsweep.run import rebuilding
 
     out = [teacher_controller(count)]
     for recurrent, name in ((True, "esn"), (False, "esn-norec")):
@@ -289,8 +290,8 @@ def expectations(results: pd.DataFrame) -> list[tuple[str, str, str, bool]]:
 
 def run_study(out: Path, n_controllers: int, tries: int, repeats: int) -> pd.DataFrame:
     """Both experiments for every learner; ``online.parquet`` and ``online.md`` in ``out``."""
-    from esnsweep import store
-    from esnsweep.navigation import expectation_lines
+    from esnsweep.run import store
+    from esnsweep.studies.navigation.offline import expectation_lines
 
     out.mkdir(parents=True, exist_ok=True)
     frames = []
@@ -309,7 +310,7 @@ def run_study(out: Path, n_controllers: int, tries: int, repeats: int) -> pd.Dat
 
 def render(out: Path, results: pd.DataFrame, title: str) -> Path:
     """The HTML report of the on-line study (tables and §C9 expectations)."""
-    from esnsweep.navigation import expectation_lines
+    from esnsweep.studies.navigation.offline import expectation_lines
     from esnsweep.report.tables import page
 
     intro = ("On-line validation (SCIENCE.md §C8): find-and-reach success (exp. 1) and time to "

@@ -1,4 +1,4 @@
-"""Command lines: ``esnsweep`` (the Hydra application of :mod:`esnsweep.app`, with every
+"""Command lines: ``esnsweep`` (the Hydra application of :mod:`esnsweep.run.app`, with every
 Hydra flag) and ``esnsweep-report RESULTS [--out DIR]``.
 
 A user mistake (bad config value, unknown key or sweep, unusable folder) ends with one line
@@ -28,7 +28,7 @@ def _flags_first(argv: list[str]) -> list[str]:
     Unknown flags and malformed Hydra flags become one line (argparse would print usage)."""
     from hydra._internal.utils import get_args_parser
 
-    from esnsweep.config import ConfigError
+    from esnsweep.run.config import ConfigError
 
     parser = get_args_parser()
     # Values each flag takes: argparse's nargs (0 for store_true and the like, None for one).
@@ -70,7 +70,7 @@ def describe(e: BaseException) -> tuple[str, int] | None:
     from hydra.errors import HydraException
     from omegaconf.errors import OmegaConfBaseException
 
-    from esnsweep import app, config, multirun, store, workers
+    from esnsweep.run import app, config, multirun, store, workers
 
     if isinstance(e, (config.ConfigError, store.StoreError, MemoryError)):
         return f"{PROG}: error: {e}", 2
@@ -87,7 +87,8 @@ def describe(e: BaseException) -> tuple[str, int] | None:
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    from esnsweep import __version__, app, config
+    from esnsweep import __version__
+    from esnsweep.run import app, config
 
     if "--version" in argv:
         import hydra
