@@ -40,7 +40,7 @@ import pandas as pd  # noqa: E402
 import reference  # noqa: E402
 
 import esnsweep  # noqa: E402  (sets OpenBLAS threading before numpy loads)
-from esnsweep.run import config, sweep  # noqa: E402
+from esnsweep.run import config, studies, sweep  # noqa: E402
 from esnsweep.core import engine, esn, grid, settings
 
 SETS = ("motor_primitives/set1", "motor_primitives/set2", "motor_primitives/set3")
@@ -55,7 +55,7 @@ def peak_rss_mib() -> float:
 
 def time_weights(cfg) -> float:
     """Seconds to generate and spectrally scale every network's weights (batched, compiled)."""
-    eng = engine.Engine(cfg)
+    eng = engine.Engine(cfg, studies.task_data(cfg))
     table = grid.build(cfg.grid)
     pads = table["n_units"].map(settings.padded_size).to_numpy()
     total = 0.0

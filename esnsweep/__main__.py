@@ -1,5 +1,5 @@
 import sys
 
-from esnsweep.run.cli import main
+from esnsweep.cli.main import main
 
 sys.exit(main())

@@ -97,7 +97,7 @@ def test_offline_learners_fit_a_learnable_mapping():
 
 
 def test_navigation_task_sequences(monkeypatch, tmp_path):
-    from esnsweep.run import tasks
+    from esnsweep.studies.navigation import task as tasks
 
     monkeypatch.setenv("ESNSWEEP_CACHE_DIR", str(tmp_path))
     small = {1: demonstrations.demonstration(1, 40), 2: demonstrations.demonstration(2, 60)}
@@ -170,7 +170,8 @@ def test_online_and_offline_expectations_are_computed():
 def test_navigation_online_sweep_writes_parquet_and_report(tmp_path, monkeypatch):
     import pandas as pd
 
-    from esnsweep.run import cli, tasks
+    from esnsweep.cli import main as cli
+    from esnsweep.studies.navigation import task as tasks
 
     from esnsweep.studies.navigation import offline as navigation
 

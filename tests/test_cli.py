@@ -78,7 +78,7 @@ def test_parent_of_workers_does_not_import_jax(tmp_path):
     """With worker processes the parent only checks, opens the folder and supervises; JAX
     (a second of start-up) is imported by the workers alone."""
     args = [*FAST, "workers=2", "grid.replicates=2", "output_dir=out"]
-    code = (f"import sys, esnsweep.run.cli; rc = esnsweep.run.cli.main({args!r}); "
+    code = (f"import sys, esnsweep.cli.main; rc = esnsweep.cli.main.main({args!r}); "
             "print(rc, 'jax' in sys.modules)")
     r = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=ENV, capture_output=True,
                        text=True, timeout=300)

@@ -6,6 +6,13 @@ import numpy as np
 import pandas as pd
 
 from esnsweep.core import engine, esn, grid, settings
+from esnsweep.run import studies
+
+
+def _engine(cfg, **kw):
+    """The engine of a validated config, on its study's sequences."""
+    return engine.Engine(cfg, studies.task_data(cfg), **kw)
+
 
 METRICS = ["raw_spectral_radius", "reservoir_redraws", "readout_rank", "max_abs_w_out",
            "train_nrmse", "nrmse", "nrmse_mean", "nrmse_pooled", "nrmse_aligned",
@@ -22,9 +29,9 @@ def test_batch_size_and_order_invariance(cfg_factory):
     cfg = cfg_factory("grid.n_units=[6,11,12]", "grid.feedback_range=[1e-15,0.08]",
                       "grid.spectral_radius=[0.6,1.0]", "grid.replicates=3")
     table = grid.build(cfg.grid)
-    a = engine.Engine(cfg, batch_size=64).run(table)
-    b = engine.Engine(cfg, batch_size=5).run(table.sample(frac=1.0, random_state=1))
-    c = engine.Engine(cfg, batch_size=1).run(table.iloc[::-1])
+    a = _engine(cfg, batch_size=64).run(table)
+    b = _engine(cfg, batch_size=5).run(table.sample(frac=1.0, random_state=1))
+    c = _engine(cfg, batch_size=1).run(table.iloc[::-1])
     pd.testing.assert_frame_equal(_frame(a), _frame(b), check_exact=True)
     pd.testing.assert_frame_equal(_frame(a), _frame(c), check_exact=True)
 
@@ -32,7 +39,7 @@ def test_batch_size_and_order_invariance(cfg_factory):
 def test_batched_row_equals_unbatched_network(cfg_factory):
     cfg = cfg_factory("grid.n_units=[10]", "grid.feedback_range=[0.05]", "grid.replicates=4")
     table = grid.build(cfg.grid)
-    eng = engine.Engine(cfg, batch_size=8)
+    eng = _engine(cfg, batch_size=8)
     rows = eng.run(table)
     s = eng.settings(settings.padded_size(10))
     keys = engine.network_keys(cfg.seed, "independent", table["rng_stream"])
@@ -52,7 +59,7 @@ def test_batched_row_equals_unbatched_network(cfg_factory):
 def test_common_random_numbers_share_raw_reservoirs(cfg_factory):
     cfg = cfg_factory("grid.pairing=common", "grid.n_units=[8]", "grid.feedback_range=[0.01,1.0]",
                       "grid.spectral_radius=[0.5,0.9]", "grid.replicates=2")
-    rows = engine.Engine(cfg).run(grid.build(cfg.grid))
+    rows = _engine(cfg).run(grid.build(cfg.grid))
     per_rep = rows.groupby("replicate")["raw_spectral_radius"].nunique()
     assert (per_rep == 1).all()  # one raw matrix per replicate, scaled to each radius
     assert rows.groupby("replicate")["rng_stream"].nunique().eq(1).all()
@@ -60,11 +67,11 @@ def test_common_random_numbers_share_raw_reservoirs(cfg_factory):
 
 
 def test_memory_budget_bounds_batch_and_refuses_too_small(cfg_factory):
-    eng = engine.Engine(cfg_factory())
+    eng = _engine(cfg_factory())
     need = settings.bytes_per_network(eng.settings(20)) * settings.micro_batch(20)
-    fits = engine.Engine(cfg_factory(f"memory_budget_mb={need / 2**20}"))
+    fits = _engine(cfg_factory(f"memory_budget_mb={need / 2**20}"))
     assert fits.batch_size(20) == settings.micro_batch(20)
-    tiny = engine.Engine(cfg_factory(f"memory_budget_mb={0.9 * need / 2**20}"))
+    tiny = _engine(cfg_factory(f"memory_budget_mb={0.9 * need / 2**20}"))
     try:
         tiny.batch_size(20)
     except MemoryError as e:
@@ -84,7 +91,7 @@ def test_micro_batch_rules_cpu_and_gpu(cfg_factory):
     # GPU: as many as the budget holds, a power of two, at most GPU_MICRO_BATCH.
     assert settings.micro_batch(100, "gpu", fit=455) == 256
     assert settings.micro_batch(20, "gpu", fit=10**6) == settings.GPU_MICRO_BATCH
-    s = engine.Engine(cfg_factory()).settings(100)
+    s = _engine(cfg_factory()).settings(100)
     budget = 3 * 2**30
     micro, calls = settings.batch_shape(s, budget, None, "gpu")
     assert micro * calls * settings.bytes_per_network(s) <= budget and calls == 1

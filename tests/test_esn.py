@@ -6,10 +6,16 @@ import reference
 
 import esnsweep
 from esnsweep.core import engine
+from esnsweep.run import studies
+
+
+def _engine(cfg, **kw):
+    """The engine of a validated config, on its study's sequences."""
+    return engine.Engine(cfg, studies.task_data(cfg), **kw)
 
 
 def _rows(cfg):
-    eng = engine.Engine(cfg)
+    eng = _engine(cfg)
     from esnsweep.core import grid
 
     return eng, eng.run(grid.build(cfg.grid))

@@ -77,7 +77,8 @@ def test_two_results_folders_in_one_report(cfg_factory, tmp_path):
 
 
 def test_navigation_report_sections(tmp_path, monkeypatch):
-    from esnsweep.run import config, tasks
+    from esnsweep.run import config
+    from esnsweep.studies.navigation import task as tasks
     from esnsweep.studies.navigation import demonstrations
 
     small = {1: demonstrations.demonstration(1, 40), 2: demonstrations.demonstration(2, 60)}

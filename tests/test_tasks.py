@@ -5,7 +5,8 @@ import pytest
 import reference
 
 import esnsweep
-from esnsweep.run import config, sweep, tasks
+from esnsweep.run import config, sweep
+from esnsweep.studies.sine import task as tasks
 
 
 def _cfg(tmp_path, *overrides):

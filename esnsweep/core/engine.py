@@ -27,10 +27,8 @@ import numpy as np
 import pandas as pd
 
 from esnsweep.core import esn, grid, metrics, reservoir
-
-from esnsweep.run import tasks
-from esnsweep.run.config import cache_dir
-from esnsweep.core.settings import batch_shape, padded_size, settings_for
+from esnsweep.core.settings import batch_shape, cache_dir, padded_size, settings_for
+from esnsweep.core.taskdata import TaskData
 
 jax.config.update("jax_enable_x64", True)
 # Pinned: the per-row 1-D draws of reservoir.uniform_rows rely on partitionable threefry.
@@ -90,13 +88,18 @@ def batched_runner(s: esn.Settings, micro: int, calls: int):
 
 
 class Engine:
-    """Runs tables of networks of one sweep and returns one result row per network."""
+    """Runs tables of networks of one sweep and returns one result row per network.
 
-    def __init__(self, cfg, memory_budget_mb: float | None = None, batch_size: int | None = None):
+    ``cfg``: the validated sweep config (its ``task``, ``esn``, ``grid``, ``seed``,
+    ``memory_budget_mb``, ``batch_size``); ``data``: the task's sequences, from its study.
+    """
+
+    def __init__(self, cfg, data: TaskData, memory_budget_mb: float | None = None,
+                 batch_size: int | None = None):
         self.cfg = cfg
         self.task = cfg.task
         self.esn = cfg.esn
-        self.data = tasks.build(cfg.task, cfg.esn, cfg.seed)
+        self.data = data
         self.noise = any(v > 0 for v in cfg.grid["noise_level"])
         self.teacher_seq = jnp.asarray(self.data.teacher)
         self.inputs = jnp.asarray(self.data.inputs)
@@ -229,28 +232,15 @@ class Engine:
         return self._rows(sub, result, n_pad)
 
     def _rows(self, batch: pd.DataFrame, r: esn.Result, n_pad: int) -> pd.DataFrame:
+        """The result rows: the network's parameters and random stream, every fixed setting
+        (so that a row rebuilds its network alone), diagnostics, metrics and status. A
+        study's own columns are added by the run layer (``Study.columns``/``derived``)."""
         t, e, cfg = self.task, self.esn, self.cfg
-        n = len(batch)
         df = batch[["network_id", *grid.AXES, "replicate", "rng_stream"]].reset_index(drop=True)
         df.insert(1, "sweep_name", cfg.sweep_name)
         df.insert(2, "task", t["name"])
-        teacher = self.data.arm_teacher
-        if teacher is not None:
-            df.insert(3, "scheme", t["scheme"])
-            df.insert(4, "normalisation", teacher.normalisation)
-        else:
-            df.insert(3, "scheme", t["name"])
         df["seed"] = np.int64(cfg.seed)
         df["pairing"] = cfg.grid["pairing"]
-        if teacher is not None:
-            df["samples_per_loop"] = np.int64(t["samples_per_loop"])
-            df["figure_center_x"] = float(t["center"][0])
-            df["figure_center_y"] = float(t["center"][1])
-            df["figure_half_width"] = float(t["half_width"])
-            df["figure_half_height"] = float(t["half_height"])
-            df["segment_lengths"] = [list(map(float, t["segment_lengths"]))] * n
-            df["end_orientation"] = float(t["end_orientation"])
-            df["elbow"] = np.int64(t["elbow"])
         # The whole task config, so that rebuild() needs nothing but the row.
         df["task_config"] = json.dumps(t, sort_keys=True)
         for key in ("washout", "sampling", "test", "spectral_squarings", "max_redraws"):
@@ -278,13 +268,6 @@ class Engine:
             df[f"mse_{name}"] = r.window_mse[:, k]
         for k, (name, *_) in enumerate(self.data.recoveries):
             df[f"recovery_steps_{name}"] = r.recovery_steps[:, k].astype(np.int64)
-        if self.data.recoveries:
-            threshold = np.maximum(10.0 * r.test_mse, 1e-7)
-            recovered = np.ones(n, dtype=bool)
-            for k, (name, _, _) in enumerate(self.data.windows):
-                if name != "test":
-                    recovered &= r.window_mse[:, k] <= threshold
-            df["recovered"] = recovered
         degenerate = r.raw_radius < reservoir.DEGENERATE_RADIUS
         diverged = metrics.is_diverged(r.nrmse) | np.any(
             metrics.is_diverged(r.nmse_per_output), axis=1

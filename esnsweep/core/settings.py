@@ -10,8 +10,16 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
+from pathlib import Path
 
-from esnsweep.run import tasks
+from esnsweep.core.taskdata import TaskData
+
+
+def cache_dir() -> Path:
+    """Where esnsweep keeps compiled programs and generated data (demonstration logs):
+    ``$ESNSWEEP_CACHE_DIR`` or ``~/.cache/esnsweep``."""
+    return Path(os.environ.get("ESNSWEEP_CACHE_DIR", os.path.expanduser("~/.cache/esnsweep")))
 
 
 def default_backend() -> str:
@@ -92,7 +100,7 @@ def bytes_per_network(s: Settings) -> int:
     return states + drive + free + weights + (s.steps + 1) * L * item
 
 
-def settings_for(esn_cfg: dict, task: tasks.TaskData, n_pad: int, noise: bool) -> Settings:
+def settings_for(esn_cfg: dict, task: TaskData, n_pad: int, noise: bool) -> Settings:
     """Static settings of one bucket: phases, readout, scoring windows of the task."""
     washout, sampling, score = task.phases or (esn_cfg["washout"], esn_cfg["sampling"],
                                                esn_cfg["test"])
@@ -153,9 +161,8 @@ def batch_shape(s: Settings, memory_budget_bytes: float, fixed_batch: int | None
     return micro, 1
 
 
-def check_budget(cfg, data: tasks.TaskData | None = None, backend: str | None = None) -> None:
+def check_budget(cfg, data: TaskData, backend: str | None = None) -> None:
     """Every reservoir size of ``cfg`` fits ``memory_budget_mb`` (MemoryError otherwise)."""
-    data = data if data is not None else tasks.build(cfg.task, cfg.esn, cfg.seed)
     noise = any(v > 0 for v in cfg.grid["noise_level"])
     for n in cfg.grid["n_units"]:
         s = settings_for(cfg.esn, data, padded_size(int(n)), noise)

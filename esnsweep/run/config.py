@@ -3,7 +3,7 @@
 The keys and their types are the schema of :mod:`esnsweep.run.schema` (registered in Hydra's
 ConfigStore); the values are ``configs/config.yaml``, ``configs/task/`` and the ``sweep``
 group (``sweeps/``, linked as ``configs/sweep``). ``compose(overrides)`` runs Hydra's compose
-API on them (the command line is the Hydra application of :mod:`esnsweep.run.app`).
+API on them (the command line is the Hydra application of :mod:`esnsweep.cli.hydra_app`).
 ``validate(cfg)`` returns a :class:`SweepConfig` or raises :class:`ConfigError` whose
 message is one line naming the key, the bad value and what is allowed; Hydra's own errors
 (unknown key, wrong type, unknown config group option) are turned into such lines by
@@ -23,10 +23,11 @@ import re
 from pathlib import Path
 from typing import Any
 
-from esnsweep.studies.motor import arm
-
-from esnsweep.run import schema
 from esnsweep.core import grid as grid_mod
+from esnsweep.core.settings import cache_dir  # noqa: F401  (esnsweep.run.config.cache_dir)
+from esnsweep.run import schema, studies
+from esnsweep.run.checks import (ConfigError, boolean, choice, integer, is_int, number,
+                                 number_list, writable_dir)
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[1]  # the esnsweep package
 REPO_ROOT = PACKAGE_ROOT.parent
@@ -45,23 +46,12 @@ SWEEP_DIR = CONFIG_DIR / "sweep"
 DTYPES = ("float64", "float32")
 READOUTS = ("pinv", "ridge")
 PAIRINGS = ("independent", "common")
-TASKS = tuple(schema.TASK_SCHEMAS)
 # Top-level keys whose values change the results (the sweep's identity, see
 # SweepConfig.identity); overrides of these name the default folders.
 IDENTITY_KEYS = ("seed", "task", "grid", "esn")
 # Hydra launchers that come with an esnsweep extra.
 LAUNCHER_EXTRAS = {"submitit_local": "slurm", "submitit_slurm": "slurm", "ray": "ray",
                    "ray_aws": "ray"}
-
-
-def cache_dir() -> Path:
-    """Where esnsweep keeps compiled programs and generated demonstration logs:
-    ``$ESNSWEEP_CACHE_DIR`` or ``~/.cache/esnsweep``."""
-    return Path(os.environ.get("ESNSWEEP_CACHE_DIR", os.path.expanduser("~/.cache/esnsweep")))
-
-
-class ConfigError(ValueError):
-    """A user mistake in the configuration; the message is one line."""
 
 
 def available_sweeps() -> list[str]:
@@ -83,7 +73,7 @@ def compose(overrides: list[str]):
     from hydra import initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
 
-    from esnsweep.run import app  # noqa: F401  (resolvers and plugins the config refers to)
+    from esnsweep.run import hydra_setup  # noqa: F401  (what the config refers to)
 
     GlobalHydra.instance().clear()
     try:
@@ -139,8 +129,8 @@ def hydra_error_line(e: BaseException) -> str:
         if where and where.group(1).startswith("sweep/") and full_key.split(".")[0] == "sweep":
             return (f"{where.group(1)} puts its keys under 'sweep': a sweep file starts with the "
                     f"line '# @package _global_' (its keys, e.g. grid.n_units, are top-level)")
-        task = next((n for n, c in schema.TASK_SCHEMAS.items() if c.__name__ == unknown.group(2)),
-                    None)
+        task = next((n for n, st in studies.load().items()
+                     if st.schema.__name__ == unknown.group(2)), None)
         return (_unknown_key_line(full_key, task)
                 + (f" (set in {where.group(1)})" if where else ""))
     merging = re.search(r"Error merging override (.+)$", _first_line(text))
@@ -171,8 +161,8 @@ def _schema_keys(path: str) -> list[str] | None:
 def _unknown_key_line(full_key: str, task: str | None = None) -> str:
     parent, _, name = full_key.rpartition(".")
     keys = _schema_keys(parent)
-    if keys is None and parent == "task" and task in schema.TASK_SCHEMAS:
-        keys = [f.name for f in dataclasses.fields(schema.TASK_SCHEMAS[task])]
+    if keys is None and parent == "task" and task in studies.load():
+        keys = [f.name for f in dataclasses.fields(studies.get(task).schema)]
     line = f"{full_key} is not a key"
     if keys:
         close = difflib.get_close_matches(name, keys, n=1)
@@ -193,8 +183,8 @@ def _unknown_keys(raw: dict) -> None:
                 if key not in _schema_keys(node):
                     raise ConfigError(_unknown_key_line(f"{node}.{key}"))
     task = raw.get("task")
-    if isinstance(task, dict) and task.get("name") in schema.TASK_SCHEMAS:
-        allowed = [f.name for f in dataclasses.fields(schema.TASK_SCHEMAS[task["name"]])]
+    if isinstance(task, dict) and task.get("name") in studies.load():
+        allowed = [f.name for f in dataclasses.fields(studies.get(task["name"]).schema)]
         for key in task:
             if key not in allowed:
                 raise ConfigError(_unknown_key_line(f"task.{key}", task["name"]))
@@ -386,70 +376,6 @@ class SweepConfig:
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
-def _is_number(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
-
-def _is_int(v) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool)
-
-
-def _number_list(key, values, *, low=None, high=None, low_open=False, integer=False, what="",
-                 unique=True):
-    if not isinstance(values, (list, tuple)):
-        raise ConfigError(f"{key}={values!r} must be a list, e.g. {key}='[1,2]'")
-    if len(values) == 0:
-        raise ConfigError(f"{key}=[] is empty; give at least one value")
-    for v in values:
-        if integer and not _is_int(v):
-            raise ConfigError(f"{key} value {v!r} is not an integer; allowed: {what}")
-        if not _is_number(v):
-            raise ConfigError(f"{key} value {v!r} is not a finite number; allowed: {what}")
-        if low is not None and (v < low or (low_open and v == low)):
-            raise ConfigError(f"{key} value {v!r} is out of range; allowed: {what}")
-        if high is not None and v > high:
-            raise ConfigError(f"{key} value {v!r} is out of range; allowed: {what}")
-    dupes = sorted({v for v in values if list(values).count(v) > 1})
-    if unique and dupes:
-        raise ConfigError(f"{key} has duplicate values {dupes}; each value may appear once")
-    return [int(v) if integer else float(v) for v in values]
-
-
-def _int(key, v, *, low, what=None):
-    if not _is_int(v) or v < low:
-        raise ConfigError(f"{key}={v!r} must be an integer >= {low}" + (f" ({what})" if what else ""))
-    return int(v)
-
-
-def _number(key, v, *, low=None, low_open=False, what=""):
-    if not _is_number(v) or (low is not None and (v < low or (low_open and v == low))):
-        raise ConfigError(f"{key}={v!r} is not allowed; allowed: {what}")
-    return float(v)
-
-
-def _bool(key, v):
-    if not isinstance(v, bool):
-        raise ConfigError(f"{key}={v!r} must be true or false")
-    return v
-
-
-def _choice(key, v, allowed):
-    if v not in allowed:
-        raise ConfigError(f"{key}={v!r} is not one of {', '.join(allowed)}")
-    return v
-
-
-def _writable_dir(key, path: Path) -> Path:
-    if path.exists() and not path.is_dir():
-        raise ConfigError(f"{key}={str(path)!r} is a file; give a folder")
-    probe = path
-    while not probe.exists():
-        probe = probe.parent
-    if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
-        raise ConfigError(f"{key}={str(path)!r} is not writable (checked {str(probe)!r})")
-    return path
-
-
 def validate(cfg, overrides: list[str] | None = None,
              results_dir: str | Path | None = None) -> SweepConfig:
     """Check every key of a composed config (a DictConfig, with or without its ``hydra``
@@ -473,62 +399,59 @@ def validate(cfg, overrides: list[str] | None = None,
     if not isinstance(name, str) or not name:
         raise ConfigError(f"sweep_name={name!r} must be a non-empty string")
     seed = raw.get("seed")
-    if not _is_int(seed) or not 0 <= seed < 2**31:
+    if not is_int(seed) or not 0 <= seed < 2**31:
         raise ConfigError(f"seed={seed!r} must be an integer in [0, 2^31)")
 
-    t = _validate_task(dict(raw["task"]))
-    p = t.get("samples_per_loop", 0)
+    t = dict(raw["task"])
+    choice("task.name", t.get("name"), tuple(studies.names()))
+    study = studies.get(t["name"])
 
     g = dict(raw["grid"])
     for axis in grid_mod.AXES:
         if not isinstance(g[axis], (list, tuple, dict)):  # one value: a one-value axis
             g[axis] = [g[axis]]
-    g["spectral_radius"] = _number_list(
+    g["spectral_radius"] = number_list(
         "grid.spectral_radius", g["spectral_radius"], low=0, low_open=True, what="numbers > 0"
     )
-    g["connectivity"] = _number_list(
+    g["connectivity"] = number_list(
         "grid.connectivity", g["connectivity"], low=0, low_open=True, high=1, what="numbers in (0, 1]"
     )
-    g["feedback_range"] = _number_list(
+    g["feedback_range"] = number_list(
         "grid.feedback_range", g["feedback_range"], low=0, what="numbers >= 0"
     )
-    g["n_units"] = _number_list(
+    g["n_units"] = number_list(
         "grid.n_units", g["n_units"], low=1, integer=True, what="integers >= 1"
     )
     if max(g["n_units"]) > 4096:
         raise ConfigError(f"grid.n_units value {max(g['n_units'])} is too large; allowed: 1..4096")
-    g["input_scaling"] = _number_list(
+    g["input_scaling"] = number_list(
         "grid.input_scaling", g["input_scaling"], low=0, what="numbers >= 0"
     )
-    g["noise_level"] = _number_list("grid.noise_level", g["noise_level"], low=0,
+    g["noise_level"] = number_list("grid.noise_level", g["noise_level"], low=0,
                                     what="numbers >= 0")
-    g["replicates"] = _int("grid.replicates", g["replicates"], low=1)
-    _choice("grid.pairing", g["pairing"], PAIRINGS)
+    g["replicates"] = integer("grid.replicates", g["replicates"], low=1)
+    choice("grid.pairing", g["pairing"], PAIRINGS)
 
     e = dict(raw["esn"])
-    _int("esn.washout", e["washout"], low=0)
-    sampling = _int("esn.sampling", e["sampling"], low=1)
-    test = _int("esn.test", e["test"], low=1)
-    if t["name"] != "navigation" and sampling < max(g["n_units"]):
+    integer("esn.washout", e["washout"], low=0)
+    sampling = integer("esn.sampling", e["sampling"], low=1)
+    integer("esn.test", e["test"], low=1)
+    if not study.own_phases and sampling < max(g["n_units"]):
         raise ConfigError(
             f"esn.sampling={sampling} is shorter than the largest reservoir "
             f"(grid.n_units up to {max(g['n_units'])}); the readout needs sampling >= n_units"
         )
-    if p and test < p:
-        raise ConfigError(
-            f"esn.test={test} is shorter than one loop (task.samples_per_loop={p}); "
-            f"allowed: test >= samples_per_loop"
-        )
-    _choice("esn.readout", e["readout"], READOUTS)
-    _bool("esn.recurrent", e["recurrent"])
-    ridge = _number("esn.ridge", e["ridge"], low=0, what="a number >= 0")
+    study.check(t, e, g)
+    choice("esn.readout", e["readout"], READOUTS)
+    boolean("esn.recurrent", e["recurrent"])
+    ridge = number("esn.ridge", e["ridge"], low=0, what="a number >= 0")
     if e["readout"] == "ridge" and ridge <= 0:
         raise ConfigError("esn.ridge=0.0 with esn.readout=ridge; allowed: ridge > 0 (or readout=pinv)")
     if e["readout"] == "pinv" and ridge != 0:
         raise ConfigError(f"esn.ridge={ridge} is set but esn.readout=pinv; use esn.readout=ridge")
-    _choice("esn.dtype", e["dtype"], DTYPES)
-    _int("esn.spectral_squarings", e["spectral_squarings"], low=8, what="accuracy ~ 2^-m")
-    _int("esn.max_redraws", e["max_redraws"], low=0)
+    choice("esn.dtype", e["dtype"], DTYPES)
+    integer("esn.spectral_squarings", e["spectral_squarings"], low=8, what="accuracy ~ 2^-m")
+    integer("esn.max_redraws", e["max_redraws"], low=0)
 
     shard = raw.get("shard")
     try:
@@ -537,7 +460,7 @@ def validate(cfg, overrides: list[str] | None = None,
         si, sn = -1, 0
     if not 0 <= si < sn:
         raise ConfigError(f"shard={shard!r} must be 'i/n' with 0 <= i < n, e.g. shard=0/4")
-    overwrite = _bool("overwrite", raw.get("overwrite"))
+    overwrite = boolean("overwrite", raw.get("overwrite"))
     if overwrite and sn > 1:
         raise ConfigError(f"overwrite=true with shard={shard!r} would remove the other shards' "
                           f"results; start afresh once without shard=, or with -m and "
@@ -552,24 +475,24 @@ def validate(cfg, overrides: list[str] | None = None,
         output_dir = Path(results_dir)
     else:
         output_dir = default_folder("results", name, suffix)
-    _writable_dir("output_dir", output_dir)
+    writable_dir("output_dir", output_dir)
     rep = raw.get("report_dir")
     if rep is not None and not isinstance(rep, str):
         raise ConfigError(f"report_dir={rep!r} must be a path or null")
     report_dir = Path(rep) if rep else default_folder("reports", name, suffix)
-    report = _bool("report", raw.get("report"))
+    report = boolean("report", raw.get("report"))
     if report:
-        _writable_dir("report_dir", report_dir)
+        writable_dir("report_dir", report_dir)
 
-    budget = _number("memory_budget_mb", raw.get("memory_budget_mb"), low=0, low_open=True,
+    budget = number("memory_budget_mb", raw.get("memory_budget_mb"), low=0, low_open=True,
                      what="a number of MiB > 0")
     batch = raw.get("batch_size")
     if batch is not None:
-        batch = _int("batch_size", batch, low=1)
-    chunk = _int("chunk_size", raw.get("chunk_size"), low=1)
+        batch = integer("batch_size", batch, low=1)
+    chunk = integer("chunk_size", raw.get("chunk_size"), low=1)
     workers = raw.get("workers")
     if workers != "auto":
-        workers = _int("workers", workers, low=1, what="or auto")
+        workers = integer("workers", workers, low=1, what="or auto")
 
     raw["grid"] = g
     return SweepConfig(
@@ -582,62 +505,17 @@ def validate(cfg, overrides: list[str] | None = None,
         output_dir=output_dir,
         report_dir=report_dir,
         overwrite=overwrite,
-        dry_run=_bool("dry_run", raw.get("dry_run")),
+        dry_run=boolean("dry_run", raw.get("dry_run")),
         shard_index=si,
         shard_count=sn,
         memory_budget_mb=budget,
         workers=workers,
         batch_size=batch,
         chunk_size=chunk,
-        progress=_bool("progress", raw.get("progress")),
+        progress=boolean("progress", raw.get("progress")),
         report=report,
         overrides=tuple(overrides),
     )
-
-
-def _validate_task(t: dict) -> dict:
-    name = t.get("name")
-    _choice("task.name", name, TASKS)
-    if name == "motor_primitives":
-        _choice("task.scheme", t["scheme"], arm.SCHEMES)
-        _choice("task.normalisation", t["normalisation"], ("default",) + arm.NORMALISATIONS)
-        _int("task.samples_per_loop", t["samples_per_loop"], low=4)
-        center = _number_list("task.center", t["center"], what="two finite numbers (px)",
-                              unique=False)
-        if len(center) != 2:
-            raise ConfigError(f"task.center={t['center']!r} must have exactly 2 values (x, y)")
-        _number("task.half_width", t["half_width"], low=0, low_open=True, what="a number > 0 (px)")
-        _number("task.half_height", t["half_height"], low=0, low_open=True,
-                what="a number > 0 (px)")
-        lengths = t["segment_lengths"]
-        if not isinstance(lengths, list) or len(lengths) != 3:
-            raise ConfigError(
-                f"task.segment_lengths={lengths!r} must be a list of 3 segment lengths (px)"
-            )
-        for v in lengths:
-            if not _is_number(v) or v <= 0:
-                raise ConfigError(f"task.segment_lengths value {v!r} must be a number > 0 (px)")
-        _number("task.end_orientation", t["end_orientation"], what="an angle in radians")
-        if t["elbow"] not in (-1, 1) or isinstance(t["elbow"], bool):
-            raise ConfigError(f"task.elbow={t['elbow']!r} must be -1 or 1")
-    elif name == "navigation":
-        _choice("task.inputs", t["inputs"], ("img", "x"))
-        if t["train_log"] not in (1, 2) or isinstance(t["train_log"], bool):
-            raise ConfigError(f"task.train_log={t['train_log']!r} must be 1 or 2 (tested on the other)")
-        _int("task.presentations", t["presentations"], low=1)
-        _choice("task.evaluation", t["evaluation"], ("offline", "online"))
-        for k in ("controllers", "tries", "repeats"):
-            _int(f"task.{k}", t[k], low=1)
-    else:
-        _number("task.divisor", t["divisor"], low=0, low_open=True, what="a number > 0")
-        _number("task.amplitude", t["amplitude"], low=0, low_open=True, what="a number > 0")
-        _int("task.power", t["power"], low=1)
-        _bool("task.recovery", t["recovery"])
-        _number("task.noise_std", t["noise_std"], low=0, what="a number >= 0")
-        _int("task.noise_steps", t["noise_steps"], low=1)
-        _int("task.clean_steps", t["clean_steps"], low=40, what="two 20-step recovery windows")
-        _int("task.jump_steps", t["jump_steps"], low=40, what="two 20-step recovery windows")
-    return t
 
 
 def _plain(obj: Any) -> Any:

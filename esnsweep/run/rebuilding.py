@@ -11,16 +11,14 @@ from __future__ import annotations
 import dataclasses
 import functools
 import json
+from typing import Any
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from esnsweep.studies.motor import arm
-
 from esnsweep.core import engine, esn, settings
-
-from esnsweep.run import tasks
+from esnsweep.run import studies
 
 
 @dataclasses.dataclass
@@ -45,7 +43,7 @@ class Network:
     output_activation: str
     raw_spectral_radius: float
     reservoir_redraws: int
-    task: arm.Teacher | None  # the motor task's coding (None for other tasks)
+    extra: Any  # the study's payload of the task (TaskData.extra; the motor study's coding)
     row: dict
 
 
@@ -93,7 +91,7 @@ def rebuild(row) -> Network:
     row = dict(row)
     task = task_config(row)
     ecfg = esn_config(row)
-    data = tasks.build(task, ecfg, int(_get(row, "seed")))
+    data = studies.get(task["name"]).build(task, ecfg, int(_get(row, "seed")))
     n_units = int(_get(row, "n_units"))
     n_pad = int(_get(row, "padded_units"))
     noise_level = float(_get(row, "noise_level"))
@@ -131,6 +129,6 @@ def rebuild(row) -> Network:
         output_activation=s.output_activation,
         raw_spectral_radius=float(weights.raw_radius),
         reservoir_redraws=int(weights.redraws),
-        task=data.arm_teacher,
+        extra=data.extra,
         row=row,
     )

@@ -5,7 +5,8 @@ give the values (Hydra's "structured config schema" pattern: ``configs/config.ya
 its defaults list with ``esnsweep_schema``, each ``configs/task/<name>.yaml`` with
 ``base_<name>``). OmegaConf then refuses unknown keys (typos, ``+key=...`` appends) and
 values of the wrong type while composing; :mod:`esnsweep.run.config` adds the range checks a
-type cannot express and turns every refusal into one line.
+type cannot express and turns every refusal into one line. A task's schema is its study's
+(``Study.schema``).
 
 A grid axis is typed ``Any``: it takes a list of values or a single value (a one-value
 axis), which :func:`esnsweep.run.config.validate` checks and turns into a list.
@@ -14,7 +15,7 @@ axis), which :func:`esnsweep.run.config.validate` checks and turns into a list.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, List, Optional
+from typing import Any, Optional
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING
@@ -45,49 +46,6 @@ class EsnConfig:
 
 
 @dataclass
-class MotorPrimitivesTask:
-    name: str = "motor_primitives"
-    scheme: str = MISSING
-    normalisation: str = MISSING
-    samples_per_loop: int = MISSING
-    center: List[float] = MISSING
-    half_width: float = MISSING
-    half_height: float = MISSING
-    segment_lengths: List[float] = MISSING
-    end_orientation: float = MISSING
-    elbow: int = MISSING
-
-
-@dataclass
-class SineTask:
-    name: str = "sine"
-    divisor: float = MISSING
-    amplitude: float = MISSING
-    power: int = MISSING
-    recovery: bool = MISSING
-    noise_std: float = MISSING
-    noise_steps: int = MISSING
-    clean_steps: int = MISSING
-    jump_steps: int = MISSING
-
-
-@dataclass
-class NavigationTask:
-    name: str = "navigation"
-    inputs: str = MISSING
-    train_log: int = MISSING
-    presentations: int = MISSING
-    evaluation: str = MISSING
-    controllers: int = MISSING
-    tries: int = MISSING
-    repeats: int = MISSING
-
-
-TASK_SCHEMAS = {"motor_primitives": MotorPrimitivesTask, "sine": SineTask,
-                "navigation": NavigationTask}
-
-
-@dataclass
 class Config:
     sweep_name: str = MISSING
     seed: int = MISSING
@@ -110,11 +68,12 @@ class Config:
 
 
 def register() -> None:
-    """Store the schema in Hydra's ConfigStore (idempotent; done on import)."""
-    cs = ConfigStore.instance()
-    cs.store(name="esnsweep_schema", node=Config, provider="esnsweep")
-    for name, node in TASK_SCHEMAS.items():
-        cs.store(group="task", name=f"base_{name}", node=node, provider="esnsweep")
+    """Store the schema in Hydra's ConfigStore (idempotent; done on import): the root here,
+    each task's from its study (``task/base_<name>``, :mod:`esnsweep.run.studies`)."""
+    from esnsweep.run import studies
+
+    ConfigStore.instance().store(name="esnsweep_schema", node=Config, provider="esnsweep")
+    studies.load()
 
 
 register()

@@ -23,6 +23,7 @@ from esnsweep.run import config as config_mod
 from esnsweep.core import settings as settings_mod
 from esnsweep.core import grid as grid_mod
 from esnsweep.run import store as store_mod
+from esnsweep.run import studies
 
 
 def versions() -> dict:
@@ -81,7 +82,9 @@ def plan_chunks(pending: pd.DataFrame, chunk_size: int, shard_index: int = 0,
 def dry_run_text(cfg) -> str:
     counts = grid_mod.counts_by_size(cfg.grid)
     total = grid_mod.n_networks(cfg.grid)
-    what = f"scheme {cfg.task['scheme']}" if "scheme" in cfg.task else f"task {cfg.task['name']}"
+    study = studies.get(cfg.task["name"])
+    label = study.label(cfg.task)
+    what = f"task {cfg.task['name']}" + (f", {study.label_key} {label}" if study.label_key else "")
     lines = [f"sweep {cfg.sweep_name}: {what}, pairing {cfg.grid['pairing']}"]
     lines += [f"  n_units={n:>4}: {c:>7,} networks" for n, c in counts.items()]
     lines.append(f"  total: {total:,} networks")
@@ -171,7 +174,7 @@ def run(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=print) -
 
         # The parent only checks, opens the folder and supervises: it never imports JAX
         # (a second before the workers can start) unless an accelerator may be present.
-        settings_mod.check_budget(cfg, backend=None if may_have_accelerator() else "cpu")
+        check_budget(cfg, backend=None if may_have_accelerator() else "cpu")
         store = open_store(cfg)
         store.scan(log=log)
         return workers_mod.run_sharded(cfg, store, workers, t_start, argv, log)
@@ -185,8 +188,10 @@ def run_local(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=pr
 
     t_start = time.perf_counter()
     table = grid_mod.shard(grid_mod.build(cfg.grid), cfg.shard_index, cfg.shard_count)
-    eng = engine_mod.Engine(cfg)
-    settings_mod.check_budget(cfg, eng.data)  # too small a budget fails before anything is written
+    study = studies.get(cfg.task["name"])
+    data = study.build(cfg.task, cfg.esn, cfg.seed)
+    eng = engine_mod.Engine(cfg, data)
+    settings_mod.check_budget(cfg, data)  # too small a budget fails before anything is written
     store = open_store(cfg)
     done_parts = store.scan(log=log)
     done_ids = set().union(*done_parts.values()) if done_parts else set()
@@ -220,7 +225,7 @@ def run_local(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=pr
             if eng.settings(n_pad) not in eng._compiled:
                 progress.message(f"compiling for reservoirs padded to {n_pad} units ...")
             t0 = time.perf_counter()
-            rows = eng.run(chunk, progress=progress)
+            rows = study_rows(eng.run(chunk, progress=progress), study, cfg.task, data)
             t1 = time.perf_counter()
             store.write_part(rows, {**prov, "chunk_wall_time_s": t1 - t0})
             write_s += time.perf_counter() - t1
@@ -246,6 +251,20 @@ def run_local(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=pr
                           "in_worker": bool(os.environ.get("ESNSWEEP_PARENT_PID")),
                           "finished_unix": time.time()})
     return summary
+
+
+def study_rows(rows: pd.DataFrame, study, task: dict, data) -> pd.DataFrame:
+    """The engine's rows with the study's columns: ``scheme`` (its label, how reports group
+    rows) after ``task``, then its constant columns, then those derived from the others."""
+    rows.insert(3, "scheme", study.label(task))
+    for k, v in study.columns(task, data).items():
+        rows[k] = [v] * len(rows) if isinstance(v, list) else v
+    return study.derived(rows)
+
+
+def check_budget(cfg, backend: str | None = None) -> None:
+    """Every reservoir size of ``cfg`` fits ``memory_budget_mb`` (MemoryError otherwise)."""
+    settings_mod.check_budget(cfg, studies.task_data(cfg), backend)
 
 
 def open_store(cfg) -> store_mod.ResultStore:

@@ -2,7 +2,7 @@
 
 Hydra finds sweepers in the ``hydra_plugins`` namespace and imports every plugin module of
 every installed package whenever any Hydra application starts, so this module stays tiny:
-its config and a class that hands the work to :mod:`esnsweep.run.multirun`.
+its config and a class that hands the work to :mod:`esnsweep.cli.sweeper`.
 """
 
 from dataclasses import dataclass
@@ -46,7 +46,7 @@ class EsnsweepSweeper(Sweeper):
             hydra_context=hydra_context, task_function=task_function, config=config)
 
     def sweep(self, arguments: List[str]) -> Any:
-        from esnsweep.run import multirun
+        from esnsweep.cli import sweeper as multirun
 
         params = [f"{k}={v}" for k, v in self.params.items()]
         return multirun.sweep(self, params + list(arguments))

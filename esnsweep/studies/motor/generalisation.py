@@ -77,7 +77,7 @@ def drift_per_loop(path: np.ndarray, period: int) -> float:
 def postures(net, outputs: np.ndarray, q0: np.ndarray) -> tuple[np.ndarray, int]:
     """Posture sequence (T, 3) reproduced from ``outputs`` starting at ``q0``; unreachable
     task-space points are clipped to the workspace (counted with the joint-limit clips)."""
-    t = net.task
+    t = net.extra  # the coding (arm.Teacher)
     geometry = _geometry(net)
     lengths = geometry.segment_lengths
     unreachable = 0
@@ -108,7 +108,7 @@ def _geometry(net) -> arm.ArmGeometry:
 
 def evaluate(net, outputs: np.ndarray, magnitudes=MAGNITUDES, directions=DIRECTIONS):
     """E_shape and drift of one network for every displacement; a DataFrame."""
-    t = net.task
+    t = net.extra  # the coding (arm.Teacher)
     lengths = _geometry(net).segment_lengths
     period = t.points.shape[0]
     first = net.washout + net.sampling + 1
@@ -146,7 +146,7 @@ def kinematic_floor(net, magnitudes=MAGNITUDES, directions=DIRECTIONS) -> pd.Dat
     codings return to the learned path (0); task_rel only translates, but its unit step
     directions drop the small chord-length variation of the resampled eight, so even a
     perfect task_rel network drifts slightly per loop (about 1 % of the width at P = 20)."""
-    t = net.task
+    t = net.extra  # the coding (arm.Teacher)
     period = t.points.shape[0]
     first = net.washout + net.sampling + 1
     outputs = t.loop[np.arange(first, first + net.test) % period]

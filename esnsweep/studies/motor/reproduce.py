@@ -42,7 +42,7 @@ def task_space_path(net, outputs: np.ndarray, start=None) -> np.ndarray:
     ``start``: the initial point (task_rel) or posture (joint_rel); default = the teacher's
     value at the step before the test window.
     """
-    t = net.task
+    t = net.extra  # the coding (arm.Teacher)
     lengths = [float(v) for v in net.row["segment_lengths"]]
     first = net.washout + net.sampling  # index of d(n) just before the test window
     p_loop, q_loop = t.points, t.postures
@@ -62,7 +62,7 @@ def task_space_path(net, outputs: np.ndarray, start=None) -> np.ndarray:
 
 def target_path(net) -> np.ndarray:
     """The teacher's end-effector path over the test window (test, 2) in px."""
-    t = net.task
+    t = net.extra  # the coding (arm.Teacher)
     start = net.washout + net.sampling + 1
     idx = np.arange(start, start + net.test) % t.points.shape[0]
     return t.points[idx]

@@ -1,0 +1,66 @@
+"""Robot navigation (SCIENCE.md §C3-C8): an input-driven ESN learns the scripted teacher's
+wheel commands from the simulated robot's camera (8 x 6 HSV) off-line, from two
+demonstration logs of a simulated arena (:mod:`.arena`, :mod:`.demonstrations`); the
+off-line table of Fig. 4 against an ESN without recurrence, a perceptron and an MPL
+approximation (:mod:`.offline`), and the closed-loop validation (:mod:`.online`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from omegaconf import MISSING
+
+from esnsweep.run.checks import ConfigError, choice, integer
+from esnsweep.run.studies import Study
+
+
+@dataclass
+class NavigationTask:
+    name: str = "navigation"
+    inputs: str = MISSING
+    train_log: int = MISSING
+    presentations: int = MISSING
+    evaluation: str = MISSING
+    controllers: int = MISSING
+    tries: int = MISSING
+    repeats: int = MISSING
+
+
+def check(t: dict, esn: dict, grid: dict) -> None:
+    choice("task.inputs", t["inputs"], ("img", "x"))
+    if t["train_log"] not in (1, 2) or isinstance(t["train_log"], bool):
+        raise ConfigError(f"task.train_log={t['train_log']!r} must be 1 or 2 (tested on the other)")
+    integer("task.presentations", t["presentations"], low=1)
+    choice("task.evaluation", t["evaluation"], ("offline", "online"))
+    for k in ("controllers", "tries", "repeats"):
+        integer(f"task.{k}", t[k], low=1)
+
+
+def build(task: dict, esn: dict, seed: int):
+    from esnsweep.studies.navigation.task import build as build_task
+
+    return build_task(task, esn, seed)
+
+
+def sections(df, out, cache, options):
+    from esnsweep.studies.navigation.report import sections as navigation_sections
+
+    return navigation_sections(df, out, cache, options)
+
+
+def expectations(df):
+    from esnsweep.studies.navigation.report import expectations as navigation_expectations
+
+    return navigation_expectations(df)
+
+
+def execute(cfg, render: bool) -> dict:
+    """``task.evaluation=online``: the closed-loop study, run by itself."""
+    from esnsweep.studies.navigation.online import execute as run_online
+
+    return run_online(cfg, render)
+
+
+STUDY = Study(name="navigation", schema=NavigationTask, build=build, check=check,
+              own_phases=True, sections=sections, expectations=expectations,
+              custom_run=lambda task: task["evaluation"] == "online", execute=execute)

@@ -29,7 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
-from esnsweep.run import tasks
+from esnsweep.studies.navigation import task as navigation_task
 
 REPEATS = 11
 
@@ -46,7 +46,7 @@ PAPER = {
 
 
 def _data(setup: str, train_log: int):
-    logs = tasks.navigation_logs()
+    logs = navigation_task.navigation_logs()
     key = "hsv" if setup == "img" else "x"
 
     def xy(log):

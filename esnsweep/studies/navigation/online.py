@@ -33,7 +33,7 @@ import numpy as np
 import pandas as pd
 
 from esnsweep.studies.navigation import arena, demonstrations
-from esnsweep.studies.sine.report import wilson
+from esnsweep.report.expectations import wilson
 
 TRY_STEPS = 300  # 30 s
 REACH_STEPS = 1200  # 120 s
@@ -317,6 +317,27 @@ def render(out: Path, results: pd.DataFrame, title: str) -> Path:
              "reach from three start positions (exp. 2; x-y s = range of per-controller mean "
              "times). The teacher row calibrates the simulator.")
     return page(out, title, intro, summary(results), expectation_lines(expectations(results)))
+
+
+def execute(cfg, with_report: bool) -> dict:
+    """``sweep=navigation/online``: the closed-loop study (not a grid of networks)."""
+    from esnsweep.run import store
+
+    out = cfg.output_dir
+    if out.exists() and any(p for p in out.iterdir() if p.name != ".hydra") and not cfg.overwrite:
+        raise store.StoreError(f"output_dir={str(out)!r} is not empty; use another output_dir "
+                               f"or overwrite=true")
+    t = cfg.task
+    results = run_study(out, t["controllers"], t["tries"], t["repeats"])
+    print((out / "online.md").read_text(), end="")
+    print(f"esnsweep: {len(results):,} tries -> {out / 'online.parquet'}")
+    summary = {"computed": len(results), "folder": str(out)}
+    if with_report:
+        report = render(cfg.report_dir, results, cfg.sweep_name)
+        print(f"esnsweep: report -> {report}")
+        summary["report"] = str(report)
+    return summary
+
 
 
 def main(argv=None) -> int:

@@ -6,26 +6,17 @@ network (``replay``) rebuilds it, so it is the only part that imports JAX (lazil
 
 from __future__ import annotations
 
-import math
+import html
+import json
+from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from esnsweep.report.expectations import Expectation
+from esnsweep.report.expectations import Expectation, wilson
 
 PAPER_FEEDBACK, PAPER_NOISE = 0.01, 1e-5  # SCIENCE.md §C1 defaults
-
-
-def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion k/n."""
-    if n == 0:
-        return float("nan"), float("nan")
-    p = k / n
-    den = 1 + z * z / n
-    centre = (p + z * z / (2 * n)) / den
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return centre - half, centre + half
 
 
 def warmup_table(df: pd.DataFrame) -> pd.DataFrame:
@@ -54,7 +45,7 @@ def _paper_cell(df):
     return cell if len(cell) else None
 
 
-def check(df: pd.DataFrame) -> list[Expectation]:
+def expectations(df: pd.DataFrame) -> list[Expectation]:
     out = []
     cell = _paper_cell(df)
     if "recovered" not in df.columns:
@@ -125,3 +116,35 @@ def recovery_figure(y, d, u, start, test, noise_steps, clean_steps, title):
     fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     return fig
+
+
+def sections(df: pd.DataFrame, out: Path, cache: Path, options: dict) -> list[str]:
+    """The §C1 table, or the §C2 recovery table and one network's replay (Fig. 7)."""
+    from esnsweep.report.render import html_table, png
+
+    parts = []
+    if "recovered" not in df.columns:
+        parts.append("<h2>Warm-up test MSE by feedback scale and training noise (§C1)</h2>"
+                     + html_table(warmup_table(df)))
+        return parts
+    parts.append("<h2>Perturbation recovery by feedback scale and training noise (§C2)</h2>"
+                 "<p class='cap'>recovered = MSE over the second half of the clean segment and"
+                 " of the phase-jumped segment both <= max(10 x test MSE, 1e-7); 95 % Wilson "
+                 "intervals; steps = until the 20-step running MSE first falls to that level."
+                 " The paper: 96/100.</p>" + html_table(recovery_table(df)))
+    ok = df[(df["status"] == "ok") & (df["feedback_range"] > 0)]
+    if len(ok):
+        row = ok.loc[ok["test_mse"].idxmin()] if not ok["recovered"].any() else \
+            ok[ok["recovered"]].iloc[0]
+        task = json.loads(row["task_config"])
+        y, d, u, start = replay(row)
+        title = (f"network #{int(row['network_id'])} (feedback {row['feedback_range']:g}, noise "
+                 f"{row['noise_level']:g}): recovered={bool(row['recovered'])}")
+        fig = recovery_figure(y, d, u, start, int(row["test"]), task["noise_steps"],
+                              task["clean_steps"], title)
+        name = "recovery.png"
+        data = png(fig, out / name)
+        parts.append(f"<h2>{html.escape(title)}</h2><img alt='{name}' "
+                     f"src='data:image/png;base64,{data}'><p class='cap'>Like the paper's Fig. 7: "
+                     "red band = noise on the input, dashed line = half-period phase jump.</p>")
+    return parts

@@ -1,4 +1,4 @@
-"""Command lines: ``esnsweep`` (the Hydra application of :mod:`esnsweep.run.app`, with every
+"""Command lines: ``esnsweep`` (the Hydra application of :mod:`esnsweep.cli.hydra_app`, with every
 Hydra flag) and ``esnsweep-report RESULTS [--out DIR]``.
 
 A user mistake (bad config value, unknown key or sweep, unusable folder) ends with one line
@@ -70,7 +70,9 @@ def describe(e: BaseException) -> tuple[str, int] | None:
     from hydra.errors import HydraException
     from omegaconf.errors import OmegaConfBaseException
 
-    from esnsweep.run import app, config, multirun, store, workers
+    from esnsweep.run import config, store, workers
+    from esnsweep.cli import sweeper as multirun
+    from esnsweep.cli import hydra_app as app
 
     if isinstance(e, (config.ConfigError, store.StoreError, MemoryError)):
         return f"{PROG}: error: {e}", 2
@@ -88,7 +90,8 @@ def describe(e: BaseException) -> tuple[str, int] | None:
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     from esnsweep import __version__
-    from esnsweep.run import app, config
+    from esnsweep.run import config
+    from esnsweep.cli import hydra_app as app
 
     if "--version" in argv:
         import hydra

@@ -88,10 +88,16 @@ def _compose(sweeper, overrides: list[str]) -> config_mod.SweepConfig:
     return config_mod.validate(composed, list(overrides))
 
 
+def _runs_itself(cfg) -> bool:
+    """A job whose study computes no grid of networks (it writes and reports by itself)."""
+    from esnsweep.run import studies
+
+    return studies.get(cfg.task["name"]).custom_run(cfg.task)
+
+
 def _check(jobs: list[Job], shards: int) -> None:
     """Everything that must hold before a shard job starts (raises ConfigError/StoreError/
     MemoryError, one line)."""
-    from esnsweep.core import settings
     from esnsweep.run import store, sweep
 
     if not isinstance(shards, int) or shards < 1:
@@ -110,19 +116,30 @@ def _check(jobs: list[Job], shards: int) -> None:
                 f"output_dir={str(cfg.output_dir)!r}; leave output_dir unset (each job then "
                 f"gets its own folder) or let it depend on the swept keys, e.g. "
                 f"output_dir=results/${{seed}}")
-        if cfg.task["name"] == "navigation" and cfg.task["evaluation"] == "online":
+        if _runs_itself(cfg):
             continue
-        settings.check_budget(cfg, backend=None if sweep.may_have_accelerator() else "cpu")
+        sweep.check_budget(cfg, backend=None if sweep.may_have_accelerator() else "cpu")
         store.check_folder(cfg.output_dir, cfg.identity(), cfg.overwrite)
 
 
+def _label_override(cfg) -> str:
+    """``task.<key>=`` of the task key that labels a study's rows (the motor study's
+    ``task.scheme``), or a prefix no override has."""
+    from esnsweep.run import studies
+
+    key = studies.get(cfg.task["name"]).label_key
+    return f"task.{key}=" if key else "\0"
+
+
 def report_groups(jobs: list[Job]) -> list[tuple[Path, list[Job]]]:
-    """Jobs whose results render into one report: those of one sweep that differ only in
-    ``task.scheme`` (the schemes side by side); every other job its own report."""
+    """Jobs whose results render into one report: those of one sweep that differ only in the
+    task key that labels their rows (``task.scheme``: the schemes side by side); every other
+    job its own report."""
     groups: dict[tuple, list[Job]] = {}
     for job in jobs:
+        label = _label_override(job.cfg)
         rest = tuple(sorted(o for o in job.cfg.overrides
-                            if not o.startswith(("task.scheme=", "shard=", "overwrite="))))
+                            if not o.startswith((label, "shard=", "overwrite="))))
         key = (job.cfg.sweep_name, rest, str(job.cfg.report_dir) if
                any(o.startswith("report_dir=") for o in job.cfg.overrides) else None)
         groups.setdefault(key, []).append(job)
@@ -133,11 +150,13 @@ def report_groups(jobs: list[Job]) -> list[tuple[Path, list[Job]]]:
         if len(members) == 1 or key[2] is not None:
             folder = cfg.report_dir
         else:
-            schemes = "+".join(dict.fromkeys(m.cfg.task.get("scheme", "") for m in members))
+            label = _label_override(cfg)
+            values = "+".join(dict.fromkeys(str(m.cfg.task.get(label[5:-1], ""))
+                                            for m in members))
             common = config_mod.variant(
-                [o for o in cfg.overrides if not o.startswith("task.scheme=")], cfg.raw,
+                [o for o in cfg.overrides if not o.startswith(label)], cfg.raw,
                 config_mod.sweep_base(list(cfg.overrides)))
-            suffix = ",".join(x for x in (common, f"task.scheme={schemes}") if x)
+            suffix = ",".join(x for x in (common, f"{label}{values}") if x)
             folder = config_mod.default_folder("reports", cfg.sweep_name, suffix)
         if folder.resolve() in seen and seen[folder.resolve()] != key:
             raise config_mod.ConfigError(
@@ -195,7 +214,8 @@ def sweep(sweeper, arguments: list[str]) -> list:
     """The Sweeper's ``sweep``: plan, check, launch, report (see the module docstring)."""
     from omegaconf import OmegaConf
 
-    from esnsweep.run import app, store, sweep as sweep_mod, workers
+    from esnsweep.run import store, sweep as sweep_mod, workers
+    from esnsweep.cli import hydra_app as app
 
     shards = sweeper.shards
     jobs = [Job(n, overrides, _compose(sweeper, overrides))
@@ -265,15 +285,15 @@ def sweep(sweeper, arguments: list[str]) -> list:
                                 f"{error}")
     incomplete = _report_missing(jobs, shards, failures)
     for job in jobs if kind != "basic" else []:  # the basic launcher's jobs said it already
-        if job not in incomplete and job.cfg.task.get("evaluation") != "online":
+        if job not in incomplete and not _runs_itself(job.cfg):
             index = store.read_index(job.cfg.output_dir)
             print(f"esnsweep: {index['rows']:,} networks in {time.perf_counter() - t0:.1f} s "
                   f"({shards} shard jobs) -> {job.cfg.output_dir}", flush=True)
     for folder, members in groups:
         if any(m in incomplete for m in members) or not members[0].cfg.report:
             continue
-        if members[0].cfg.task.get("evaluation") == "online":
-            continue  # the on-line study renders its own report in its job
+        if _runs_itself(members[0].cfg):
+            continue  # such a study renders its own report in its job
         out, fresh = app.render_report([m.cfg.output_dir for m in members], folder)
         print(f"esnsweep: report -> {out}" + ("" if fresh else " (up to date)"), flush=True)
     for line in failures:
@@ -417,7 +437,7 @@ def _report_missing(jobs: list[Job], shards: int, failures: list[str]) -> dict:
     incomplete = {}
     for job in jobs:
         cfg = job.cfg
-        if cfg.task["name"] == "navigation" and cfg.task["evaluation"] == "online":
+        if _runs_itself(cfg):
             continue
         index = store.read_index(cfg.output_dir) if cfg.output_dir.is_dir() else {"rows": 0}
         total = len(range(cfg.shard_index, grid_mod.n_networks(cfg.grid), cfg.shard_count))

@@ -14,7 +14,6 @@ import logging
 import os
 import shlex
 import sys
-import textwrap
 from pathlib import Path
 
 import hydra
@@ -22,11 +21,12 @@ from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
 from esnsweep.run import config as config_mod
-from esnsweep.run import schema  # noqa: F401  (registers the schema in the ConfigStore)
+from esnsweep.run import studies
+from esnsweep.run import hydra_setup  # noqa: F401  (schema, resolvers, sweeper plugin)
 from esnsweep.run import sweep as sweep_mod
 
 log = logging.getLogger("esnsweep")
-# The command the user typed (set by esnsweep.run.cli), named in "resume with" messages and
+# The command the user typed (set by esnsweep.cli.main), named in "resume with" messages and
 # recorded with the results; shard jobs in other processes find it in the environment.
 COMMAND: list[str] | None = None
 COMMAND_ENV = "ESNSWEEP_COMMAND"
@@ -36,70 +36,6 @@ class Interrupted(Exception):
     """Ctrl-C stopped the run after a chunk; the message says how to resume."""
 
 
-def _results_dir_resolver(*, _root_) -> str:
-    return config_mod.results_dir_of(_root_)
-
-
-HELP = """esnsweep: JAX-batched hyperparameter sweeps of echo state networks (a Hydra app).
-
-  esnsweep [OVERRIDES]        run one sweep, e.g. esnsweep sweep=motor_primitives/set1
-  esnsweep -m OVERRIDES       multirun: sweeps of grid axes (grid.n_units=10,20) become one
-                              batched job; other swept keys one batched job per combination;
-                              hydra.sweeper.shards=K splits each into K jobs for the launcher
-                              (hydra/launcher=submitit_local|submitit_slurm|ray)
-  esnsweep sweep=motor_primitives/set3 dry_run=true     networks per size, no compute
-  esnsweep --cfg job sweep=motor_primitives/set1        the composed configuration
-
-{sweeps}
-{tasks}
-{keys}
-Results go to results/<sweep>[,<overrides>]/ (one parquet row per network), reports to
-reports/<sweep>[,<overrides>]/index.html; run the same command again to resume.
-
-== Flags ==
-$FLAGS_HELP
-
-Hydra's own options: esnsweep --hydra-help. The default configuration: esnsweep --cfg job.
-"""
-
-
-def _help_resolver() -> str:
-    import dataclasses
-
-    keys = []
-    for f in dataclasses.fields(schema.Config):
-        if f.name in ("grid", "esn"):
-            node = schema.GridConfig if f.name == "grid" else schema.EsnConfig
-            keys += [f"{f.name}.{g.name}" for g in dataclasses.fields(node)]
-        elif f.name == "task":
-            keys.append("task.*")
-        else:
-            keys.append(f.name)
-    def wrapped(title: str, items: list[str]) -> str:
-        return textwrap.fill(", ".join(items), width=92, initial_indent=title + " ",
-                             subsequent_indent="    ", break_on_hyphens=False)
-
-    return HELP.format(sweeps=wrapped("Sweeps (sweep=NAME):", config_mod.available_sweeps()),
-                       tasks=wrapped("Tasks (task=NAME):", config_mod.available_tasks()),
-                       keys=wrapped("Keys (KEY=VALUE; configs/config.yaml explains each):", keys))
-
-
-OmegaConf.register_new_resolver("esnsweep_results_dir", _results_dir_resolver, replace=True)
-OmegaConf.register_new_resolver("esnsweep_help", _help_resolver, replace=True)
-
-
-def _register_sweeper() -> None:
-    """Hydra discovers plugins by listing the ``hydra_plugins`` namespace, which an editable
-    install (setuptools' import hook) does not expose; registering the class by hand makes
-    ``hydra/sweeper=esnsweep`` work however esnsweep was installed."""
-    from hydra.core.plugins import Plugins
-
-    from hydra_plugins.esnsweep_sweeper.esnsweep_sweeper import EsnsweepSweeper
-
-    Plugins.instance().register(EsnsweepSweeper)
-
-
-_register_sweeper()
 
 
 def _fail_early(message: str) -> None:
@@ -121,16 +57,15 @@ class Checks(Callback):
     callback's exceptions into warnings, so a refusal ends the command with SystemExit."""
 
     def on_run_start(self, config: DictConfig, **kwargs) -> None:
-        from esnsweep.core import settings
         from esnsweep.run import store
 
         try:
             _no_chdir(config)
             cfg = config_mod.validate(config, results_dir=OmegaConf.select(config,
                                                                            "hydra.run.dir"))
-            if cfg.task.get("evaluation") != "online":  # the on-line study is no grid
-                settings.check_budget(cfg, backend=None if sweep_mod.may_have_accelerator()
-                                      else "cpu")
+            if not studies.get(cfg.task["name"]).custom_run(cfg.task):  # no grid otherwise
+                sweep_mod.check_budget(cfg, backend=None if sweep_mod.may_have_accelerator()
+                                       else "cpu")
                 store.check_folder(cfg.output_dir, cfg.identity(), cfg.overwrite)
         except (config_mod.ConfigError, store.StoreError, MemoryError) as e:
             _fail_early(str(e))
@@ -161,7 +96,7 @@ def run_task(cfg: DictConfig) -> dict:
         return execute(sweep_cfg, render=sweep_cfg.report and not _is_batched_multirun(hc),
                        command=command)
     except Exception as e:
-        from esnsweep.run.cli import describe
+        from esnsweep.cli.main import describe
 
         outcome = describe(e) if single else None
         if outcome is None:
@@ -178,8 +113,9 @@ def execute(cfg: config_mod.SweepConfig, render: bool = True, command: str | Non
     if cfg.dry_run:
         print(sweep_mod.dry_run_text(cfg))
         return {"computed": 0, "dry_run": True, "folder": str(cfg.output_dir)}
-    if cfg.task["name"] == "navigation" and cfg.task["evaluation"] == "online":
-        return _online(cfg, render)
+    study = studies.get(cfg.task["name"])
+    if study.custom_run(cfg.task):
+        return study.execute(cfg, render)
     try:
         summary = sweep_mod.run(cfg, argv=shlex.split(command)[1:])
     except KeyboardInterrupt:
@@ -215,27 +151,6 @@ def render_report(folders: list, report_dir) -> tuple[Path, bool]:
         return render.render_report(results, report_dir), True
     except (FileNotFoundError, OSError) as e:
         raise config_mod.ConfigError(f"report: {e}") from None
-
-
-def _online(cfg, render: bool) -> dict:
-    """``sweep=navigation/online``: the closed-loop study (not a grid of networks)."""
-    from esnsweep.studies.navigation import online
-    from esnsweep.run import store
-
-    out = cfg.output_dir
-    if out.exists() and any(p for p in out.iterdir() if p.name != ".hydra") and not cfg.overwrite:
-        raise store.StoreError(f"output_dir={str(out)!r} is not empty; use another output_dir "
-                               f"or overwrite=true")
-    t = cfg.task
-    results = online.run_study(out, t["controllers"], t["tries"], t["repeats"])
-    print((out / "online.md").read_text(), end="")
-    log.info(f"esnsweep: {len(results):,} tries -> {out / 'online.parquet'}")
-    summary = {"computed": len(results), "folder": str(out)}
-    if render:
-        report = online.render(cfg.report_dir, results, cfg.sweep_name)
-        log.info(f"esnsweep: report -> {report}")
-        summary["report"] = str(report)
-    return summary
 
 
 hydra_main = hydra.main(config_path=str(config_mod.CONFIG_DIR), config_name="config",
