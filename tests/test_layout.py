@@ -2,6 +2,7 @@
 core <- run <- report <- studies <- cli, and no study is named in core, run or report."""
 
 import ast
+import dataclasses
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parent.parent / "esnsweep"
@@ -61,3 +62,16 @@ def test_no_study_is_named_below_the_studies():
             named += [f"{module}: {t[:50]!r}" for t in texts
                       if any(w in repr(t).lower() for w in STUDY_WORDS)]
     assert named == []
+
+
+def test_the_swept_axes_are_named_once():
+    """esnsweep.core.grid.GRID_AXES is the one list: the network parameters, the config
+    schema and the report's panels follow it."""
+    from esnsweep.core import esn, grid
+    from esnsweep.report import render
+    from esnsweep.run import schema
+
+    assert esn.NetworkParams._fields == ("key", *grid.AXES)
+    fields = [f.name for f in dataclasses.fields(schema.GridConfig)]
+    assert fields == [*grid.AXES, "replicates", "pairing"]
+    assert sorted(render.SWEPT_AXES) == sorted(grid.AXES)

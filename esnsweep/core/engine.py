@@ -112,16 +112,9 @@ class Engine:
 
     def _abstract_args(self, n_pad: int):
         b = self.batch_size(n_pad)
-        f64 = jnp.float64
         params = esn.NetworkParams(
             key=jax.ShapeDtypeStruct((b, 2), jnp.uint32),
-            n_units=jax.ShapeDtypeStruct((b,), jnp.int32),
-            connectivity=jax.ShapeDtypeStruct((b,), f64),
-            spectral_radius=jax.ShapeDtypeStruct((b,), f64),
-            feedback_range=jax.ShapeDtypeStruct((b,), f64),
-            input_scaling=jax.ShapeDtypeStruct((b,), f64),
-            noise_level=jax.ShapeDtypeStruct((b,), f64),
-        )
+            **{a.name: jax.ShapeDtypeStruct((b,), a.dtype) for a in grid.GRID_AXES})
         return params, self.teacher_seq, self.inputs
 
     def precompile(self, n_pads) -> None:
@@ -181,13 +174,7 @@ class Engine:
         keys = network_keys(self.cfg.seed, self.cfg.grid["pairing"], take["rng_stream"])
         return esn.NetworkParams(
             key=np.asarray(keys),
-            n_units=take["n_units"].to_numpy(np.int32),
-            connectivity=take["connectivity"].to_numpy(np.float64),
-            spectral_radius=take["spectral_radius"].to_numpy(np.float64),
-            feedback_range=take["feedback_range"].to_numpy(np.float64),
-            input_scaling=take["input_scaling"].to_numpy(np.float64),
-            noise_level=take["noise_level"].to_numpy(np.float64),
-        )
+            **{a.name: take[a.name].to_numpy(a.dtype) for a in grid.GRID_AXES})
 
     def _run_bucket(self, sub: pd.DataFrame, n_pad: int, progress) -> pd.DataFrame:
         """All networks of one padded size: device batches of a fixed size, dispatched

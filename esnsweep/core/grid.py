@@ -15,11 +15,42 @@ spectral radius or feedback range share the raw reservoir and feedback matrices
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pandas as pd
 
-AXES = ("n_units", "connectivity", "spectral_radius", "feedback_range", "input_scaling",
-        "noise_level")
+
+@dataclasses.dataclass(frozen=True)
+class Axis:
+    """One swept hyperparameter: its config key ``grid.<name>``, parquet column and field of
+    :class:`esnsweep.core.esn.NetworkParams`; its values' dtype on the device; the values it
+    allows (``low``/``high`` bounds, open at ``low`` if ``low_open``) and how to say so."""
+
+    name: str
+    integer: bool
+    low: float
+    low_open: bool
+    high: float | None
+    allowed: str
+
+    @property
+    def dtype(self):
+        """The device dtype of its values (NumPy; the engine's float64 dynamics)."""
+        return np.int32 if self.integer else np.float64
+
+
+# Outermost first: the order that fixes network ids (and NetworkParams' fields).
+GRID_AXES = (
+    Axis("n_units", True, 1, False, 4096, "integers in 1..4096"),
+    Axis("connectivity", False, 0, True, 1, "numbers in (0, 1]"),
+    Axis("spectral_radius", False, 0, True, None, "numbers > 0"),
+    Axis("feedback_range", False, 0, False, None, "numbers >= 0"),
+    Axis("input_scaling", False, 0, False, None, "numbers >= 0"),
+    Axis("noise_level", False, 0, False, None, "numbers >= 0"),
+)
+AXES = tuple(a.name for a in GRID_AXES)
+AXIS = {a.name: a for a in GRID_AXES}
 PAIRING_CODES = {"independent": 0, "common": 1}
 
 

@@ -410,25 +410,10 @@ def validate(cfg, overrides: list[str] | None = None,
     for axis in grid_mod.AXES:
         if not isinstance(g[axis], (list, tuple, dict)):  # one value: a one-value axis
             g[axis] = [g[axis]]
-    g["spectral_radius"] = number_list(
-        "grid.spectral_radius", g["spectral_radius"], low=0, low_open=True, what="numbers > 0"
-    )
-    g["connectivity"] = number_list(
-        "grid.connectivity", g["connectivity"], low=0, low_open=True, high=1, what="numbers in (0, 1]"
-    )
-    g["feedback_range"] = number_list(
-        "grid.feedback_range", g["feedback_range"], low=0, what="numbers >= 0"
-    )
-    g["n_units"] = number_list(
-        "grid.n_units", g["n_units"], low=1, integer=True, what="integers >= 1"
-    )
-    if max(g["n_units"]) > 4096:
-        raise ConfigError(f"grid.n_units value {max(g['n_units'])} is too large; allowed: 1..4096")
-    g["input_scaling"] = number_list(
-        "grid.input_scaling", g["input_scaling"], low=0, what="numbers >= 0"
-    )
-    g["noise_level"] = number_list("grid.noise_level", g["noise_level"], low=0,
-                                    what="numbers >= 0")
+    for axis in grid_mod.GRID_AXES:
+        g[axis.name] = number_list(f"grid.{axis.name}", g[axis.name], low=axis.low,
+                                   low_open=axis.low_open, high=axis.high,
+                                   integer=axis.integer, what=axis.allowed)
     g["replicates"] = integer("grid.replicates", g["replicates"], low=1)
     choice("grid.pairing", g["pairing"], PAIRINGS)
 

@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from esnsweep.core import engine, esn, settings
+from esnsweep.core import engine, esn, grid, settings
 from esnsweep.run import studies
 
 
@@ -99,14 +99,7 @@ def rebuild(row) -> Network:
     key = engine.network_keys(int(_get(row, "seed")), _get(row, "pairing"),
                               [_get(row, "rng_stream")])[0]
     params = esn.NetworkParams(
-        key=key,
-        n_units=jnp.int32(n_units),
-        connectivity=jnp.float64(_get(row, "connectivity")),
-        spectral_radius=jnp.float64(_get(row, "spectral_radius")),
-        feedback_range=jnp.float64(_get(row, "feedback_range")),
-        input_scaling=jnp.float64(_get(row, "input_scaling")),
-        noise_level=jnp.float64(noise_level),
-    )
+        key=key, **{a.name: jnp.asarray(_get(row, a.name), a.dtype) for a in grid.GRID_AXES})
     d = jnp.asarray(data.teacher)
     u = jnp.asarray(data.inputs)
     recorded = (jnp.float64(_get(row, "raw_spectral_radius")),

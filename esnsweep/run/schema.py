@@ -14,22 +14,19 @@ axis), which :func:`esnsweep.run.config.validate` checks and turns into a list.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, make_dataclass
 from typing import Any, Optional
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING
 
-@dataclass
-class GridConfig:
-    spectral_radius: Any = MISSING
-    connectivity: Any = MISSING
-    feedback_range: Any = MISSING
-    n_units: Any = MISSING
-    input_scaling: Any = MISSING
-    noise_level: Any = MISSING
-    replicates: int = MISSING
-    pairing: str = MISSING
+from esnsweep.core.grid import AXES
+
+# grid.<axis> for every swept axis (esnsweep.core.grid.GRID_AXES: a list or one value),
+# the networks per cell and the pairing of their random streams.
+GridConfig = make_dataclass(
+    "GridConfig", [(a, Any, field(default=MISSING)) for a in AXES]
+    + [("replicates", int, field(default=MISSING)), ("pairing", str, field(default=MISSING))])
 
 
 @dataclass
