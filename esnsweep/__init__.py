@@ -1,7 +1,8 @@
 """esnsweep: JAX-batched hyperparameter sweeps of echo state networks.
 
 Public API: ``load_results(path)`` -> pandas DataFrame of a results folder,
-``rebuild(row)`` -> the exact network of a result row as NumPy arrays.
+``rebuild(row)`` -> the exact network of a result row as NumPy arrays, ``free_run(net)`` ->
+its free-run outputs.
 The command lines are ``esnsweep`` (run a sweep) and ``esnsweep-report`` (render a report).
 """
 
@@ -26,6 +27,13 @@ if "xla_cpu_multi_thread_eigen" not in os.environ.get("XLA_FLAGS", ""):
 from esnsweep.run.store import load_results as load_results  # noqa: E402
 
 __version__ = "0.1.0"
+
+
+def free_run(net):
+    """A rebuilt network's free-run outputs; see :func:`esnsweep.run.rebuilding.free_run`."""
+    from esnsweep.run.rebuilding import free_run as _free_run
+
+    return _free_run(net)
 
 
 def rebuild(row):

@@ -139,6 +139,7 @@ def test_esn_controller_runs_batched():
             rng = np.random.default_rng(seed)
             self.W = rng.uniform(-0.1, 0.1, (10, 10))
             self.W_in = rng.uniform(-0.5, 0.5, (10, 144))
+            self.W_fb = rng.uniform(-0.1, 0.1, (10, 2))
             self.W_out = rng.uniform(-0.5, 0.5, (2, 10))
 
     ctrl = online.esn_controller("esn", [Net(0), Net(1)])
@@ -187,3 +188,27 @@ def test_navigation_online_sweep_writes_parquet_and_report(tmp_path, monkeypatch
     assert set(df["method"]) == {"teacher", "esn", "esn-norec", "perceptron", "mpl-approx"}
     assert "E-C6" in (tmp_path / "rep" / "index.html").read_text()
     assert cli.main(["sweep=navigation/online", f"output_dir={tmp_path}/res"]) == 2  # not empty
+
+
+def test_replay_of_a_navigation_network_matches_its_row(tmp_path, monkeypatch):
+    """The shared reservoir step: a rebuilt network replayed in NumPy (tanh outputs, state
+    reset before the test, state noise while training) scores what the engine recorded."""
+    import esnsweep
+    from esnsweep.run import config, sweep
+    from esnsweep.studies.navigation import task as tasks
+
+    small = {1: demonstrations.demonstration(1, 40), 2: demonstrations.demonstration(2, 60)}
+    monkeypatch.setattr(tasks, "navigation_logs", lambda: small)
+    cfg = config.validate(config.compose([
+        "sweep=navigation/offline", "grid.replicates=3", "grid.n_units=[20]", "workers=1",
+        "progress=false", "report=false", f"output_dir={tmp_path}/r"]))
+    sweep.run(cfg, log=lambda *_: None)
+    rows = esnsweep.load_results(cfg.output_dir)
+    assert len(rows) == 3 and (rows["status"] == "ok").all()
+    for _, row in rows.iterrows():
+        net = esnsweep.rebuild(row)
+        assert net.noise is not None and net.reset_before_test
+        start = net.washout + net.sampling + 1
+        d = net.teacher[start : start + net.test]
+        mse = np.mean((esnsweep.free_run(net) - d) ** 2)
+        np.testing.assert_allclose(mse, row["test_mse"], rtol=1e-9)

@@ -165,9 +165,23 @@ def train_readout(states, targets, n_units, s: Settings):
     return w_out_t.T, rank
 
 
-def output(w_out, x, s: Settings):
+def reservoir_step(x, u, y_prev, w, w_in, w_fb, xp=jnp):
+    """One step of (E1) without noise, x(n) = tanh(W x(n-1) + W_in u(n) + W_fb y(n-1)),
+    on NumPy (``xp=np``) or JAX arrays: the closed loop of a rebuilt network's replay and of
+    a controller. The engine's loops compute the same step rearranged for speed (the drive
+    W_in u + W_fb d precomputed, ``W + W_fb W_out`` in the free run), checked against the
+    NumPy oracle in the tests."""
+    return xp.tanh(w @ x + w_in @ u + w_fb @ y_prev)
+
+
+def readout(w_out, x, activation: str, xp=jnp):
+    """y = W_out x, through tanh for ``activation == "tanh"``."""
     y = w_out @ x
-    return jnp.tanh(y) if s.output_activation == "tanh" else y
+    return xp.tanh(y) if activation == "tanh" else y
+
+
+def output(w_out, x, s: Settings):
+    return readout(w_out, x, s.output_activation)
 
 
 def free_run(weights: Weights, w_out, x_start, inputs, s: Settings):

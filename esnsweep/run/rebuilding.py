@@ -41,6 +41,7 @@ class Network:
     sampling: int
     test: int
     output_activation: str
+    reset_before_test: bool
     raw_spectral_radius: float
     reservoir_redraws: int
     extra: Any  # the study's payload of the task (TaskData.extra; the motor study's coding)
@@ -120,8 +121,32 @@ def rebuild(row) -> Network:
         sampling=s.sampling,
         test=s.test,
         output_activation=s.output_activation,
+        reset_before_test=s.reset_before_test,
         raw_spectral_radius=float(weights.raw_radius),
         reservoir_redraws=int(weights.redraws),
         extra=data.extra,
         row=row,
     )
+
+
+def free_run(net: Network) -> np.ndarray:
+    """The rebuilt network's outputs y(n) over its free run (test, L), in NumPy float64:
+    teacher forcing through washout and sampling (with its recorded state noise), then the
+    closed loop feeding back y(n-1), from x = 0 if the task resets before its test."""
+    w, s = net.washout, net.sampling
+    x = np.zeros(net.W.shape[0])
+    for n in range(1, w + s + 1):
+        x = esn.reservoir_step(x, net.inputs[n], net.teacher[n - 1], net.W, net.W_in,
+                               net.W_fb, xp=np)
+        if net.noise is not None:
+            x = x + net.noise[n]
+    if net.reset_before_test:
+        x = np.zeros_like(x)
+    y = esn.readout(net.W_out, x, net.output_activation, xp=np)
+    ys = np.empty((net.test, net.W_out.shape[0]))
+    with np.errstate(all="ignore"):
+        for k, n in enumerate(range(w + s + 1, w + s + net.test + 1)):
+            x = esn.reservoir_step(x, net.inputs[n], y, net.W, net.W_in, net.W_fb, xp=np)
+            y = esn.readout(net.W_out, x, net.output_activation, xp=np)
+            ys[k] = y
+    return ys

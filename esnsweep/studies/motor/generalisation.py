@@ -157,7 +157,7 @@ def study(df: pd.DataFrame, sample: int = 100, seed: int = 0) -> pd.DataFrame:
     """§A8 on a results table: per scheme, the best network, ``sample`` random networks with
     NRMSE below the scheme's median, and the kinematic floor. One row per (scheme, group,
     network, magnitude, direction). Rebuilds networks, so it imports JAX via ``rebuild``."""
-    from esnsweep.studies.motor import reproduce
+    from esnsweep.run.rebuilding import free_run
     from esnsweep.run.rebuilding import rebuild
 
     rng = np.random.default_rng(seed)
@@ -170,7 +170,7 @@ def study(df: pd.DataFrame, sample: int = 100, seed: int = 0) -> pd.DataFrame:
         for group, rows in (("best", [best]), ("below-median sample", [r for _, r in pick.iterrows()])):
             for row in rows:
                 net = rebuild(row)
-                e = evaluate(net, reproduce.free_run(net))
+                e = evaluate(net, free_run(net))
                 e.insert(0, "network_id", int(row["network_id"]))
                 e.insert(0, "group", group)
                 e.insert(0, "scheme", scheme)

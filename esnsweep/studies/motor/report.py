@@ -14,15 +14,15 @@ from esnsweep.report.render import html_table, png
 
 def trajectory_figures(df: pd.DataFrame, out: Path) -> list[tuple[str, str, str]]:
     """Best ok network per scheme, rebuilt and replayed on the arm (Figs. 4 and 7)."""
+    from esnsweep.run.rebuilding import free_run, rebuild
     from esnsweep.studies.motor import reproduce
-    from esnsweep.run.rebuilding import rebuild
     from esnsweep.studies.motor.figures import trajectory_figure
 
     figs = []
     for scheme, sub in df[df["status"] == "ok"].groupby("scheme"):
         row = sub.loc[sub["nrmse"].idxmin()]
         net = rebuild(row)
-        ys = reproduce.free_run(net)
+        ys = free_run(net)
         start = net.washout + net.sampling + 1
         teacher = net.teacher[start : start + net.test]
         title = (f"best {scheme} network #{int(row['network_id'])}: N={int(row['n_units'])}, "

@@ -1,7 +1,7 @@
 """Play a trained network's free run back on the arm (SCIENCE.md §A1, §A8).
 
-NumPy only, on a network from ``esnsweep.rebuild``: the free run is regenerated with a plain
-loop and decoded from coding space into postures and the end-effector path.
+NumPy only, on a network from ``esnsweep.rebuild``: its free run (``esnsweep.free_run``) is
+decoded from coding space into postures and the end-effector path.
 
     task_abs:  p(t) = decode(y(t))
     task_rel:  p(t) = p0 + sum_{s<=t} step(y(s))   (unit directions times s0, or raw px)
@@ -16,24 +16,6 @@ from __future__ import annotations
 import numpy as np
 
 from esnsweep.studies.motor import arm
-
-
-def free_run(net) -> np.ndarray:
-    """Outputs y(n) over the test window (test, L) from the rebuilt network, in float64."""
-    w, s = net.washout, net.sampling
-    x = np.zeros(net.W.shape[0])
-    for n in range(1, w + s + 1):
-        x = np.tanh(net.W @ x + net.W_in @ net.inputs[n] + net.W_fb @ net.teacher[n - 1])
-        if net.noise is not None:
-            x = x + net.noise[n]
-    y = net.W_out @ x
-    ys = np.empty((net.test, net.W_out.shape[0]))
-    with np.errstate(all="ignore"):
-        for k, n in enumerate(range(w + s + 1, w + s + net.test + 1)):
-            x = np.tanh(net.W @ x + net.W_in @ net.inputs[n] + net.W_fb @ y)
-            y = net.W_out @ x
-            ys[k] = y
-    return ys
 
 
 def task_space_path(net, outputs: np.ndarray, start=None) -> np.ndarray:

@@ -54,16 +54,22 @@ class Controller(NamedTuple):
 
 
 def esn_controller(name, nets) -> Controller:
-    W = jnp.asarray(np.stack([n.W for n in nets]))
-    W_in = jnp.asarray(np.stack([n.W_in for n in nets]))
-    W_out = jnp.asarray(np.stack([n.W_out for n in nets]))
+    """Trained ESNs in closed loop with the robot: the camera as input, their own last
+    command fed back through W_fb, tanh outputs (the reservoir step of the engine)."""
+    from esnsweep.core.esn import readout, reservoir_step
 
-    def step(p, x, obs):
-        w, w_in, w_out = p
-        x = jnp.tanh(w @ x + w_in @ obs["hsv"])
-        return x, jnp.tanh(w_out @ x)
+    stack = [jnp.asarray(np.stack([getattr(n, k) for n in nets]))
+             for k in ("W", "W_in", "W_fb", "W_out")]
+    init = (jnp.zeros((len(nets), nets[0].W.shape[0])), jnp.zeros((len(nets), 2)))
 
-    return Controller(name, (W, W_in, W_out), jnp.zeros((len(nets), W.shape[1])), step)
+    def step(p, state, obs):
+        w, w_in, w_fb, w_out = p
+        x, y = state
+        x = reservoir_step(x, obs["hsv"], y, w, w_in, w_fb)
+        y = readout(w_out, x, "tanh")
+        return (x, y), y
+
+    return Controller(name, tuple(stack), init, step)
 
 
 def perceptron_controller(params_list) -> Controller:

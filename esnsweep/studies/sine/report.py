@@ -87,11 +87,10 @@ def expectations(df: pd.DataFrame) -> list[Expectation]:
 
 def replay(row):
     """Outputs, teacher and inputs of one network over its whole free run (NumPy)."""
-    from esnsweep.studies.motor import reproduce
-    from esnsweep.run.rebuilding import rebuild
+    from esnsweep.run.rebuilding import free_run, rebuild
 
     net = rebuild(row)
-    ys = reproduce.free_run(net)
+    ys = free_run(net)
     start = net.washout + net.sampling + 1
     return ys[:, 0], net.teacher[start : start + net.test, 0], net.inputs[start : start + net.test, 0], start
 
