@@ -34,7 +34,8 @@ def test_engine_matches_numpy_reference(cfg_factory, overrides):
     cfg = cfg_factory("grid.spectral_radius=[0.5,0.9]", "grid.replicates=2",
                       "grid.connectivity=[0.5]", *overrides)
     _, rows = _rows(cfg)
-    assert set(rows["status"]) <= {"ok", "diverged"}
+    assert set(rows["status"]) <= {"ok", "diverged"} and (rows["status"] == "ok").sum() >= 4
+    compared = 0
     for _, row in rows.iterrows():
         net = esnsweep.rebuild(row)
         ref = reference.run(net, ridge=cfg.esn["ridge"])
@@ -49,11 +50,32 @@ def test_engine_matches_numpy_reference(cfg_factory, overrides):
         assert np.abs(fit_engine - fit_ref).max() <= 1e-6 * np.abs(T).max()
         # NRMSE is in units of the teacher's std, so this is a 1e-6 relative agreement of the fit.
         assert abs(row["train_nrmse"] - ref["train_nrmse"]) <= 1e-6 * (1 + ref["train_nrmse"])
-        # A free run amplifies readout differences by |W_out| (up to 1e18 in the linear
-        # regime) and chaotic runs (NRMSE > 1) decorrelate from any perturbation; compare it
-        # where the readout is well-conditioned and the run tracks the teacher.
-        if row["status"] == "ok" and row["nrmse"] < 1 and row["max_abs_w_out"] < 1e4:
-            assert row["nrmse"] == pytest.approx(ref["nrmse"], rel=1e-3, abs=1e-6)
+        # The free run: the oracle's loop from the engine's last state with the (rebuilt)
+        # engine readout reproduces the engine's NRMSE. The tolerance is what the pipeline
+        # itself does when the states it is trained and started on carry random 1e-14
+        # relative errors (a hundred times rounding): tight where the fit is well-conditioned
+        # and the run stable, loose where cond(M) ~ 1e13 (linear regime: the readout is
+        # determined only to eps * cond) or the run is chaotic.
+        start, t = net.washout + net.sampling, net.test
+        d_test = net.teacher[start + 1 : start + t + 1]
+        rng = np.random.default_rng(int(row["network_id"]))
+
+        def nrmse_with(w_out, x):
+            with np.errstate(all="ignore"):
+                ys = reference.free_run(net.W, net.W_fb, net.W_in, w_out, x, net.inputs,
+                                        start, t)
+                return reference.nrmse_sum(ys, d_test)
+
+        def jitter(a):
+            return a * (1 + 1e-14 * rng.standard_normal(a.shape))
+
+        mine = nrmse_with(net.W_out, net.states[-1])
+        sensitivity = max(abs(nrmse_with(reference.readout(jitter(M), T, cfg.esn["ridge"]),
+                                         jitter(net.states[-1])) - mine) for _ in range(3))
+        if np.isfinite(mine) and mine < 1e30 and np.isfinite(row["nrmse"]):
+            assert abs(row["nrmse"] - mine) <= 1e-6 * (1 + mine) + 10 * sensitivity
+            compared += 1
+    assert compared >= 0.75 * len(rows)  # every run that stays finite was compared
 
 
 def test_spectral_radius_and_shapes_of_rebuilt_network(cfg_factory):
@@ -97,6 +119,7 @@ def test_divergence_is_a_status_not_a_crash(cfg_factory):
                       "grid.spectral_radius=[1.0]", "grid.n_units=[20]", "grid.replicates=6")
     eng, rows = _rows(cfg)
     assert len(rows) == 6 and set(rows["status"]) <= {"ok", "diverged"}
+    assert rows["status"].value_counts().sum() == 6 and rows["nrmse"].notna().all()
     # Non-finite or > 1e30 metrics are flagged, not raised: feed the row builder such values.
     a = np.asarray
     r = engine.esn.Result(

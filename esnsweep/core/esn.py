@@ -189,9 +189,12 @@ def free_run(weights: Weights, w_out, x_start, inputs, s: Settings):
 
     Returns ``(outputs, states)``: (test, L) float64 and (test, n_pad) dynamics dtype.
 
-    With a linear readout the fed-back output is ``W_fb y(n-1) = W_fb W_out x(n-1)``, so the
-    loop runs on ``W + W_fb W_out`` (one matvec per step) and the outputs are one GEMM after
-    it; a tanh readout keeps the explicit output in the loop.
+    With a linear readout the fed-back output is ``W_fb y(n-1) = W_fb (W_out x(n-1))``: the
+    loop carries only x and the outputs are one GEMM after it; a tanh readout keeps the
+    explicit output in the loop. The feedback is applied as ``W_fb (W_out x)``, not through
+    a fused ``W + W_fb W_out``: in the linear regime |W_fb| |W_out| reaches 1e5 and more
+    (feedback 1e-15, readout 1e20), and the fused matrix would round W away (measured: NRMSE
+    1.3e-5 instead of the 1.2e-6 of the explicit loop).
     """
     dt = jnp.dtype(s.dtype)
     if s.reset_before_test:
@@ -200,10 +203,10 @@ def free_run(weights: Weights, w_out, x_start, inputs, s: Settings):
     drive = reservoir.shared_matmul(inputs[start + 1 : start + s.test + 1], weights.w_in).astype(dt)
 
     if s.output_activation == "identity":
-        w_loop = (weights.w + weights.w_fb @ w_out).astype(dt)
+        w, w_fb, w_out_dt = weights.w.astype(dt), weights.w_fb.astype(dt), w_out.astype(dt)
 
         def step(x, b):
-            x = jnp.tanh(w_loop @ x + b)
+            x = jnp.tanh(w @ x + w_fb @ (w_out_dt @ x) + b)
             return x, x
 
         _, xs = jax.lax.scan(step, x_start, drive)
