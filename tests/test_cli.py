@@ -56,6 +56,7 @@ def test_run_then_refuse_other_sweep_then_overwrite(tmp_path):
     assert r.returncode == 0, r.stderr
     df = pd.read_parquet(tmp_path / "out")
     assert len(df) == 6 and set(df["status"]) <= {"ok", "diverged"}
+    assert (df["status"] == "ok").sum() >= 3  # the sweep learned, it did not just diverge
     assert (tmp_path / "rep" / "index.html").exists()
     r = esnsweep(*base, "seed=5", cwd=tmp_path)
     assert r.returncode == 2 and "holds another sweep" in r.stderr and "overwrite=true" in r.stderr

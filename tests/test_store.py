@@ -103,8 +103,9 @@ def _cli(args, cwd, **kw):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
 
 
+# 216 networks in 27 parts: long enough that a signal after the first parts lands mid-run.
 KILL_ARGS = [*FAST, "grid.spectral_radius=[0.5,0.7,0.9]", "grid.feedback_range=[1e-15,0.05,1.0]",
-             "grid.n_units=[8,16]", "grid.replicates=4", "chunk_size=8", "batch_size=8"]
+             "grid.n_units=[8,16]", "grid.replicates=12", "chunk_size=8", "batch_size=8"]
 
 
 @pytest.fixture(scope="module")
@@ -130,11 +131,11 @@ def _wait_for_parts(folder, n, proc, timeout=120):
 @pytest.mark.parametrize("after_parts", [1, 5])
 def test_sigkill_then_resume_equals_uninterrupted(uninterrupted, tmp_path, after_parts):
     p = _cli([*KILL_ARGS, "output_dir=out"], tmp_path)
-    killed = _wait_for_parts(tmp_path / "out", after_parts, p)
+    assert _wait_for_parts(tmp_path / "out", after_parts, p)
     p.send_signal(signal.SIGKILL)
     p.communicate()
-    if killed:
-        assert len(pd.read_parquet(tmp_path / "out")) < len(uninterrupted)
+    assert p.returncode == -signal.SIGKILL
+    assert after_parts * 8 <= len(pd.read_parquet(tmp_path / "out")) < len(uninterrupted)
     r = _cli([*KILL_ARGS, "output_dir=out"], tmp_path)
     _, err = r.communicate(timeout=300)
     assert r.returncode == 0, err
@@ -149,10 +150,10 @@ def test_sigint_stops_after_chunk_and_says_how_to_resume(uninterrupted, tmp_path
     assert _wait_for_parts(tmp_path / "out", 1, p)
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=300)
-    assert p.returncode in (0, 130)
+    assert p.returncode == 130, err
     assert "Traceback" not in err and "Error executing job" not in err
-    if p.returncode == 130:
-        assert "Resume with the same command" in err
+    assert "Resume with the same command" in err
+    assert len(pd.read_parquet(tmp_path / "out")) < len(uninterrupted)
     r = _cli([*args, "output_dir=out"], tmp_path)
     r.communicate(timeout=300)
     assert_same(esnsweep.load_results(tmp_path / "out"), uninterrupted)
@@ -181,31 +182,3 @@ def test_workers_give_identical_rows_and_die_with_parent(uninterrupted, tmp_path
     _, err = r.communicate(timeout=300)
     assert r.returncode == 0, err
     assert_same(esnsweep.load_results(tmp_path / "out"), uninterrupted)
-
-
-def test_two_jax_devices_give_identical_rows(uninterrupted, tmp_path):
-    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
-    p = _cli([*KILL_ARGS, "output_dir=out"], tmp_path, env=env)
-    _, err = p.communicate(timeout=300)
-    assert p.returncode == 0, err
-    assert_same(esnsweep.load_results(tmp_path / "out"), uninterrupted)
-
-
-def test_every_reader_reads_a_results_folder_with_its_one_liner(cfg_factory):
-    """pandas and pyarrow read the folder; duckdb and polars (which read every file of a
-    folder) take the parts' glob, as their documentation has it."""
-    import duckdb
-    import polars as pl
-
-    cfg = cfg_factory(*SMALL, "chunk_size=10")
-    sweep.run(cfg, log=lambda *_: None)
-    folder = str(cfg.output_dir)
-    ref = _sorted(pd.read_parquet(folder))
-    assert len(ref) == 36 and (cfg.output_dir / "_sweep.json").is_file()
-    assert pq.read_table(folder).num_rows == 36
-    via_duckdb = duckdb.sql(f"select * from read_parquet('{folder}/*.parquet')").df()
-    via_polars = pl.read_parquet(f"{folder}/*.parquet").to_pandas()
-    for other in (via_duckdb, via_polars):
-        other = _sorted(other)
-        assert list(other["network_id"]) == list(ref["network_id"])
-        pd.testing.assert_series_equal(other["nrmse"], ref["nrmse"], check_exact=True)

@@ -44,15 +44,16 @@ def test_warmup_learns_and_matches_numpy(tmp_path):
         ref = reference.run(net)
         np.testing.assert_allclose(net.states, ref["states"][net.washout:], rtol=1e-9, atol=1e-12)
         M = ref["states"][net.washout:]
-        sv = np.linalg.svd(M, compute_uv=False)
+        T = net.teacher[net.washout + 1 : net.washout + net.sampling + 1]
+        u, sv, vt = np.linalg.svd(M, full_matrices=False)
         numpy_rank = int(np.sum(sv > max(M.shape) * np.finfo(float).eps * sv[0]))
-        if numpy_rank == row["readout_rank"]:
-            assert abs(row["train_nrmse"] - ref["train_nrmse"]) <= 1e-6 * (1 + ref["train_nrmse"])
-        else:
-            # A singular value at the pinv cutoff fell on different sides in the two SVDs (both
-            # backward stable); the fits then agree only to within the larger residual.
-            assert abs(row["train_nrmse"] - ref["train_nrmse"]) <= max(row["train_nrmse"],
-                                                                     ref["train_nrmse"])
+        # A singular value at the pinv cutoff may fall on either side in the two (backward
+        # stable) SVDs: at most one apart, and with the engine's rank NumPy's fit is the same.
+        k = int(row["readout_rank"])
+        assert abs(numpy_rank - k) <= 1
+        w_out = (vt[:k].T @ ((u[:, :k].T @ T) / sv[:k, None])).T
+        fit = reference.nrmse_sum(M @ w_out.T, T)
+        assert abs(row["train_nrmse"] - fit) <= 1e-6 * (1 + fit)
 
 
 def test_recovery_columns(tmp_path):
