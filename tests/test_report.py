@@ -91,3 +91,13 @@ def test_navigation_report_sections(tmp_path, monkeypatch):
     assert "Off-line errors: inputs img" in html and "E-C8" in html
     assert (tmp_path / "rep" / "arena_paths.png").exists()
     assert "Warm-up" not in html and "E-C1" not in html
+
+
+def test_tick_labels_of_an_axis_share_one_notation():
+    from esnsweep.report.boxplot import format_levels
+
+    assert format_levels([1e-15, 1e-5, 0.01, 0.08, 1.0]) == ["1e-15", "1e-5", "1e-2", "8e-2",
+                                                             "1e0"]
+    assert format_levels([0.4, 0.5, 1.0]) == ["0.4", "0.5", "1"]
+    assert format_levels([0.0, 1e-4]) == ["0", "1e-4"]
+    assert format_levels([10, 20]) == ["10", "20"]

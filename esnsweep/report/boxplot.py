@@ -135,22 +135,31 @@ def draw_boxes(ax, stats: list[BoxStats], labels: list[str], *, decades: float |
         if lo <= s.minimum <= hi:
             ax.scatter([x], [s.minimum], marker="s", color=MIN_GREY, s=18, zorder=6)
         if s.n_diverged:
-            ax.text(x, hi, f"{s.n_diverged}÷", ha="center", va="bottom", fontsize=6,
+            ax.text(x, hi, f"{s.n_diverged}÷", ha="center", va="bottom", fontsize=8,
                     color="firebrick", clip_on=False)
     ax.set_xticks(range(len(stats)))
     ax.set_xticklabels(labels, rotation=90 if max((len(t) for t in labels), default=0) > 4 else 0,
-                       fontsize=7)
+                       fontsize=9)
+    ax.tick_params(axis="y", labelsize=9)
     ax.set_xlim(-0.7, len(stats) - 0.3)
     ax.grid(axis="y", which="major", color="0.92", lw=0.6, zorder=0)
     return lo, hi
 
 
-def format_level(v) -> str:
-    if isinstance(v, (float, np.floating)):
-        if v != 0 and (abs(v) < 1e-3 or abs(v) >= 1e4):
-            return f"{v:.0e}"
+def format_levels(levels) -> list[str]:
+    """Tick labels of an axis's levels, all in one notation: plain (0.4, 20) when every level
+    reads well so, else every number in compact scientific notation (1e-15, 8e-2, 1e0)."""
+    numbers = [v for v in levels if isinstance(v, (float, np.floating))]
+    scientific = any(v != 0 and (abs(v) < 1e-3 or abs(v) >= 1e4) for v in numbers)
+
+    def one(v):
+        if not isinstance(v, (float, np.floating)):
+            return str(v)
+        if scientific and v != 0:
+            return np.format_float_scientific(v, trim="-", exp_digits=1).replace(".e", "e")
         return f"{v:g}"
-    return str(v)
+
+    return [one(v) for v in levels]
 
 
 def boxplot(df: pd.DataFrame, by: str, value: str = "nrmse", *, ax=None,
@@ -168,11 +177,11 @@ def boxplot(df: pd.DataFrame, by: str, value: str = "nrmse", *, ax=None,
     levels = sorted(df[by].unique())
     groups = df.groupby(by)[value]
     stats = [box_stats(groups.get_group(level).to_numpy()) for level in levels]
-    draw_boxes(ax, stats, [format_level(v) for v in levels], decades=decades, ylim=ylim)
-    ax.set_xlabel(by)
-    ax.set_ylabel(value)
+    draw_boxes(ax, stats, format_levels(levels), decades=decades, ylim=ylim)
+    ax.set_xlabel(by, fontsize=10)
+    ax.set_ylabel(value, fontsize=10)
     if title:
-        ax.set_title(title, fontsize=9)
+        ax.set_title(title, fontsize=10)
     return ax
 
 
@@ -195,6 +204,6 @@ def boxplot_panels(df: pd.DataFrame, axes: list[str], value: str = "nrmse", *,
     for ax in axs[0][1:]:
         ax.set_ylabel("")
     if title:
-        fig.suptitle(title, fontsize=10)
+        fig.suptitle(title, fontsize=11)
     fig.tight_layout()
     return fig

@@ -182,7 +182,7 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
                      " within 2 IQR, open triangles = beyond 2 IQR, arrows = off-scale, black dot ="
                      " mean, grey square = minimum, red count = diverged networks.</p>")
     parts.append(f"<h2>Best networks (lowest {html.escape(study.metric_title)})</h2>"
-                 + html_table(best[best_cols]))
+                 "<div class='wide'>" + html_table(best[best_cols]) + "</div>")
     if axes:
         parts.append(f"<h2>Best cells (lowest median {html.escape(study.metric_title)})</h2>"
                      + html_table(_cell_table(df, axes, value)))
@@ -211,6 +211,7 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
     style = ("body{font-family:sans-serif;max-width:1200px;margin:1em auto;padding:0 1em}"
              "img{max-width:100%;border:1px solid #ddd}.tbl{border-collapse:collapse;"
              "font-size:12px}.tbl td,.tbl th{padding:2px 6px;border-bottom:1px solid #eee}"
+             ".wide{overflow-x:auto;max-width:100%}"
              ".cap{font-size:12px;color:#555}.warn{color:#a00}pre{font-size:11px;"
              "background:#f6f6f6;padding:6px;overflow:auto}")
     page = ("<!DOCTYPE html><html><head><meta charset='utf-8'>"

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 
 def trajectory_figure(target: np.ndarray, reproduced: np.ndarray, outputs: np.ndarray,
@@ -50,10 +51,19 @@ def generalisation_figure(summary):
             if group == "below-median sample":
                 ax.fill_between(g["magnitude"], g["median_pct"], g["p90_pct"], color="C0",
                                 alpha=0.2, label="sample 50-90 %")
-        ax.set_yscale("symlog", linthresh=0.1)
+        values = sub[["median_pct", "p90_pct"]].to_numpy().ravel()
+        values = values[np.isfinite(values) & (values > 0)]
+        if values.size and values.max() / values.min() > 30:
+            # Several decades: a log axis, labelled at 1, 2 and 5 of every decade.
+            ax.set_yscale("log")
+            ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+            ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+            ax.yaxis.set_minor_formatter(NullFormatter())
+        else:
+            ax.set_ylim(bottom=0)  # within one decade: a linear axis from 0
         ax.set_xlabel("displacement m (rad)")
         ax.set_ylabel("E_shape (% of width)")
-        ax.set_title(scheme, fontsize=9)
-        ax.legend(fontsize=6)
+        ax.set_title(scheme, fontsize=10)
+        ax.legend(fontsize=7.5)
     fig.tight_layout()
     return fig

@@ -81,7 +81,10 @@ def sections(df: pd.DataFrame, out: Path, cache: Path, options: dict) -> list[st
                      "the target eight after the best translation, in % of the eight's width, "
                      "for start postures displaced by m rad in 8 joint-space directions; "
                      "the kinematic floor is a perfect network of the same coding (the "
-                     "teacher's own outputs) replayed from the displaced posture. Every case "
-                     "is in generalisation.parquet.</p>"
+                     "teacher's own outputs) replayed from the displaced posture. It is no "
+                     "lower bound: the teacher's outputs were made for the trained posture "
+                     "and, decoded from another, draw a distorted eight, while a network "
+                     "whose free run corrects its course can draw a truer one and fall "
+                     "below the floor. Every case is in generalisation.parquet.</p>"
                      + html_table(summary))
     return parts

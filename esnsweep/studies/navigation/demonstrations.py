@@ -188,6 +188,8 @@ def figures(logs: dict, out: Path) -> list[Path]:
         ax.set_aspect("equal")
         ax.set_xlim(-0.05, 1.25)
         ax.set_ylim(-0.05, 1.25)
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
         ax.set_title(f"{name}: {len(r)} steps, {int(ends.sum())} episodes", fontsize=9)
         ax.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
