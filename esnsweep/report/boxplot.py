@@ -156,7 +156,8 @@ def format_levels(levels) -> list[str]:
         if not isinstance(v, (float, np.floating)):
             return str(v)
         if scientific and v != 0:
-            return np.format_float_scientific(v, trim="-", exp_digits=1).replace(".e", "e")
+            text = np.format_float_scientific(v, trim="-", exp_digits=1)
+            return text.replace(".e", "e").replace("e+", "e")
         return f"{v:g}"
 
     return [one(v) for v in levels]
