@@ -124,10 +124,10 @@ def test_teacher_controller_reaches_the_ball_in_closed_loop():
     from esnsweep.studies.navigation import online
 
     ctrl = online.teacher_controller(2)
-    e1 = online.find_and_reach(ctrl, jax.random.PRNGKey(0), tries=2)
-    assert len(e1) == 4 and (e1["outcome"] == 1).mean() >= 0.75
-    assert (e1["seconds"] <= online.TRY_STEPS * arena.DT).all()
-    text = online.summary(e1)
+    outcome, seconds = online.find_and_reach(ctrl, online.try_keys(0, [0, 1]), tries=2)
+    assert outcome.shape == (2, 2) and (outcome == 1).mean() >= 0.75
+    assert (seconds <= online.TRY_STEPS * arena.DT).all()
+    text = online.summary(online.tries_table("teacher", outcome, seconds, {}))
     assert "| teacher |" in text
 
 
@@ -143,8 +143,8 @@ def test_esn_controller_runs_batched():
             self.W_out = rng.uniform(-0.5, 0.5, (2, 10))
 
     ctrl = online.esn_controller("esn", [Net(0), Net(1)])
-    e1 = online.find_and_reach(ctrl, jax.random.PRNGKey(1), tries=1)
-    assert set(e1["outcome"]) <= {1, 0, -1, -2} and len(e1) == 2
+    outcome, seconds = online.find_and_reach(ctrl, online.try_keys(0, [0, 1]), tries=1)
+    assert outcome.shape == seconds.shape == (2, 1) and set(outcome.ravel()) <= {1, 0, -1, -2}
 
 
 def test_online_and_offline_expectations_are_computed():
@@ -168,26 +168,38 @@ def test_online_and_offline_expectations_are_computed():
     assert ex["E-C3a"] and ex["E-C3b"] and ex["E-C3c"]
 
 
-def test_navigation_online_sweep_writes_parquet_and_report(tmp_path, monkeypatch):
-    import pandas as pd
-
+def test_navigation_online_is_a_sweep_with_rows_report_and_resume(tmp_path, monkeypatch):
+    """``sweep=navigation/online`` is a sweep like the others: one row per trained network
+    with its closed-loop tries, honoured overrides, the same tries whatever the chunks, a
+    report beside the other learners, and a finished run is not redone."""
+    import esnsweep
     from esnsweep.cli import main as cli
+    from esnsweep.run import store
+    from esnsweep.studies.navigation import online
     from esnsweep.studies.navigation import task as tasks
-
-    from esnsweep.studies.navigation import offline as navigation
 
     small = {1: demonstrations.demonstration(1, 40), 2: demonstrations.demonstration(2, 60)}
     monkeypatch.setattr(tasks, "navigation_logs", lambda: small)
-    monkeypatch.setattr(navigation, "REPEATS", 2)
-    monkeypatch.setattr("esnsweep.studies.navigation.online.TRY_STEPS", 60)
-    monkeypatch.setattr("esnsweep.studies.navigation.online.REACH_STEPS", 60)
-    rc = cli.main(["sweep=navigation/online", "task.controllers=2", "task.tries=1",
-                   "task.repeats=1", f"output_dir={tmp_path}/res", f"report_dir={tmp_path}/rep"])
-    assert rc == 0
-    df = pd.read_parquet(tmp_path / "res" / "online.parquet")
-    assert set(df["method"]) == {"teacher", "esn", "esn-norec", "perceptron", "mpl-approx"}
-    assert "E-C6" in (tmp_path / "rep" / "index.html").read_text()
-    assert cli.main(["sweep=navigation/online", f"output_dir={tmp_path}/res"]) == 2  # not empty
+    monkeypatch.setattr(online, "TRY_STEPS", 40)
+    monkeypatch.setattr(online, "REACH_STEPS", 40)
+    monkeypatch.setattr(online, "CONTROLLER_BATCH", 2)
+    args = ["sweep=navigation/online", "grid.replicates=3", "grid.n_units=[20]", "task.tries=2",
+            "task.repeats=1", "workers=1", "progress=false"]
+    assert cli.main([*args, f"output_dir={tmp_path}/a", f"report_dir={tmp_path}/rep"]) == 0
+    df = esnsweep.load_results(tmp_path / "a")
+    assert len(df) == 3 and set(df["scheme"]) == {"esn"} and (df["n_units"] == 20).all()
+    assert all(len(v) == 2 for v in df["find_outcomes"])
+    assert all(len(v) == 1 for v in df["reach_left_seconds"])
+    assert (df["find_successes"] == [sum(o == 1 for o in v) for v in df["find_outcomes"]]).all()
+    html = (tmp_path / "rep" / "index.html").read_text()
+    assert "On-line validation (Fig. 5" in html and "E-C6" in html
+    assert "teacher" in html and "perceptron" in html and "mpl-approx" in html
+    assert store.read_index(tmp_path / "a")["complete"]
+    # One network per part, ids in another order of batches: the same tries.
+    assert cli.main([*args, "chunk_size=1", "report=false", f"output_dir={tmp_path}/b"]) == 0
+    b = esnsweep.load_results(tmp_path / "b")
+    for col in ("find_outcomes", "find_seconds", "reach_rear_outcomes", "reach_rear_seconds"):
+        assert list(map(list, b[col])) == list(map(list, df[col]))
 
 
 def test_replay_of_a_navigation_network_matches_its_row(tmp_path, monkeypatch):

@@ -10,11 +10,9 @@ inputs: img
 # Train on this log (presented `presentations` times back to back), test on the other.
 train_log: 1
 presentations: 4
-# offline: train and score networks on the logs (a normal sweep). online: the closed-loop
-# validation (§C8) of all learners on the simulated robot (esnsweep.studies.navigation.online), with
-# `controllers` trained instances per learner, `tries` find-and-reach tries each and
-# `repeats` time-to-reach runs per start position.
+# offline: train and score networks on the logs. online: the same, then every trained
+# network drives the simulated robot in closed loop (§C8): `tries` find-and-reach tries each
+# and `repeats` time-to-reach runs per start position (esnsweep.studies.navigation.online).
 evaluation: offline
-controllers: 11
 tries: 11
 repeats: 3

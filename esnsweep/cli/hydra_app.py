@@ -21,7 +21,6 @@ from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
 from esnsweep.run import config as config_mod
-from esnsweep.run import studies
 from esnsweep.run import hydra_setup  # noqa: F401  (schema, resolvers, sweeper plugin)
 from esnsweep.run import sweep as sweep_mod
 
@@ -63,10 +62,9 @@ class Checks(Callback):
             _no_chdir(config)
             cfg = config_mod.validate(config, results_dir=OmegaConf.select(config,
                                                                            "hydra.run.dir"))
-            if not studies.get(cfg.task["name"]).custom_run(cfg.task):  # no grid otherwise
-                sweep_mod.check_budget(cfg, backend=None if sweep_mod.may_have_accelerator()
-                                       else "cpu")
-                store.check_folder(cfg.output_dir, cfg.identity(), cfg.overwrite)
+            sweep_mod.check_budget(cfg, backend=None if sweep_mod.may_have_accelerator()
+                                   else "cpu")
+            store.check_folder(cfg.output_dir, cfg.identity(), cfg.overwrite)
         except (config_mod.ConfigError, store.StoreError, MemoryError) as e:
             _fail_early(str(e))
         if cfg.dry_run:
@@ -113,9 +111,6 @@ def execute(cfg: config_mod.SweepConfig, render: bool = True, command: str | Non
     if cfg.dry_run:
         print(sweep_mod.dry_run_text(cfg))
         return {"computed": 0, "dry_run": True, "folder": str(cfg.output_dir)}
-    study = studies.get(cfg.task["name"])
-    if study.custom_run(cfg.task):
-        return study.execute(cfg, render)
     try:
         summary = sweep_mod.run(cfg, argv=shlex.split(command)[1:])
     except KeyboardInterrupt:

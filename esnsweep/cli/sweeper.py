@@ -88,13 +88,6 @@ def _compose(sweeper, overrides: list[str]) -> config_mod.SweepConfig:
     return config_mod.validate(composed, list(overrides))
 
 
-def _runs_itself(cfg) -> bool:
-    """A job whose study computes no grid of networks (it writes and reports by itself)."""
-    from esnsweep.run import studies
-
-    return studies.get(cfg.task["name"]).custom_run(cfg.task)
-
-
 def _check(jobs: list[Job], shards: int) -> None:
     """Everything that must hold before a shard job starts (raises ConfigError/StoreError/
     MemoryError, one line)."""
@@ -116,19 +109,24 @@ def _check(jobs: list[Job], shards: int) -> None:
                 f"output_dir={str(cfg.output_dir)!r}; leave output_dir unset (each job then "
                 f"gets its own folder) or let it depend on the swept keys, e.g. "
                 f"output_dir=results/${{seed}}")
-        if _runs_itself(cfg):
-            continue
         sweep.check_budget(cfg, backend=None if sweep.may_have_accelerator() else "cpu")
         store.check_folder(cfg.output_dir, cfg.identity(), cfg.overwrite)
 
 
 def _label_override(cfg) -> str:
-    """``task.<key>=`` of the task key that labels a study's rows (the motor study's
-    ``task.scheme``), or a prefix no override has."""
+    """``<key>=`` of the config key that labels a study's rows (e.g. ``task.scheme=``), or a
+    prefix no override has."""
     from esnsweep.run import studies
 
     key = studies.get(cfg.task["name"]).label_key
-    return f"task.{key}=" if key else "\0"
+    return f"{key}=" if key else "\0"
+
+
+def _value_of(cfg, key: str) -> str:
+    node = cfg.raw
+    for part in key.split("."):
+        node = node.get(part, "") if isinstance(node, dict) else ""
+    return str(node).lower() if isinstance(node, bool) else str(node)
 
 
 def report_groups(jobs: list[Job]) -> list[tuple[Path, list[Job]]]:
@@ -151,8 +149,7 @@ def report_groups(jobs: list[Job]) -> list[tuple[Path, list[Job]]]:
             folder = cfg.report_dir
         else:
             label = _label_override(cfg)
-            values = "+".join(dict.fromkeys(str(m.cfg.task.get(label[5:-1], ""))
-                                            for m in members))
+            values = "+".join(dict.fromkeys(_value_of(m.cfg, label[:-1]) for m in members))
             common = config_mod.variant(
                 [o for o in cfg.overrides if not o.startswith(label)], cfg.raw,
                 config_mod.sweep_base(list(cfg.overrides)))
@@ -285,15 +282,13 @@ def sweep(sweeper, arguments: list[str]) -> list:
                                 f"{error}")
     incomplete = _report_missing(jobs, shards, failures)
     for job in jobs if kind != "basic" else []:  # the basic launcher's jobs said it already
-        if job not in incomplete and not _runs_itself(job.cfg):
+        if job not in incomplete:
             index = store.read_index(job.cfg.output_dir)
             print(f"esnsweep: {index['rows']:,} networks in {time.perf_counter() - t0:.1f} s "
                   f"({shards} shard jobs) -> {job.cfg.output_dir}", flush=True)
     for folder, members in groups:
         if any(m in incomplete for m in members) or not members[0].cfg.report:
             continue
-        if _runs_itself(members[0].cfg):
-            continue  # such a study renders its own report in its job
         out, fresh = app.render_report([m.cfg.output_dir for m in members], folder)
         print(f"esnsweep: report -> {out}" + ("" if fresh else " (up to date)"), flush=True)
     for line in failures:
@@ -437,8 +432,6 @@ def _report_missing(jobs: list[Job], shards: int, failures: list[str]) -> dict:
     incomplete = {}
     for job in jobs:
         cfg = job.cfg
-        if _runs_itself(cfg):
-            continue
         index = store.read_index(cfg.output_dir) if cfg.output_dir.is_dir() else {"rows": 0}
         total = len(range(cfg.shard_index, grid_mod.n_networks(cfg.grid), cfg.shard_count))
         if index["rows"] >= total:

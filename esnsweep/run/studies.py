@@ -19,7 +19,7 @@ from __future__ import annotations
 import dataclasses
 from importlib import metadata
 from pathlib import Path
-from typing import Any, Callable
+from typing import Callable
 
 import pandas as pd
 
@@ -46,8 +46,9 @@ class Study:
 
     ``build(task, esn, seed) -> TaskData`` makes its sequences; ``check(task, esn, grid)``
     refuses values a type cannot express (raise ``esnsweep.run.config.ConfigError`` with one
-    line); ``label(task)`` is the row's ``scheme`` column (how reports group its networks)
-    and ``label_key`` the task key it comes from, if any; ``columns(task, data)`` are constant
+    line); ``label(task, esn)`` is the row's ``scheme`` column (how reports group its
+    networks) and ``label_key`` the config key it comes from, if any (``task.scheme``): jobs
+    of a multirun that differ only in it share one report; ``columns(task, data)`` are constant
     columns of its rows, ``derived(rows)`` adds columns computed from the others. ``metric``
     is the headline metric of its reports. ``own_phases``: the task fixes washout, sampling
     and test itself (``esn.*`` phases unused). ``figures`` maps (sweep_name, label) to the
@@ -59,7 +60,7 @@ class Study:
     schema: type
     build: Callable[[dict, dict, int], TaskData]
     check: Callable[[dict, dict, dict], None] = _nothing
-    label: Callable[[dict], str] = lambda task: task["name"]
+    label: Callable[[dict, dict], str] = lambda task, esn: task["name"]
     label_key: str | None = None
     columns: Callable[[dict, TaskData], dict] = _no_columns
     derived: Callable[[pd.DataFrame], pd.DataFrame] = _unchanged
@@ -69,10 +70,6 @@ class Study:
     figures: dict = dataclasses.field(default_factory=dict)
     sections: Callable[[pd.DataFrame, Path, Path, dict], list[str]] | None = None
     expectations: Callable[[pd.DataFrame], list] | None = None
-    # A study whose task is not a grid of networks for some configs runs itself:
-    # ``custom_run(task) -> bool`` says when, ``execute(cfg, render) -> summary`` runs it.
-    custom_run: Callable[[dict], bool] = lambda task: False
-    execute: Callable[[Any, bool], dict] | None = None
 
 
 _STUDIES: dict[str, Study] = {}

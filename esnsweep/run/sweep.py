@@ -83,7 +83,7 @@ def dry_run_text(cfg) -> str:
     counts = grid_mod.counts_by_size(cfg.grid)
     total = grid_mod.n_networks(cfg.grid)
     study = studies.get(cfg.task["name"])
-    label = study.label(cfg.task)
+    label = study.label(cfg.task, cfg.esn)
     what = f"task {cfg.task['name']}" + (f", {study.label_key} {label}" if study.label_key else "")
     lines = [f"sweep {cfg.sweep_name}: {what}, pairing {cfg.grid['pairing']}"]
     lines += [f"  n_units={n:>4}: {c:>7,} networks" for n, c in counts.items()]
@@ -225,7 +225,7 @@ def run_local(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=pr
             if eng.settings(n_pad) not in eng._compiled:
                 progress.message(f"compiling for reservoirs padded to {n_pad} units ...")
             t0 = time.perf_counter()
-            rows = study_rows(eng.run(chunk, progress=progress), study, cfg.task, data)
+            rows = study_rows(eng.run(chunk, progress=progress), study, cfg, data)
             t1 = time.perf_counter()
             store.write_part(rows, {**prov, "chunk_wall_time_s": t1 - t0})
             write_s += time.perf_counter() - t1
@@ -253,11 +253,11 @@ def run_local(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=pr
     return summary
 
 
-def study_rows(rows: pd.DataFrame, study, task: dict, data) -> pd.DataFrame:
+def study_rows(rows: pd.DataFrame, study, cfg, data) -> pd.DataFrame:
     """The engine's rows with the study's columns: ``scheme`` (its label, how reports group
     rows) after ``task``, then its constant columns, then those derived from the others."""
-    rows.insert(3, "scheme", study.label(task))
-    for k, v in study.columns(task, data).items():
+    rows.insert(3, "scheme", study.label(cfg.task, cfg.esn))
+    for k, v in study.columns(cfg.task, data).items():
         rows[k] = [v] * len(rows) if isinstance(v, list) else v
     return study.derived(rows)
 

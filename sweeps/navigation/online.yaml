@@ -1,8 +1,10 @@
 # @package _global_
-# The on-line validation of the navigation study (SCIENCE.md §C8): the teacher, the ESN, the
-# ESN without recurrences, the perceptron and MPL-approx (IMG setup, trained on log 2) drive
-# the simulated robot in closed loop: 11 controllers x 11 find-and-reach tries, and time to
-# reach from the rear, left and right (3 repeats each); about 6 minutes on 2 CPU cores.
+# The on-line validation of the navigation study (SCIENCE.md §C8): 11 navigation ESNs (IMG
+# setup, trained on log 2) drive the simulated robot in closed loop, 11 find-and-reach tries
+# each and time to reach from the rear, left and right (3 repeats each); the report sets them
+# beside the teacher, the perceptron and MPL-approx in the same loop. With
+# `esnsweep -m sweep=navigation/online esn.recurrent=true,false` the ESN without recurrences
+# runs too, in the same report (Fig. 5).
 defaults:
   - override /task: navigation
 sweep_name: navigation/online

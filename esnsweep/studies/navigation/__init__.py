@@ -6,6 +6,7 @@ approximation (:mod:`.offline`), and the closed-loop validation (:mod:`.online`)
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 
 from omegaconf import MISSING
@@ -21,7 +22,6 @@ class NavigationTask:
     train_log: int = MISSING
     presentations: int = MISSING
     evaluation: str = MISSING
-    controllers: int = MISSING
     tries: int = MISSING
     repeats: int = MISSING
 
@@ -32,7 +32,7 @@ def check(t: dict, esn: dict, grid: dict) -> None:
         raise ConfigError(f"task.train_log={t['train_log']!r} must be 1 or 2 (tested on the other)")
     integer("task.presentations", t["presentations"], low=1)
     choice("task.evaluation", t["evaluation"], ("offline", "online"))
-    for k in ("controllers", "tries", "repeats"):
+    for k in ("tries", "repeats"):
         integer(f"task.{k}", t[k], low=1)
 
 
@@ -54,13 +54,18 @@ def expectations(df):
     return navigation_expectations(df)
 
 
-def execute(cfg, render: bool) -> dict:
-    """``task.evaluation=online``: the closed-loop study, run by itself."""
-    from esnsweep.studies.navigation.online import execute as run_online
+def derived(rows):
+    """On-line (``task.evaluation=online``): every trained network's closed-loop tries."""
+    task = json.loads(rows["task_config"].iloc[0])
+    if task["evaluation"] != "online":
+        return rows
+    from esnsweep.studies.navigation.online import closed_loop_columns
 
-    return run_online(cfg, render)
+    return closed_loop_columns(rows, task)
 
 
 STUDY = Study(name="navigation", schema=NavigationTask, build=build, check=check,
-              own_phases=True, sections=sections, expectations=expectations,
-              custom_run=lambda task: task["evaluation"] == "online", execute=execute)
+              # The ESN and the ESN without recurrences side by side (Figs. 4 and 5).
+              label=lambda task, esn: "esn" if esn["recurrent"] else "esn-norec",
+              label_key="esn.recurrent", derived=derived, own_phases=True,
+              sections=sections, expectations=expectations)

@@ -1,8 +1,9 @@
 """On-line validation of the navigation study (SCIENCE.md §C8): controllers in closed loop.
 
-    python -m esnsweep.studies.navigation.online [OUT_DIR] [--controllers 11] [--tries 11] [--repeats 3]
-
-Every controller drives the simulated robot from its own camera frames (8 x 6 HSV, setup
+``esnsweep sweep=navigation/online`` (``-m esn.recurrent=true,false`` for the ESN without
+recurrences beside it) is a sweep like any other: the engine trains the networks (one row
+each, ``grid.replicates`` controllers per cell) and every trained network then drives the
+simulated robot (:func:`closed_loop_columns`, the study's derived columns). Every controller drives the simulated robot from its own camera frames (8 x 6 HSV, setup
 IMG), batched with ``vmap`` over controllers and ``lax.scan`` over time:
 
 - Exp. 1 (find and reach): ``tries`` consecutive tries per controller from the pose the last
@@ -14,17 +15,15 @@ IMG), batched with ``vmap`` over controllers and ``lax.scan`` over time:
   ``repeats`` fresh starts per controller (x = 0, 20 still warm-up steps), 120 s timeout.
   Reported per position: fraction reached, median time, [min, max] of per-controller means.
 
-Controllers: the scripted teacher (calibration), the navigation ESN and the ESN without
-recurrences (trained by the engine on log 2 x 4), the perceptron and MPL-approx (trained
-on log 2). Results go to ``online.parquet`` (one row per try) and ``online.md``.
+The report compares them with the other learners in the same loop (:func:`baselines`: the
+scripted teacher as calibration, the perceptron and MPL-approx, trained on log 2, computed
+once and cached beside the results). Controllers run in fixed batches of
+``CONTROLLER_BATCH`` with keys from the sweep's seed and the network's id, so a network's
+tries are the same whatever ran beside it.
 """
 
 from __future__ import annotations
 
-import argparse
-import sys
-import tempfile
-from pathlib import Path
 from typing import NamedTuple
 
 import jax
@@ -161,8 +160,9 @@ def _place_left(key, world):
     return arena.State(robot, ball, jnp.zeros(2))
 
 
-def find_and_reach(ctrl: Controller, key, tries: int) -> pd.DataFrame:
-    """Exp. 1 for every controller of ``ctrl``: one row per (controller, try)."""
+def find_and_reach(ctrl: Controller, keys, tries: int):
+    """Exp. 1 for every controller of ``ctrl`` (``keys``: one PRNG key each): outcomes and
+    seconds, each (controllers, tries)."""
 
     def one(params, cstate, k):
         k0, k = jax.random.split(k)
@@ -180,16 +180,13 @@ def find_and_reach(ctrl: Controller, key, tries: int) -> pd.DataFrame:
         _, (outcome, t) = jax.lax.scan(attempt, (cstate, world), jax.random.split(k, tries))
         return outcome, t
 
-    n = jax.tree_util.tree_leaves(ctrl.init)[0].shape[0]
-    outcome, t = jax.jit(jax.vmap(one))(ctrl.params, ctrl.init, jax.random.split(key, n))
-    outcome, t = np.asarray(outcome), np.asarray(t)
-    return pd.DataFrame([{"method": ctrl.name, "experiment": "find_and_reach", "controller": c,
-                          "try": k, "outcome": int(outcome[c, k]), "seconds": t[c, k] * arena.DT}
-                         for c in range(n) for k in range(tries)])
+    outcome, t = jax.jit(jax.vmap(one))(ctrl.params, ctrl.init, keys)
+    return np.asarray(outcome), np.asarray(t) * arena.DT
 
 
-def time_to_reach(ctrl: Controller, key, repeats: int) -> pd.DataFrame:
-    """Exp. 2: rows per (controller, position, repeat)."""
+def time_to_reach(ctrl: Controller, keys, repeats: int) -> dict:
+    """Exp. 2 for every controller (``keys``: one each): position -> (outcomes, seconds),
+    each (controllers, repeats)."""
 
     def one(params, cstate, k, angle):
         k0, k1, k2 = jax.random.split(k, 3)
@@ -208,37 +205,133 @@ def time_to_reach(ctrl: Controller, key, repeats: int) -> pd.DataFrame:
         _, _, outcome, t = _episode(ctrl, params, cstate, world, k2, REACH_STEPS, still_ok=True)
         return outcome, t
 
-    n = jax.tree_util.tree_leaves(ctrl.init)[0].shape[0]
     run = jax.jit(jax.vmap(one, in_axes=(0, 0, 0, None)))
-    rows = []
+    out = {}
     for p, (pos, angle) in enumerate(POSITIONS.items()):
-        for r in range(repeats):
-            keys = jax.random.split(jax.random.fold_in(key, 10 * p + r), n)
-            outcome, t = (np.asarray(a) for a in run(ctrl.params, ctrl.init, keys, angle))
-            rows += [{"method": ctrl.name, "experiment": "time_to_reach", "controller": c,
-                      "position": pos, "repeat": r, "outcome": int(outcome[c]),
-                      "seconds": t[c] * arena.DT} for c in range(n)]
+        runs = [run(ctrl.params, ctrl.init,
+                    jax.vmap(lambda k: jax.random.fold_in(k, 10 * p + r))(keys), angle)
+                for r in range(repeats)]
+        out[pos] = (np.stack([np.asarray(o) for o, _ in runs], 1),
+                    np.stack([np.asarray(t) for _, t in runs], 1) * arena.DT)
+    return out
+
+
+def tries_table(method: str, outcome, seconds, reach: dict) -> pd.DataFrame:
+    """One row per (controller, try) of exp. 1 and per (controller, position, repeat) of
+    exp. 2: the long table the summary and the expectations read."""
+    n, tries = outcome.shape
+    rows = [{"method": method, "experiment": "find_and_reach", "controller": c, "try": k,
+             "outcome": int(outcome[c, k]), "seconds": float(seconds[c, k])}
+            for c in range(n) for k in range(tries)]
+    for pos, (o, t) in reach.items():
+        rows += [{"method": method, "experiment": "time_to_reach", "controller": c,
+                  "position": pos, "repeat": r, "outcome": int(o[c, r]),
+                  "seconds": float(t[c, r])} for c in range(n) for r in range(o.shape[1])]
     return pd.DataFrame(rows)
 
 
-def controllers(count: int, workdir: Path) -> list[Controller]:
-    """Every method's ``count`` controllers, trained on log 2 (IMG setup)."""
-    from esnsweep.studies.navigation import offline as navigation
-    from esnsweep.run import rebuilding
+# Controllers per compiled closed-loop program: a fixed size, so a network's tries do not
+# depend on how many others run beside it (as the engine's micro-batches).
+CONTROLLER_BATCH = 8
+# Folded into the sweep's seed for the closed-loop tries (apart from the networks' weights).
+TRIES_STREAM = 0xC8
 
-    out = [teacher_controller(count)]
-    for recurrent, name in ((True, "esn"), (False, "esn-norec")):
-        df = navigation.esn_runs("img", 2, recurrent, workdir)
-        nets = [rebuilding.rebuild(r) for _, r in df.head(count).iterrows()]
-        out.append(esn_controller(name, nets))
+
+def try_keys(seed: int, streams) -> np.ndarray:
+    """One key per controller: fold_in(fold_in(PRNGKey(seed), TRIES_STREAM), stream)."""
+    root = jax.random.fold_in(jax.random.PRNGKey(seed), TRIES_STREAM)
+    return np.asarray(jax.vmap(lambda s: jax.random.fold_in(root, s))(
+        jnp.asarray(np.asarray(streams, dtype=np.uint32))))
+
+
+def evaluate(make_controller, members: list, keys: np.ndarray, tries: int, repeats: int):
+    """Both experiments for ``members`` (networks or trained baselines) in fixed batches of
+    ``CONTROLLER_BATCH`` (the last filled with copies of its first); returns exp. 1's
+    (outcome, seconds) and exp. 2's {position: (outcome, seconds)} for the members."""
+    n = len(members)
+    outs, secs, reach = [], [], {p: ([], []) for p in POSITIONS}
+    for i in range(0, n, CONTROLLER_BATCH):
+        part = list(range(i, min(i + CONTROLLER_BATCH, n)))
+        fill = part + [part[0]] * (CONTROLLER_BATCH - len(part))
+        ctrl = make_controller([members[j] for j in fill])
+        k = jnp.asarray(keys[fill])
+        o, t = find_and_reach(ctrl, k, tries)
+        outs.append(o[: len(part)])
+        secs.append(t[: len(part)])
+        for pos, (ro, rt) in time_to_reach(ctrl, jax.vmap(lambda x: jax.random.fold_in(x, 1))(k),
+                                           repeats).items():
+            reach[pos][0].append(ro[: len(part)])
+            reach[pos][1].append(rt[: len(part)])
+    return (np.concatenate(outs), np.concatenate(secs),
+            {p: (np.concatenate(o), np.concatenate(t)) for p, (o, t) in reach.items()})
+
+
+def closed_loop_columns(rows: pd.DataFrame, task: dict) -> pd.DataFrame:
+    """The result rows of trained navigation ESNs with their closed-loop tries: per network
+    ``find_outcomes`` / ``find_seconds`` (exp. 1, ``task.tries`` tries; outcome 1 = reached),
+    ``find_successes``, and per start position ``reach_<pos>_outcomes`` / ``_seconds``
+    (exp. 2, ``task.repeats`` runs each). A network that diverged off-line is not driven."""
+    from esnsweep.run.rebuilding import rebuild
+
+    ok = np.flatnonzero((rows["status"] == "ok").to_numpy())
+    n, tries, repeats = len(rows), task["tries"], task["repeats"]
+    find_o = np.full((n, tries), -9)
+    find_s = np.full((n, tries), np.nan)
+    reach = {p: (np.full((n, repeats), -9), np.full((n, repeats), np.nan)) for p in POSITIONS}
+    if len(ok):
+        nets = [rebuild(rows.iloc[i]) for i in ok]
+        keys = try_keys(int(rows["seed"].iloc[0]), rows["network_id"].to_numpy()[ok])
+        o, t, r = evaluate(lambda m: esn_controller("esn", m), nets, keys, tries, repeats)
+        find_o[ok], find_s[ok] = o, t
+        for p in POSITIONS:
+            reach[p][0][ok], reach[p][1][ok] = r[p]
+    rows["find_outcomes"] = [list(map(int, v)) for v in find_o]
+    rows["find_seconds"] = [list(map(float, v)) for v in find_s]
+    rows["find_successes"] = (find_o == 1).sum(1).astype(np.int64)
+    for p, (o, t) in reach.items():
+        rows[f"reach_{p}_outcomes"] = [list(map(int, v)) for v in o]
+        rows[f"reach_{p}_seconds"] = [list(map(float, v)) for v in t]
+    return rows
+
+
+def rows_table(df: pd.DataFrame) -> pd.DataFrame:
+    """The long table (``tries_table``) of a results folder's closed-loop columns, one method
+    per label (``esn``, ``esn-norec``); networks never driven are left out."""
+    frames = []
+    for label, sub in df.groupby("scheme", sort=False):
+        sub = sub[sub["find_successes"].notna() & (sub["status"] == "ok")]
+        if len(sub) == 0:
+            continue
+        outcome = np.array(sub["find_outcomes"].tolist())
+        seconds = np.array(sub["find_seconds"].tolist())
+        reach = {p: (np.array(sub[f"reach_{p}_outcomes"].tolist()),
+                     np.array(sub[f"reach_{p}_seconds"].tolist())) for p in POSITIONS}
+        frames.append(tries_table(str(label), outcome, seconds, reach))
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+
+def baselines(count: int, tries: int, repeats: int, seed: int) -> pd.DataFrame:
+    """The other learners of Fig. 5 in the same closed loop, ``count`` controllers each,
+    trained on log 2 (IMG setup): the scripted teacher (calibration), the perceptron and
+    MPL-approx. The long table (``tries_table``)."""
+    from esnsweep.studies.navigation import offline as navigation
+
     train, test = navigation._data("img", 2)
-    out.append(perceptron_controller([
-        navigation.perceptron(jax.random.PRNGKey(2000 + i), train, test, return_params=True)[2]
-        for i in range(count)]))
-    out.append(mpl_controller([
-        navigation.mpl_approx(np.random.default_rng([2, i]), train, test, return_rules=True)[2]
-        for i in range(count)]))
-    return out
+    learners = {
+        "teacher": (lambda m: teacher_controller(len(m)), list(range(count))),
+        "perceptron": (perceptron_controller, [
+            navigation.perceptron(jax.random.PRNGKey(2000 + i), train, test,
+                                  return_params=True)[2] for i in range(count)]),
+        "mpl-approx": (mpl_controller, [
+            navigation.mpl_approx(np.random.default_rng([2, i]), train, test,
+                                  return_rules=True)[2] for i in range(count)]),
+    }
+    frames = []
+    for m, (method, (make, members)) in enumerate(learners.items()):
+        keys = try_keys(seed + 1 + m, np.arange(count))
+        o, t, r = evaluate(make, members, keys, tries, repeats)
+        frames.append(tries_table(method, o, t, r))
+    return pd.concat(frames, ignore_index=True)
 
 
 def summary(results: pd.DataFrame) -> str:
@@ -273,10 +366,16 @@ def expectations(results: pd.DataFrame) -> list[tuple[str, str, str, bool]]:
     e1 = results[results["experiment"] == "find_and_reach"]
     rate = e1.groupby("method")["outcome"].apply(lambda o: float((o == 1).mean()))
     out = []
-    if {"esn", "esn-norec", "mpl-approx", "perceptron"} <= set(rate.index):
-        held = rate["esn"] >= rate["esn-norec"] >= rate["mpl-approx"] > rate["perceptron"] + 0.2
+    if {"esn", "mpl-approx", "perceptron"} <= set(rate.index):
+        # The ESN without recurrences runs when the sweep asks for it (esn.recurrent=false);
+        # without it the ordering is checked on the others and the text says so.
+        chain = [m for m in ("esn", "esn-norec", "mpl-approx") if m in rate.index]
+        held = all(rate[a] >= rate[b] for a, b in zip(chain, chain[1:])) \
+            and rate["mpl-approx"] > rate["perceptron"] + 0.2
+        missing = "" if "esn-norec" in rate.index else \
+            " (ESN without recurrences not run: -m esn.recurrent=true,false)"
         out.append(("E-C6", "success ESN >= ESN-norec >= MPL-approx >> perceptron",
-                    ", ".join(f"{k} {v:.0%}" for k, v in rate.items()), bool(held)))
+                    ", ".join(f"{k} {v:.0%}" for k, v in rate.items()) + missing, bool(held)))
     e2 = results[(results["experiment"] == "time_to_reach") & (results["outcome"] == 1)]
     if len(e2):
         med = e2.groupby(["method", "position"])["seconds"].median().unstack()
@@ -292,72 +391,3 @@ def expectations(results: pd.DataFrame) -> list[tuple[str, str, str, bool]]:
                         ", ".join(f"{p} {v:.0%} reached" for p, v in r.items()),
                         bool(min(r.get("rear", 1), r.get("right", 1)) < 0.5)))
     return out
-
-
-def run_study(out: Path, n_controllers: int, tries: int, repeats: int) -> pd.DataFrame:
-    """Both experiments for every learner; ``online.parquet`` and ``online.md`` in ``out``."""
-    from esnsweep.run import store
-    from esnsweep.studies.navigation.offline import expectation_lines
-
-    out.mkdir(parents=True, exist_ok=True)
-    frames = []
-    with tempfile.TemporaryDirectory() as tmp:
-        for i, ctrl in enumerate(controllers(n_controllers, Path(tmp))):
-            key = jax.random.PRNGKey(7 + i)
-            frames.append(find_and_reach(ctrl, key, tries))
-            frames.append(time_to_reach(ctrl, jax.random.fold_in(key, 1), repeats))
-    results = pd.concat(frames, ignore_index=True)
-    buf = results.to_parquet()
-    store.atomic_write_bytes(out / "online.parquet", buf)
-    text = summary(results) + "\n" + expectation_lines(expectations(results))
-    store.atomic_write_bytes(out / "online.md", text.encode())
-    return results
-
-
-def render(out: Path, results: pd.DataFrame, title: str) -> Path:
-    """The HTML report of the on-line study (tables and §C9 expectations)."""
-    from esnsweep.studies.navigation.offline import expectation_lines
-    from esnsweep.report.tables import page
-
-    intro = ("On-line validation (SCIENCE.md §C8): find-and-reach success (exp. 1) and time to "
-             "reach from three start positions (exp. 2; x-y s = range of per-controller mean "
-             "times). The teacher row calibrates the simulator.")
-    return page(out, title, intro, summary(results), expectation_lines(expectations(results)))
-
-
-def execute(cfg, with_report: bool) -> dict:
-    """``sweep=navigation/online``: the closed-loop study (not a grid of networks)."""
-    from esnsweep.run import store
-
-    out = cfg.output_dir
-    if out.exists() and any(p for p in out.iterdir() if p.name != ".hydra") and not cfg.overwrite:
-        raise store.StoreError(f"output_dir={str(out)!r} is not empty; use another output_dir "
-                               f"or overwrite=true")
-    t = cfg.task
-    results = run_study(out, t["controllers"], t["tries"], t["repeats"])
-    print((out / "online.md").read_text(), end="")
-    print(f"esnsweep: {len(results):,} tries -> {out / 'online.parquet'}")
-    summary = {"computed": len(results), "folder": str(out)}
-    if with_report:
-        report = render(cfg.report_dir, results, cfg.sweep_name)
-        print(f"esnsweep: report -> {report}")
-        summary["report"] = str(report)
-    return summary
-
-
-
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("out", nargs="?", default="results/navigation/online")
-    ap.add_argument("--controllers", type=int, default=11)
-    ap.add_argument("--tries", type=int, default=11)
-    ap.add_argument("--repeats", type=int, default=3)
-    args = ap.parse_args(argv)
-    out = Path(args.out)
-    run_study(out, args.controllers, args.tries, args.repeats)
-    print((out / "online.md").read_text(), end="")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -37,11 +37,63 @@ def sections(df: pd.DataFrame, out: Path, cache: Path, options: dict) -> list[st
                  + html_table(table)
                  + "<p class='cap'>The whole table of the paper's Fig. 4 (all learners, both "
                  "directions): <code>python -m esnsweep.studies.navigation.offline</code>.</p>")
+    if cfg["evaluation"] == "online":
+        parts += online_sections(df, cache, cfg)
     for path in demonstrations.figures(_logs(), out):
         data = base64.b64encode(path.read_bytes()).decode()
         parts.append(f"<h2>{html.escape(path.stem.replace('_', ' '))}</h2>"
                      f"<img alt='{path.name}' src='data:image/png;base64,{data}'>")
     return parts
+
+
+def online_sections(df: pd.DataFrame, cache: Path, task: dict) -> list[str]:
+    """Fig. 5 and E-C6/E-C7: the swept networks' closed-loop tries beside the other learners'
+    (computed once for these counts and cached in ``cache``)."""
+    import hashlib
+
+    from esnsweep import __version__
+    from esnsweep.report.expectations import table as expectation_table
+    from esnsweep.studies.navigation import online
+
+    mine = online.rows_table(df)
+    if len(mine) == 0:
+        return ["<p class='warn'>No network was driven on-line (every one diverged).</p>"]
+    count = int(df.groupby("scheme").size().max())
+    seed = int(df["seed"].iloc[0])
+    key = hashlib.sha256(json.dumps([count, task["tries"], task["repeats"], seed, __version__,
+                                     online.TRY_STEPS, online.REACH_STEPS]).encode())
+    path = cache / f"online-baselines-{key.hexdigest()[:16]}.parquet"
+    if path.is_file():
+        base = pd.read_parquet(path)
+    else:
+        from esnsweep.run.store import atomic_write
+
+        base = online.baselines(count, task["tries"], task["repeats"], seed)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write(path, lambda f: base.to_parquet(f))
+    order = ["teacher", "esn", "esn-norec", "perceptron", "mpl-approx"]
+    results = pd.concat([base, mine], ignore_index=True)
+    results["method"] = pd.Categorical(results["method"], [m for m in order if m in
+                                                           set(results["method"])])
+    results = results.sort_values("method", kind="stable")
+    results["method"] = results["method"].astype(str)
+    checks = [Expectation(*e) for e in online.expectations(results)]
+    return ["<h2>On-line validation (Fig. 5, §C8): find and reach, time to reach</h2>"
+            + html_table(_markdown_frame(online.summary(results)))
+            + f"<p class='cap'>{count} controllers per learner: the swept networks "
+            f"({', '.join(sorted(set(mine['method'])))}) beside the scripted teacher "
+            "(calibration), the perceptron and MPL-approx in the same closed loop; exp. 1: "
+            f"{task['tries']} consecutive tries each (95 % Wilson interval), exp. 2: "
+            f"{task['repeats']} runs from each start position (x-y s = range of the "
+            "per-controller mean times). Every try of the swept networks is in their rows "
+            "(find_outcomes, reach_&lt;position&gt;_outcomes and _seconds).</p>",
+            "<h2>On-line expectations (SCIENCE.md §C9)</h2>" + html_table(expectation_table(checks))]
+
+
+def _markdown_frame(text: str) -> pd.DataFrame:
+    rows = [r.strip().strip("|").split("|") for r in text.strip().splitlines()]
+    return pd.DataFrame([[c.strip() for c in r] for r in rows[2:]],
+                        columns=[c.strip() for c in rows[0]])
 
 
 def expectations(df: pd.DataFrame) -> list[Expectation]:
