@@ -75,7 +75,8 @@ def main(argv=None) -> int:
              f"{args.repeats}", ""]
     for name, wall in best.items():
         lines.append(f"  {name:<28}{wall:>8.1f} s")
-    lines += ["", f"one multirun / three commands: {best['one multirun'] / best['three commands']:.2f}"
+    ratio = best["one multirun"] / best["three commands"]
+    lines += ["", f"one multirun / three commands: {ratio:.2f}"
               f"  (saves {best['three commands'] - best['one multirun']:.1f} s)",
               f"submitit_local x 2 / basic (set 2): "
               f"{best['set 2, submitit_local x 2'] / best['set 2, basic']:.2f}"]

@@ -124,8 +124,9 @@ def execute(cfg: config_mod.SweepConfig, render: bool = True, command: str | Non
     if summary["computed"] == 0:
         log.info(f"esnsweep: {shard}{summary['folder']} is complete; nothing to compute")
     else:
+        rate = summary["networks_per_s"]
         log.info(f"esnsweep: {shard}{summary['computed']:,} networks in "
-                 f"{summary['wall_time_s']:.1f} s ({summary['networks_per_s']:,.0f} net/s) "
+                 f"{summary['wall_time_s']:.1f} s ({rate:,.{0 if rate >= 10 else 2}f} net/s) "
                  f"-> {summary['folder']}")
     if render:
         out, fresh = render_report([cfg.output_dir], cfg.report_dir)
@@ -143,6 +144,8 @@ def render_report(folders: list, report_dir) -> tuple[Path, bool]:
     try:
         if render.is_current(results, report_dir):
             return Path(report_dir) / "index.html", False
+        print(f"esnsweep: rendering the report into {report_dir} ...", file=sys.stderr,
+              flush=True)
         return render.render_report(results, report_dir), True
     except (FileNotFoundError, OSError) as e:
         raise config_mod.ConfigError(f"report: {e}") from None

@@ -167,7 +167,8 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
     parts = []
     parts.append(f"<h1>esnsweep report: {html.escape(sweep_name)}</h1>")
     parts.append(f"<p>{total:,} networks, {n_ok:,} ok. Results: "
-                 f"<code>{html.escape(', '.join(str(Path(p).resolve()) for p in paths))}</code></p>")
+                 f"<code>{html.escape(', '.join(str(Path(p).resolve()) for p in paths))}"
+                 "</code></p>")
     if n_ok == 0:
         parts.append("<p class='warn'><b>Every network diverged or was degenerate</b>; "
                      "the box plots show them at the 1e30 sentinel.</p>")

@@ -17,8 +17,6 @@ import dataclasses
 import difflib
 import hashlib
 import json
-import math
-import os
 import re
 from pathlib import Path
 from typing import Any

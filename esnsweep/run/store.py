@@ -254,7 +254,8 @@ class ResultStore:
         try:
             folder.mkdir(parents=True, exist_ok=True)
         except OSError as e:
-            raise StoreError(f"output_dir={str(folder)!r} cannot be created: {e.strerror}") from None
+            raise StoreError(
+                f"output_dir={str(folder)!r} cannot be created: {e.strerror}") from None
         if overwrite:
             clear_folder(folder)
         store = cls(folder, identity, header)

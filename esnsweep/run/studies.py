@@ -64,6 +64,9 @@ class Study:
     label_key: str | None = None
     columns: Callable[[dict, TaskData], dict] = _no_columns
     derived: Callable[[pd.DataFrame], pd.DataFrame] = _unchanged
+    # ``derived_note(task)``: what ``derived`` does when it takes long enough to say so on
+    # the progress bar, else None.
+    derived_note: Callable[[dict], str | None] = lambda task: None
     metric: str = "test_mse"
     metric_title: str = "test MSE"
     own_phases: bool = False

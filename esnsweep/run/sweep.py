@@ -225,7 +225,11 @@ def run_local(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=pr
             if eng.settings(n_pad) not in eng._compiled:
                 progress.message(f"compiling for reservoirs padded to {n_pad} units ...")
             t0 = time.perf_counter()
-            rows = study_rows(eng.run(chunk, progress=progress), study, cfg, data)
+            rows = eng.run(chunk, progress=progress)
+            note = study.derived_note(cfg.task)
+            if note:
+                progress.message(f"{note}: {len(rows):,} networks ...")
+            rows = study_rows(rows, study, cfg, data)
             t1 = time.perf_counter()
             store.write_part(rows, {**prov, "chunk_wall_time_s": t1 - t0})
             write_s += time.perf_counter() - t1

@@ -1,4 +1,5 @@
-"""A local worker process (``python -m esnsweep.run.worker``), started by :mod:`esnsweep.run.workers`.
+"""A local worker process (``python -m esnsweep.run.worker``), started by
+:mod:`esnsweep.run.workers`.
 
 Reads one job per line on stdin -- ``{"config": <validated, resolved config with its
 shard>}`` -- computes it in this process and answers JSON lines on its original stdout:
@@ -23,7 +24,8 @@ class _Progress:
         self.out, self.done, self.last = out, 0, 0.0
 
     def message(self, text: str) -> None:
-        pass
+        self.out.write(json.dumps({"message": text}) + "\n")
+        self.out.flush()
 
     def __call__(self, n: int) -> None:
         self.done += n

@@ -10,8 +10,9 @@ parameters.
 The workers (``python -m esnsweep.run.worker``) are started once and kept for every job of a
 multirun in this process (:func:`keep`), so JAX is imported and programs are compiled once.
 They read one JSON job per line on stdin and answer JSON lines on their stdout:
-``{"progress": N}`` (networks computed so far in this job) and ``{"done": code, "error":
-message, "summary": {...}}``. The parent never imports JAX.
+``{"progress": N}`` (networks computed so far in this job), ``{"message": text}`` (a stage
+worth saying, shown on the parent's bar) and ``{"done": code, "error": message, "summary":
+{...}}``. The parent never imports JAX.
 """
 
 from __future__ import annotations
@@ -125,6 +126,8 @@ class Pool:
                 for msg in w.messages():
                     if "progress" in msg:
                         counts[j] = int(msg["progress"])
+                    elif "message" in msg:
+                        progress.message(str(msg["message"]))
                     elif "done" in msg:
                         done[j] = msg
                         counts[j] = int((msg.get("summary") or {}).get("computed", counts[j]))

@@ -68,4 +68,6 @@ STUDY = Study(name="navigation", schema=NavigationTask, build=build, check=check
               # The ESN and the ESN without recurrences side by side (Figs. 4 and 5).
               label=lambda task, esn: "esn" if esn["recurrent"] else "esn-norec",
               label_key="esn.recurrent", derived=derived, own_phases=True,
+              derived_note=lambda task: ("closed-loop tries on the simulated robot"
+                                         if task["evaluation"] == "online" else None),
               sections=sections, expectations=expectations)

@@ -3,8 +3,9 @@
 ``esnsweep sweep=navigation/online`` (``-m esn.recurrent=true,false`` for the ESN without
 recurrences beside it) is a sweep like any other: the engine trains the networks (one row
 each, ``grid.replicates`` controllers per cell) and every trained network then drives the
-simulated robot (:func:`closed_loop_columns`, the study's derived columns). Every controller drives the simulated robot from its own camera frames (8 x 6 HSV, setup
-IMG), batched with ``vmap`` over controllers and ``lax.scan`` over time:
+simulated robot (:func:`closed_loop_columns`, the study's derived columns). Every controller
+drives the simulated robot from its own camera frames (8 x 6 HSV, setup IMG), batched with
+``vmap`` over controllers and ``lax.scan`` over time:
 
 - Exp. 1 (find and reach): ``tries`` consecutive tries per controller from the pose the last
   one ended in (the first from the arena centre, random heading); the ball is put at +90 +- 10

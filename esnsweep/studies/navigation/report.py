@@ -87,7 +87,8 @@ def online_sections(df: pd.DataFrame, cache: Path, task: dict) -> list[str]:
             f"{task['repeats']} runs from each start position (x-y s = range of the "
             "per-controller mean times). Every try of the swept networks is in their rows "
             "(find_outcomes, reach_&lt;position&gt;_outcomes and _seconds).</p>",
-            "<h2>On-line expectations (SCIENCE.md §C9)</h2>" + html_table(expectation_table(checks))]
+            "<h2>On-line expectations (SCIENCE.md §C9)</h2>"
+            + html_table(expectation_table(checks))]
 
 
 def _markdown_frame(text: str) -> pd.DataFrame:
