@@ -3,6 +3,8 @@
 import os
 import subprocess
 import sys
+import tempfile
+from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -396,3 +398,43 @@ def test_cluster_launcher_that_cannot_submit_is_one_line(tmp_path):
 def test_version_names_esnsweep(tmp_path):
     r = esnsweep_cli("--version", cwd=tmp_path)
     assert r.returncode == 0 and r.stdout.startswith(f"esnsweep {esnsweep.__version__} (Hydra ")
+
+
+@pytest.mark.parametrize("sweep", config.available_sweeps())
+def test_every_sweep_has_a_dry_run(sweep, tmp_path):
+    r = esnsweep_cli(f"sweep={sweep}", "dry_run=true", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert f"sweep {sweep}:" in r.stdout and "total:" in r.stdout
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_finished_rerun_is_quick_and_overwrite_starts_afresh(tmp_path):
+    args = [*[a for a in SMALL if a != "report=false"], "output_dir=out", "report_dir=rep"]
+    assert esnsweep_cli(*args, cwd=tmp_path).returncode == 0
+    r = esnsweep_cli(*args, cwd=tmp_path)
+    assert r.returncode == 0 and "is complete; nothing to compute" in r.stdout
+    assert "(up to date)" in r.stdout and "rendering the report" not in r.stderr
+    r = esnsweep_cli(*args, "overwrite=true", cwd=tmp_path)
+    assert r.returncode == 0 and "esnsweep: 16 networks in" in r.stdout, r.stdout
+
+
+def test_report_names_the_users_command_and_config_once(tmp_path):
+    args = [*[a for a in SMALL if a not in ("report=false", "workers=1")], "workers=2",
+            "output_dir=out", "report_dir=rep"]
+    assert esnsweep_cli(*args, cwd=tmp_path).returncode == 0
+    html = (tmp_path / "rep" / "index.html").read_text()
+    assert html.count("command 1") == 1 and "command 2" not in html
+    assert "workers=2" in html  # the user's command, not a worker's
+    config_part = html.split("Configuration (everything that determines the results)")[1]
+    assert "shard" not in config_part and "workers" not in config_part
+    leftovers = list(Path(tempfile.gettempdir()).glob("esnsweep-worker-*.json"))
+    assert leftovers == []
+
+
+def test_study_modules_have_their_own_help(tmp_path):
+    for module in ("esnsweep.studies.navigation.offline",
+                   "esnsweep.studies.navigation.demonstrations"):
+        r = subprocess.run([sys.executable, "-m", module, "--help"], cwd=tmp_path,
+                           capture_output=True, text=True, timeout=120)
+        assert r.returncode == 0 and r.stdout.startswith("usage:"), r.stderr
+    assert list(tmp_path.iterdir()) == []
