@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import json
 import os
 import time
 
@@ -26,7 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
-from esnsweep.core import esn, grid, metrics, reservoir
+from esnsweep.core import esn, grid, rows
 from esnsweep.core.settings import batch_shape, cache_dir, padded_size, settings_for
 from esnsweep.core.taskdata import TaskData
 
@@ -219,48 +218,4 @@ class Engine:
         return self._rows(sub, result, n_pad)
 
     def _rows(self, batch: pd.DataFrame, r: esn.Result, n_pad: int) -> pd.DataFrame:
-        """The result rows: the network's parameters and random stream, every fixed setting
-        (so that a row rebuilds its network alone), diagnostics, metrics and status. A
-        study's own columns are added by the run layer (``Study.columns``/``derived``)."""
-        t, e, cfg = self.task, self.esn, self.cfg
-        df = batch[["network_id", *grid.AXES, "replicate", "rng_stream"]].reset_index(drop=True)
-        df.insert(1, "sweep_name", cfg.sweep_name)
-        df.insert(2, "task", t["name"])
-        df["seed"] = np.int64(cfg.seed)
-        df["pairing"] = cfg.grid["pairing"]
-        # The whole task config, so that rebuild() needs nothing but the row.
-        df["task_config"] = json.dumps(t, sort_keys=True)
-        for key in ("washout", "sampling", "test", "spectral_squarings", "max_redraws"):
-            df[key] = np.int64(e[key])
-        df["readout"] = e["readout"]
-        df["recurrent"] = bool(e.get("recurrent", True))
-        df["ridge"] = float(e["ridge"])
-        df["dtype"] = e["dtype"]
-        df["padded_units"] = np.int64(n_pad)
-        df["raw_spectral_radius"] = r.raw_radius
-        df["reservoir_redraws"] = r.redraws.astype(np.int64)
-        df["readout_rank"] = r.readout_rank.astype(np.int64)
-        df["max_abs_w_out"] = r.max_abs_w_out
-        df["train_nrmse"] = r.train_nrmse
-        df["nrmse"] = r.nrmse
-        df["nrmse_mean"] = r.nrmse_mean
-        df["nrmse_pooled"] = r.nrmse_pooled
-        df["nrmse_aligned"] = r.nrmse_aligned
-        df["nmse_per_output"] = list(r.nmse_per_output)
-        df["amplitude_ratio"] = list(r.amplitude_ratio)
-        df["saturation_fraction"] = r.saturation_fraction
-        df["test_mse"] = r.test_mse
-        df["train_mse"] = r.train_mse
-        for k, (name, _, _) in enumerate(self.data.windows):
-            df[f"mse_{name}"] = r.window_mse[:, k]
-        for k, (name, *_) in enumerate(self.data.recoveries):
-            df[f"recovery_steps_{name}"] = r.recovery_steps[:, k].astype(np.int64)
-        degenerate = r.raw_radius < reservoir.DEGENERATE_RADIUS
-        diverged = metrics.is_diverged(r.nrmse) | np.any(
-            metrics.is_diverged(r.nmse_per_output), axis=1
-        )
-        ratio_ok = np.all((r.amplitude_ratio >= 0.5) & (r.amplitude_ratio <= 2.0), axis=1)
-        df["diverged"] = diverged
-        df["fb_stable"] = ~diverged & ~degenerate & (r.saturation_fraction < 0.5) & ratio_ok
-        df["status"] = np.where(degenerate, "degenerate", np.where(diverged, "diverged", "ok"))
-        return df
+        return rows.result_rows(batch, r, self.cfg, self.data, n_pad)

@@ -1,0 +1,73 @@
+"""The result-row schema: one row per network, everything needed to rebuild it and its scores.
+
+Columns, in order: ``network_id``, ``sweep_name``, ``task``, the swept axes
+(:data:`esnsweep.core.grid.AXES`), ``replicate``, ``rng_stream``; the random stream's
+``seed`` and ``pairing``; ``task_config`` (the whole task config as JSON, so that a row
+rebuilds its network alone), the phases ``washout``, ``sampling``, ``test``, the readout
+``readout``, ``recurrent``, ``ridge``, ``dtype``, the estimator's ``spectral_squarings`` and
+``max_redraws``, the compiled ``padded_units``; diagnostics ``raw_spectral_radius``,
+``reservoir_redraws``, ``readout_rank``, ``max_abs_w_out``, ``saturation_fraction``,
+``amplitude_ratio`` (per output); metrics ``train_nrmse``, ``nrmse`` (eq. 4), ``nrmse_mean``,
+``nrmse_pooled``, ``nrmse_aligned``, ``nmse_per_output``, ``test_mse``, ``train_mse``,
+``mse_<window>`` and ``recovery_steps_<name>`` of the task's scored windows and recovery tests;
+``diverged``, ``fb_stable`` and ``status`` (``ok``, ``diverged`` = non-finite or > 1e30,
+``degenerate`` = nilpotent after every redraw). A study adds its own (``scheme``, its label,
+after ``task``; its constant and derived columns) in :mod:`esnsweep.run.sweep`.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+
+from esnsweep.core import esn, grid, metrics, reservoir
+from esnsweep.core.taskdata import TaskData
+
+
+def result_rows(batch: pd.DataFrame, r: esn.Result, cfg, data: TaskData,
+                n_pad: int) -> pd.DataFrame:
+    """The rows of ``batch`` (network table rows) computed with result ``r``."""
+    t, e = cfg.task, cfg.esn
+    df = batch[["network_id", *grid.AXES, "replicate", "rng_stream"]].reset_index(drop=True)
+    df.insert(1, "sweep_name", cfg.sweep_name)
+    df.insert(2, "task", t["name"])
+    df["seed"] = np.int64(cfg.seed)
+    df["pairing"] = cfg.grid["pairing"]
+    # The whole task config, so that rebuild() needs nothing but the row.
+    df["task_config"] = json.dumps(t, sort_keys=True)
+    for key in ("washout", "sampling", "test", "spectral_squarings", "max_redraws"):
+        df[key] = np.int64(e[key])
+    df["readout"] = e["readout"]
+    df["recurrent"] = bool(e.get("recurrent", True))
+    df["ridge"] = float(e["ridge"])
+    df["dtype"] = e["dtype"]
+    df["padded_units"] = np.int64(n_pad)
+    df["raw_spectral_radius"] = r.raw_radius
+    df["reservoir_redraws"] = r.redraws.astype(np.int64)
+    df["readout_rank"] = r.readout_rank.astype(np.int64)
+    df["max_abs_w_out"] = r.max_abs_w_out
+    df["train_nrmse"] = r.train_nrmse
+    df["nrmse"] = r.nrmse
+    df["nrmse_mean"] = r.nrmse_mean
+    df["nrmse_pooled"] = r.nrmse_pooled
+    df["nrmse_aligned"] = r.nrmse_aligned
+    df["nmse_per_output"] = list(r.nmse_per_output)
+    df["amplitude_ratio"] = list(r.amplitude_ratio)
+    df["saturation_fraction"] = r.saturation_fraction
+    df["test_mse"] = r.test_mse
+    df["train_mse"] = r.train_mse
+    for k, (name, _, _) in enumerate(data.windows):
+        df[f"mse_{name}"] = r.window_mse[:, k]
+    for k, (name, *_) in enumerate(data.recoveries):
+        df[f"recovery_steps_{name}"] = r.recovery_steps[:, k].astype(np.int64)
+    degenerate = r.raw_radius < reservoir.DEGENERATE_RADIUS
+    diverged = metrics.is_diverged(r.nrmse) | np.any(
+        metrics.is_diverged(r.nmse_per_output), axis=1
+    )
+    ratio_ok = np.all((r.amplitude_ratio >= 0.5) & (r.amplitude_ratio <= 2.0), axis=1)
+    df["diverged"] = diverged
+    df["fb_stable"] = ~diverged & ~degenerate & (r.saturation_fraction < 0.5) & ratio_ok
+    df["status"] = np.where(degenerate, "degenerate", np.where(diverged, "diverged", "ok"))
+    return df
