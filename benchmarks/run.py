@@ -56,7 +56,7 @@ def peak_rss_mib() -> float:
 def time_weights(cfg) -> float:
     """Seconds to generate and spectrally scale every network's weights (batched, compiled)."""
     eng = engine.Engine(cfg, studies.task_data(cfg))
-    table = grid.build(cfg.grid)
+    table = grid.build(cfg.grid, cfg.seed)
     pads = table["n_units"].map(settings.padded_size).to_numpy()
     total = 0.0
     for n_pad in sorted(set(pads)):

@@ -27,6 +27,12 @@ grid:
   input_scaling: [0.0]
   # Uniform state noise on [-level/2, level/2] during washout and sampling only.
   noise_level: [0.0]
+  # Leaky integration x(n) = (1 - a) x(n-1) + a tanh(...); 1 = no leak (the papers' ESN).
+  leak_rate: [1.0]
+  # Ridge (Tikhonov) regularisation beta of the readout; needs esn.readout=ridge and > 0.
+  ridge: [0.0]
+  # A constant input of this scale through its own U[-1, 1] weights; 0 = none.
+  input_bias: [0.0]
   # Networks per grid cell.
   replicates: 20
   # independent: every network its own random reservoir (the paper).
@@ -34,16 +40,22 @@ grid:
   #         noise_level share their raw reservoir, feedback and input matrices (common
   #         random numbers, SCIENCE.md §1.2).
   pairing: independent
+  # grid: every combination of the axes' values. sobol | lhs | random: grid.samples points
+  # drawn (seeded by seed) from the axes given as ranges, e.g.
+  #   grid.spectral_radius='{low: 0.1, high: 1.5}' grid.feedback_range='{low: 1e-15, high: 1, log: true}'
+  # (an axis given as a list takes each of its values equally often); each point is
+  # grid.replicates networks.
+  design: grid
+  samples: null
 
 esn:
   washout: 100
   sampling: 1000
   test: 300
-  # pinv (Moore-Penrose, MATLAB tolerance) | ridge (needs esn.ridge > 0)
+  # pinv (Moore-Penrose, MATLAB tolerance) | ridge (the swept grid.ridge, > 0)
   readout: pinv
   # false: no recurrent weights (W = 0), the navigation paper's "ESN without recurrences".
   recurrent: true
-  ridge: 0.0
   # float64 | float32 (float32 dynamics, readout always solved in float64)
   dtype: float64
   # Spectral radius: 10 Gelfand squarings + Rayleigh-Ritz; a matrix whose Ritz pairs do not

@@ -8,13 +8,15 @@ free run with plain NumPy loops, and scores them with eq. (4).
 import numpy as np
 
 
-def teacher_forced_states(W, W_fb, W_in, d, u, washout, sampling, noise=None):
-    """x(1..washout+sampling) (steps, N) with x(n) = tanh(W x(n-1) + W_in u(n) + W_fb d(n-1))."""
+def teacher_forced_states(W, W_fb, W_in, d, u, washout, sampling, noise=None, leak=1.0,
+                          bias=0.0):
+    """x(1..washout+sampling) (steps, N) with x(n) = (1 - a) x(n-1) + a tanh(W x(n-1) +
+    W_in u(n) + W_fb d(n-1) + b) (+ noise)."""
     n_units = W.shape[0]
     x = np.zeros(n_units)
     xs = []
     for n in range(1, washout + sampling + 1):
-        x = np.tanh(W @ x + W_in @ u[n] + W_fb @ d[n - 1])
+        x = (1 - leak) * x + leak * np.tanh(W @ x + W_in @ u[n] + W_fb @ d[n - 1] + bias)
         if noise is not None:
             x = x + noise[n]
         xs.append(x)
@@ -31,11 +33,11 @@ def readout(M, T, ridge=0.0):
     return np.linalg.lstsq(M, T, rcond=rtol)[0].T
 
 
-def free_run(W, W_fb, W_in, W_out, x, u, start, test):
+def free_run(W, W_fb, W_in, W_out, x, u, start, test, leak=1.0, bias=0.0):
     y = W_out @ x
     ys = []
     for n in range(start + 1, start + test + 1):
-        x = np.tanh(W @ x + W_in @ u[n] + W_fb @ y)
+        x = (1 - leak) * x + leak * np.tanh(W @ x + W_in @ u[n] + W_fb @ y + bias)
         y = W_out @ x
         ys.append(y)
     return np.array(ys)
@@ -49,11 +51,12 @@ def run(net, ridge=0.0):
     """Train and score a rebuilt network; returns a dict of states, W_out, outputs, metrics."""
     w, s, t = net.washout, net.sampling, net.test
     states = teacher_forced_states(net.W, net.W_fb, net.W_in, net.teacher, net.inputs, w, s,
-                                   net.noise)
+                                   net.noise, net.leak_rate, net.W_bias)
     M = states[w:]
     T = net.teacher[w + 1 : w + s + 1]
     W_out = readout(M, T, ridge)
-    ys = free_run(net.W, net.W_fb, net.W_in, W_out, states[-1], net.inputs, w + s, t)
+    ys = free_run(net.W, net.W_fb, net.W_in, W_out, states[-1], net.inputs, w + s, t,
+                  net.leak_rate, net.W_bias)
     d_test = net.teacher[w + s + 1 : w + s + t + 1]
     return {
         "states": states,

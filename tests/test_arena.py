@@ -141,6 +141,8 @@ def test_esn_controller_runs_batched():
             self.W_in = rng.uniform(-0.5, 0.5, (10, 144))
             self.W_fb = rng.uniform(-0.1, 0.1, (10, 2))
             self.W_out = rng.uniform(-0.5, 0.5, (2, 10))
+            self.W_bias = rng.uniform(-0.2, 0.2, 10)
+            self.leak_rate = 0.5
 
     ctrl = online.esn_controller("esn", [Net(0), Net(1)])
     outcome, seconds = online.find_and_reach(ctrl, online.try_keys(0, [0, 1]), tries=1)

@@ -43,12 +43,44 @@ def test_default_output_dir_is_results_sweep_name(tmp_path, monkeypatch):
     ("grid.pairing=paired", "grid.pairing='paired' is not one of"),
     ("seed=abc", "seed='abc' is not allowed"),
     ("shard=4/4", "shard='4/4'"),
-    ("esn.readout=ridge", "esn.ridge=0.0 with esn.readout=ridge"),
+    ("esn.readout=ridge", "grid.ridge value 0 with esn.readout=ridge"),
+    ("grid.ridge=1e-6", "grid.ridge=[1e-06] is set but esn.readout=pinv ignores it"),
+    ("esn.ridge=1e-6", "esn.ridge is now grid.ridge"),
+    ("grid.leak_rate=[0]", "grid.leak_rate value 0 is out of range; allowed: numbers in (0, 1]"),
+    ("grid.leak_rate=[1.5]", "grid.leak_rate value 1.5"),
+    ("grid.input_bias=[-1]", "grid.input_bias value -1"),
+    ("grid.design=halton", "grid.design='halton' is not one of grid, sobol, random, lhs"),
+    ("grid.design=sobol", "grid.design=sobol needs grid.samples"),
+    ("grid.samples=10", "grid.samples=10 is set but grid.design=grid"),
+    ("grid.spectral_radius={low: 0.1, high: 1.5}",
+     "grid.spectral_radius={low: 0.1, high: 1.5} is a range, which only a sampled design"),
     ("memory_budget_mb=0", "memory_budget_mb=0"),
 ])
 def test_bad_values_have_one_line_messages(override, fragment, tmp_path):
     with pytest.raises(config.ConfigError) as e:
         config.validate(config.compose([override, f"output_dir={tmp_path}/r"]))
+    assert fragment in str(e.value) and "\n" not in str(e.value)
+
+
+@pytest.mark.parametrize("overrides,fragment", [
+    (["grid.samples=0"], "grid.samples=0 must be an integer >= 1"),
+    (["grid.samples=8", "grid.spectral_radius=0.9", "grid.feedback_range=0.01",
+      "grid.n_units=20"], "grid.design=sobol has nothing to sample"),
+    (["grid.samples=8", "grid.spectral_radius={low: 1.5, high: 0.1}"],
+     "grid.spectral_radius range low=1.5 is not below high=0.1"),
+    (["grid.samples=8", "grid.feedback_range={low: 0, high: 1, log: true}"],
+     "grid.feedback_range range low=0 with log: true; allowed: low > 0"),
+    (["grid.samples=8", "grid.spectral_radius={low: 0.1, hi: 1}"],
+     "must be a range {low: L, high: H}"),
+    (["grid.samples=8", "grid.connectivity={low: 0.1, high: 2}"],
+     "grid.connectivity value 2 is out of range; allowed: numbers in (0, 1]"),
+    (["grid.samples=8", "grid.n_units={low: 5.5, high: 20}"],
+     "grid.n_units value 5.5 is not an integer"),
+])
+def test_bad_designs_have_one_line_messages(overrides, fragment, tmp_path):
+    with pytest.raises(config.ConfigError) as e:
+        config.validate(config.compose(["grid.design=sobol", *overrides,
+                                        f"output_dir={tmp_path}/r"]))
     assert fragment in str(e.value) and "\n" not in str(e.value)
 
 

@@ -48,6 +48,7 @@ def test_batched_row_equals_unbatched_network(cfg_factory):
         r = table.iloc[i]
         p = esn.NetworkParams(keys[i], jnp.int32(r.n_units), jnp.float64(r.connectivity),
                               jnp.float64(r.spectral_radius), jnp.float64(r.feedback_range),
+                              jnp.float64(0.0), jnp.float64(0.0), jnp.float64(1.0),
                               jnp.float64(0.0), jnp.float64(0.0))
         out = single(p)
         np.testing.assert_allclose(float(out.train_nrmse), rows["train_nrmse"].iloc[i], rtol=1e-9)
@@ -97,3 +98,51 @@ def test_micro_batch_rules_cpu_and_gpu(cfg_factory):
     assert micro * calls * settings.bytes_per_network(s) <= budget and calls == 1
     # micro is the largest power of two that fits, so a second one never does
     assert settings.batch_shape(s, budget, 10 * micro, "gpu") == (micro, 1)
+
+
+def test_default_axes_run_the_same_network_when_the_switches_are_compiled_in(cfg_factory):
+    """leak_rate = 1 and input_bias = 0 are today's network bit for bit, also when another
+    network of the sweep compiles the leak or the bias in (common streams pair them up)."""
+    base = ("grid.pairing=common", "grid.n_units=[8]", "grid.feedback_range=[0.05,1.0]",
+            "grid.spectral_radius=[0.5,0.9]", "grid.replicates=2")
+    plain = _engine(cfg_factory(*base)).run(grid.build(cfg_factory(*base).grid))
+    keys = ["rng_stream", "spectral_radius", "feedback_range"]
+    for extra in ("grid.leak_rate=[1.0,0.4]", "grid.input_bias=[0.0,0.3]"):
+        cfg = cfg_factory(*base, extra)
+        mixed = _engine(cfg).run(grid.build(cfg.grid))
+        axis = extra.split("=")[0].split(".")[1]
+        default = mixed[mixed[axis] == float(cfg.grid[axis][0])]
+        other = mixed[mixed[axis] != float(cfg.grid[axis][0])]
+        a = plain.sort_values(keys).reset_index(drop=True)
+        b = default.sort_values(keys).reset_index(drop=True)
+        for col in [m for m in METRICS if m != "status"]:
+            np.testing.assert_array_equal(a[col].to_numpy(), b[col].to_numpy(), err_msg=col)
+        # ... and the other value changes the networks (the switch does something).
+        c = other.sort_values(keys).reset_index(drop=True)
+        assert (c["train_nrmse"].to_numpy() != a["train_nrmse"].to_numpy()).all()
+
+
+def test_designs_are_reproducible_and_inside_their_ranges(cfg_factory):
+    ranges = ("grid.spectral_radius={low: 0.1, high: 1.5}",
+              "grid.feedback_range={low: 1e-15, high: 1, log: true}",
+              "grid.n_units={low: 5, high: 40}", "grid.connectivity=[0.2,0.9]")
+    for design in ("sobol", "lhs", "random"):
+        cfg = cfg_factory(f"grid.design={design}", "grid.samples=64", "grid.replicates=2",
+                          *ranges)
+        t = grid.build(cfg.grid, cfg.seed)
+        pd.testing.assert_frame_equal(t, grid.build(cfg.grid, cfg.seed))  # same seed, same rows
+        other = grid.build(cfg.grid, cfg.seed + 1)
+        assert not np.array_equal(t["spectral_radius"], other["spectral_radius"])
+        assert len(t) == 128 and t["network_id"].tolist() == list(range(128))
+        assert t["design_point"].nunique() == 64
+        assert t.groupby("design_point")["spectral_radius"].nunique().eq(1).all()
+        assert t["spectral_radius"].between(0.1, 1.5).all()
+        assert t["feedback_range"].between(1e-15, 1).all()
+        # log-uniform: about half the points below the geometric mean 3e-8
+        assert 0.3 < (t["feedback_range"] < 10**-7.5).mean() < 0.7
+        assert t["n_units"].dtype == np.int64 and t["n_units"].between(5, 40).all()
+        assert set(t["connectivity"]) == {0.2, 0.9}
+        assert t["n_units"].is_monotonic_increasing  # one size's networks are contiguous
+        if design != "random":  # stratified: every quarter of the radius range is hit
+            quarters = np.floor((t["spectral_radius"] - 0.1) / 1.4 * 4).clip(0, 3)
+            assert set(quarters) == {0, 1, 2, 3}

@@ -26,8 +26,11 @@ def _rows(cfg):
     [
         ("task.scheme=task_rel", "grid.feedback_range=[1e-15,0.05,1.0]"),
         ("task.scheme=joint_abs", "grid.feedback_range=[0.01,1.0]", "grid.n_units=[7,13]"),
-        ("task.scheme=task_abs", "grid.feedback_range=[0.1]", "esn.readout=ridge", "esn.ridge=1e-6"),
+        ("task.scheme=task_abs", "grid.feedback_range=[0.1]", "esn.readout=ridge", "grid.ridge=1e-6"),
         ("task.scheme=joint_rel", "grid.feedback_range=[0.5]", "grid.noise_level=[1e-3]"),
+        # The axes added later, together: a leak, an input bias and a swept ridge.
+        ("task.scheme=task_rel", "grid.feedback_range=[0.05]", "esn.readout=ridge",
+         "grid.ridge=[1e-8,1e-4]", "grid.leak_rate=[0.3,1.0]", "grid.input_bias=[0.5]"),
     ],
 )
 def test_engine_matches_numpy_reference(cfg_factory, overrides):
@@ -38,7 +41,8 @@ def test_engine_matches_numpy_reference(cfg_factory, overrides):
     compared = 0
     for _, row in rows.iterrows():
         net = esnsweep.rebuild(row)
-        ref = reference.run(net, ridge=cfg.esn["ridge"])
+        ridge = float(row["ridge"]) if row["readout"] == "ridge" else 0.0
+        ref = reference.run(net, ridge=ridge)
         # Teacher-forced part: the states the readout was trained on.
         M = ref["states"][net.washout:]
         np.testing.assert_allclose(net.states, M, rtol=1e-9, atol=1e-12 * np.abs(M).max())
@@ -63,14 +67,14 @@ def test_engine_matches_numpy_reference(cfg_factory, overrides):
         def nrmse_with(w_out, x):
             with np.errstate(all="ignore"):
                 ys = reference.free_run(net.W, net.W_fb, net.W_in, w_out, x, net.inputs,
-                                        start, t)
+                                        start, t, net.leak_rate, net.W_bias)
                 return reference.nrmse_sum(ys, d_test)
 
         def jitter(a):
             return a * (1 + 1e-14 * rng.standard_normal(a.shape))
 
         mine = nrmse_with(net.W_out, net.states[-1])
-        sensitivity = max(abs(nrmse_with(reference.readout(jitter(M), T, cfg.esn["ridge"]),
+        sensitivity = max(abs(nrmse_with(reference.readout(jitter(M), T, ridge),
                                          jitter(net.states[-1])) - mine) for _ in range(3))
         if np.isfinite(mine) and mine < 1e30 and np.isfinite(row["nrmse"]):
             assert abs(row["nrmse"] - mine) <= 1e-6 * (1 + mine) + 10 * sensitivity

@@ -99,7 +99,7 @@ class Engine:
         self.task = cfg.task
         self.esn = cfg.esn
         self.data = data
-        self.noise = any(v > 0 for v in cfg.grid["noise_level"])
+        self.features = grid.features(cfg.grid)
         self.teacher_seq = jnp.asarray(self.data.teacher)
         self.inputs = jnp.asarray(self.data.inputs)
         self.memory_budget = (memory_budget_mb or cfg.memory_budget_mb) * 2**20
@@ -143,7 +143,7 @@ class Engine:
             self._compiler = None
 
     def settings(self, n_pad: int) -> esn.Settings:
-        return settings_for(self.esn, self.data, n_pad, self.noise)
+        return settings_for(self.esn, self.data, n_pad, **self.features)
 
     def batch_shape(self, n_pad: int) -> tuple[int, int]:
         """``(micro, calls)`` of a bucket (``settings.batch_shape``)."""

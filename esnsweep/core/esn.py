@@ -3,10 +3,14 @@
 Pure, unbatched JAX functions of ``(key, params, data)``; ``esnsweep.core.engine`` applies
 ``vmap`` and ``jit`` at one boundary. Equations (SCIENCE.md §1.1):
 
-    x(n) = tanh(W x(n-1) + W_in u(n) + W_fb y_fb(n-1)) + nu(n)          (E1)
+    x(n) = (1 - a) x(n-1) + a tanh(W x(n-1) + W_in u(n) + W_fb y_fb(n-1) + W_b) + nu(n)   (E1)
     y(n) = f_out(W_out x(n))                                           (E2)
 
-with ``x(0) = 0``, ``y_fb(n-1) = d(n-1)`` during washout and sampling (teacher forcing) and
+with leak rate ``a`` (``leak_rate``; a = 1, the default, is the papers' network and runs
+without the leak terms) and input bias ``W_b = input_bias * B``, a constant input through
+its own U[-1, 1) weights (0 = none, the default, compiled out),
+
+``x(0) = 0``, ``y_fb(n-1) = d(n-1)`` during washout and sampling (teacher forcing) and
 ``y(n-1)`` in the free run. Sampling rows ``x(n)`` (n = washout+1 .. washout+sampling) are
 regressed on ``d(n)``. The free run starts from ``y(washout+sampling) = W_out
 x(washout+sampling)`` and is compared with ``d(n)`` over the test window.
@@ -42,14 +46,19 @@ class NetworkParams(NamedTuple):
     feedback_range: jax.Array
     input_scaling: jax.Array
     noise_level: jax.Array
+    leak_rate: jax.Array
+    ridge: jax.Array
+    input_bias: jax.Array
 
 
 class Weights(NamedTuple):
-    """A network's weights: W (n_pad, n_pad), W_fb (n_pad, L), W_in (n_pad, K)."""
+    """A network's weights: W (n_pad, n_pad), W_fb (n_pad, L), W_in (n_pad, K), the bias
+    W_b (n_pad,)."""
 
     w: jax.Array
     w_fb: jax.Array
     w_in: jax.Array
+    w_bias: jax.Array
     raw_radius: jax.Array
     redraws: jax.Array
 
@@ -58,7 +67,7 @@ def make_weights(params: NetworkParams, s: Settings, recorded=None) -> Weights:
     """Draw and scale the weights of one network (SCIENCE.md §1.2).
 
     Sub-keys: 0 -> reservoir (redraw ``t`` uses ``fold_in(k_res, t)``), 1 -> feedback,
-    2 -> input, 3 -> state noise. ``recorded = (raw_radius, redraws)`` (from a result row)
+    2 -> input, 3 -> state noise, 4 -> bias. ``recorded = (raw_radius, redraws)`` (from a result row)
     reuses the recorded draw and radius instead of searching and estimating again, so a
     row rebuilds to exactly its network even if the radius estimator has changed since.
     """
@@ -81,7 +90,9 @@ def make_weights(params: NetworkParams, s: Settings, recorded=None) -> Weights:
     w = w0 * scale
     w_fb = params.feedback_range * reservoir.draw_dense(k_fb, params.n_units, s.n_outputs, s.n_pad)
     w_in = params.input_scaling * reservoir.draw_dense(k_in, params.n_units, s.n_inputs, s.n_pad)
-    return Weights(w, w_fb, w_in, rho, redraws)
+    k_bias = jax.random.fold_in(key, 4)
+    w_bias = params.input_bias * reservoir.draw_dense(k_bias, params.n_units, 1, s.n_pad)[:, 0]
+    return Weights(w, w_fb, w_in, w_bias, rho, redraws)
 
 
 def noise_key(params: NetworkParams):
@@ -94,30 +105,42 @@ def state_noise(key, n, n_units, level, s: Settings):
     return jnp.where(reservoir.unit_mask(n_units, s.n_pad), level * (u - 0.5), 0.0)
 
 
-def harvest(weights: Weights, teacher, inputs, n_units, key, s: Settings, noise_level=0.0):
+def integrate(x_prev, pre, a, s: Settings):
+    """The state update of (E1) from its pre-activation: ``tanh(pre)``, or with a leak
+    ``(1 - a) x(n-1) + a tanh(pre)`` (``s.leaky``; otherwise the leak is not compiled in)."""
+    if not s.leaky:
+        return jnp.tanh(pre)
+    return (1.0 - a) * x_prev + a * jnp.tanh(pre)
+
+
+def harvest(weights: Weights, params: NetworkParams, teacher, inputs, s: Settings):
     """Teacher-forced run over washout + sampling.
 
     ``teacher`` (steps + 1, L): d(0..steps); ``inputs`` (steps + 1, K): u(0..steps).
     Returns ``(x_last, states)``: x(washout+sampling) (n_pad,) and the sampling states
     (sampling, n_pad) in the dynamics dtype.
 
-    The teacher-forced drive ``W_fb d(n-1) + W_in u(n)`` does not depend on the state, so it
-    is computed for all steps before the loop; each step is then one (n_pad x n_pad) matvec
-    and a tanh.
+    The teacher-forced drive ``W_fb d(n-1) + W_in u(n) + W_b`` does not depend on the
+    state, so it is computed for all steps before the loop; each step is then one
+    (n_pad x n_pad) matvec and a tanh.
     """
     dt = jnp.dtype(s.dtype)
     w = weights.w.astype(dt)
+    a = params.leak_rate.astype(dt)
+    key = noise_key(params)
     forced = s.washout + s.sampling
     drive = reservoir.shared_matmul(teacher[:forced], weights.w_fb) + reservoir.shared_matmul(
         inputs[1 : forced + 1], weights.w_in
     )
+    if s.bias:
+        drive = drive + weights.w_bias[None, :]
     drive = drive.astype(dt)  # row n-1 drives step n
 
     def step(x, inp):
         n, b = inp if s.noise else (None, inp)
-        x = jnp.tanh(w @ x + b)
+        x = integrate(x, w @ x + b, a, s)
         if s.noise:
-            x = x + state_noise(key, n, n_units, noise_level, s).astype(dt)
+            x = x + state_noise(key, n, params.n_units, params.noise_level, s).astype(dt)
         return x, x
 
     x0 = jnp.zeros(s.n_pad, dt)
@@ -131,14 +154,15 @@ def harvest(weights: Weights, teacher, inputs, n_units, key, s: Settings, noise_
     return x, states
 
 
-def train_readout(states, targets, n_units, s: Settings):
+def train_readout(states, targets, n_units, s: Settings, ridge=0.0):
     """Readout W_out (L, n_pad) from states M (S, n_pad) and targets T (S, L), in float64.
 
     pinv: ``W_out = (pinv(M) T)^T`` with MATLAB's cutoff ``max(S, N) * eps * s_max`` (N the
     real, unpadded size). It is computed stably without the (S, S) factor of an SVD of M: a
     Householder QR of the augmented ``[M | T] = Q [[R, z], [0, w]]`` gives ``pinv(M) T =
     pinv(R) z``, and the SVD of the small R has the singular values of M.
-    ridge: ``W_out = T^T M (M^T M + beta I)^-1`` with ``M^T M = R^T R`` and ``M^T T = R^T z``.
+    ridge: ``W_out = T^T M (M^T M + beta I)^-1`` with ``M^T M = R^T R``, ``M^T T = R^T z``
+    and ``beta = ridge`` (the network's own value).
     Returns ``(W_out, rank)``.
     """
     m = states.astype(jnp.float64)
@@ -156,7 +180,7 @@ def train_readout(states, targets, n_units, s: Settings):
         rank = jnp.sum(keep)
     else:
         active = reservoir.unit_mask(n_units, s.n_pad)
-        gram = r.T @ r + s.ridge * jnp.diag(active.astype(jnp.float64))
+        gram = r.T @ r + ridge * jnp.diag(active.astype(jnp.float64))
         # Padded units have zero rows/columns; a unit diagonal there keeps the solve regular
         # and their weights exactly 0 (their right-hand side is 0).
         gram = gram + jnp.diag((~active).astype(jnp.float64))
@@ -165,13 +189,14 @@ def train_readout(states, targets, n_units, s: Settings):
     return w_out_t.T, rank
 
 
-def reservoir_step(x, u, y_prev, w, w_in, w_fb, xp=jnp):
-    """One step of (E1) without noise, x(n) = tanh(W x(n-1) + W_in u(n) + W_fb y(n-1)),
-    on NumPy (``xp=np``) or JAX arrays: the closed loop of a rebuilt network's replay and of
-    a controller. The engine's loops compute the same step rearranged for speed (the drive
-    W_in u + W_fb d precomputed, ``W + W_fb W_out`` in the free run), checked against the
+def reservoir_step(x, u, y_prev, w, w_in, w_fb, xp=jnp, leak_rate=1.0, w_bias=0.0):
+    """One step of (E1) without noise, ``x(n) = (1 - a) x(n-1) + a tanh(W x(n-1) + W_in u(n)
+    + W_fb y(n-1) + W_b)``, on NumPy (``xp=np``) or JAX arrays: the closed loop of a rebuilt
+    network's replay and of a controller. The engine's loops compute the same step
+    rearranged for speed (the drive W_in u + W_fb d + W_b precomputed), checked against the
     NumPy oracle in the tests."""
-    return xp.tanh(w @ x + w_in @ u + w_fb @ y_prev)
+    h = xp.tanh(w @ x + w_in @ u + w_fb @ y_prev + w_bias)
+    return h if leak_rate == 1.0 else (1.0 - leak_rate) * x + leak_rate * h
 
 
 def readout(w_out, x, activation: str, xp=jnp):
@@ -184,7 +209,7 @@ def output(w_out, x, s: Settings):
     return readout(w_out, x, s.output_activation)
 
 
-def free_run(weights: Weights, w_out, x_start, inputs, s: Settings):
+def free_run(weights: Weights, params: NetworkParams, w_out, x_start, inputs, s: Settings):
     """Free-running generation over the test window, feeding back y(n-1).
 
     Returns ``(outputs, states)``: (test, L) float64 and (test, n_pad) dynamics dtype.
@@ -197,27 +222,29 @@ def free_run(weights: Weights, w_out, x_start, inputs, s: Settings):
     1.3e-5 instead of the 1.2e-6 of the explicit loop).
     """
     dt = jnp.dtype(s.dtype)
+    a = params.leak_rate.astype(dt)
     if s.reset_before_test:
         x_start = jnp.zeros_like(x_start)
     start = s.washout + s.sampling
-    drive = reservoir.shared_matmul(inputs[start + 1 : start + s.test + 1], weights.w_in).astype(dt)
+    drive = reservoir.shared_matmul(inputs[start + 1 : start + s.test + 1], weights.w_in)
+    if s.bias:
+        drive = drive + weights.w_bias[None, :]
+    drive = drive.astype(dt)
+    w, w_fb, w_out_dt = weights.w.astype(dt), weights.w_fb.astype(dt), w_out.astype(dt)
 
     if s.output_activation == "identity":
-        w, w_fb, w_out_dt = weights.w.astype(dt), weights.w_fb.astype(dt), w_out.astype(dt)
 
         def step(x, b):
-            x = jnp.tanh(w @ x + w_fb @ (w_out_dt @ x) + b)
+            x = integrate(x, w @ x + w_fb @ (w_out_dt @ x) + b, a, s)
             return x, x
 
         _, xs = jax.lax.scan(step, x_start, drive)
         ys = xs.astype(jnp.float64) @ w_out.T
         return ys, xs
 
-    w, w_fb, w_out_dt = weights.w.astype(dt), weights.w_fb.astype(dt), w_out.astype(dt)
-
     def step_tanh(carry, b):
         x, y = carry
-        x = jnp.tanh(w @ x + w_fb @ y + b)
+        x = integrate(x, w @ x + w_fb @ y + b, a, s)
         y = output(w_out_dt, x, s)
         return (x, y), (y, x)
 
@@ -254,12 +281,11 @@ def run_network(params: NetworkParams, teacher, inputs, s: Settings) -> Result:
     networks of a batch.
     """
     weights = make_weights(params, s)
-    key = noise_key(params)
-    x_last, states = harvest(weights, teacher, inputs, params.n_units, key, s, params.noise_level)
+    x_last, states = harvest(weights, params, teacher, inputs, s)
     targets = teacher[s.washout + 1 : s.washout + s.sampling + 1]
-    w_out, rank = train_readout(states, targets, params.n_units, s)
+    w_out, rank = train_readout(states, targets, params.n_units, s, params.ridge)
     train_pred = output(w_out, states.astype(jnp.float64).T, s).T
-    ys, xs = free_run(weights, w_out, x_last, inputs, s)
+    ys, xs = free_run(weights, params, w_out, x_last, inputs, s)
     start = s.washout + s.sampling
     d_free = teacher[start + 1 : start + s.test + 1]
     scored = s.scored

@@ -1,8 +1,9 @@
 """The sweep grid: one row per network, in a canonical order that fixes ``network_id``.
 
 Order (outermost first): ``n_units``, ``connectivity``, ``spectral_radius``,
-``feedback_range``, ``input_scaling``, ``noise_level``, ``replicate``, each in the order the
-config lists it (single-valued axes do not change the ids). ``network_id`` is
+``feedback_range``, ``input_scaling``, ``noise_level``, ``leak_rate``, ``ridge``,
+``input_bias``, ``replicate``, each in the order the config lists it (single-valued axes do
+not change the ids, so the axes added later left every earlier sweep's ids as they were). ``network_id`` is
 the row index. Networks of one size are contiguous, which the engine uses to batch them.
 
 Random streams: a network's key is ``fold_in(fold_in(PRNGKey(seed), pairing_code),
@@ -11,6 +12,11 @@ network has its own reservoir. With ``pairing=common`` (code 1) ``rng_stream`` i
 of the network's ``(n_units, connectivity, replicate)`` group, so networks that differ only in
 spectral radius or feedback range share the raw reservoir and feedback matrices
 (W = lambda * W0 / rho(W0), W_fb = r * B_fb) -- common random numbers.
+
+Designs (``grid.design``): ``grid`` is the full factorial grid above; ``sobol``, ``lhs`` and
+``random`` draw ``grid.samples`` points from the axes given as ranges ``{low, high, log}``
+or lists (each value equally likely), each point ``grid.replicates`` networks; under
+``pairing=common`` a design's networks of one replicate share their random numbers.
 """
 
 from __future__ import annotations
@@ -48,21 +54,59 @@ GRID_AXES = (
     Axis("feedback_range", False, 0, False, None, "numbers >= 0"),
     Axis("input_scaling", False, 0, False, None, "numbers >= 0"),
     Axis("noise_level", False, 0, False, None, "numbers >= 0"),
+    Axis("leak_rate", False, 0, True, 1, "numbers in (0, 1]"),
+    Axis("ridge", False, 0, False, None, "numbers >= 0"),
+    Axis("input_bias", False, 0, False, None, "numbers >= 0"),
 )
 AXES = tuple(a.name for a in GRID_AXES)
 AXIS = {a.name: a for a in GRID_AXES}
 PAIRING_CODES = {"independent": 0, "common": 1}
 
 
+DESIGNS = ("grid", "sobol", "random", "lhs")
+# Seeds the design's sampler apart from the networks' streams (same root seed).
+DESIGN_STREAM = 0xD5E1
+
+
+def is_range(values) -> bool:
+    """An axis given as ``{low, high, log}`` (sampled by a design) rather than values."""
+    return isinstance(values, dict)
+
+
+def extent(grid: dict, axis: str) -> tuple[float, float]:
+    """Smallest and largest value axis ``axis`` can take in ``grid`` (a range's bounds)."""
+    v = grid[axis]
+    return (v["low"], v["high"]) if is_range(v) else (min(v), max(v))
+
+
+def features(grid: dict) -> dict:
+    """The dynamics' static switches a sweep needs (compiled in only when used, so the
+    default network runs the code it always ran): state noise, leaky integration, bias."""
+    return {"noise": extent(grid, "noise_level")[1] > 0,
+            "leaky": extent(grid, "leak_rate")[0] < 1,
+            "bias": extent(grid, "input_bias")[1] > 0}
+
+
 def n_networks(grid: dict) -> int:
+    if grid.get("design", "grid") != "grid":
+        return grid["samples"] * grid["replicates"]
     n = grid["replicates"]
     for axis in AXES:
         n *= len(grid[axis])
     return n
 
 
-def build(grid: dict) -> pd.DataFrame:
-    """The network table: network_id, the four axes, replicate, rng_stream."""
+def build(grid: dict, seed: int | None = None) -> pd.DataFrame:
+    """The network table: network_id, the axes, replicate, design_point, rng_stream.
+
+    ``design_point`` is the hyperparameter point a network belongs to (its grid cell, its
+    design sample, its search trial); the ``replicates`` networks of a point differ only in
+    their random stream. A design other than the full grid needs the sweep's ``seed``.
+    """
+    if grid.get("design", "grid") != "grid":
+        if seed is None:
+            raise ValueError("a sampled design needs the sweep's seed")
+        return _design_table(grid, seed)
     sizes = [len(grid[a]) for a in AXES] + [grid["replicates"]]
     idx = np.indices(sizes).reshape(len(sizes), -1)
     table = pd.DataFrame({"network_id": np.arange(idx.shape[1], dtype=np.int64)})
@@ -71,6 +115,7 @@ def build(grid: dict) -> pd.DataFrame:
         table[axis] = values[idx[k]]
     rep = len(AXES)
     table["replicate"] = idx[rep].astype(np.int64)
+    table["design_point"] = table["network_id"] // grid["replicates"]
     if grid["pairing"] == "independent":
         table["rng_stream"] = table["network_id"]
     else:
@@ -79,7 +124,78 @@ def build(grid: dict) -> pd.DataFrame:
     return table
 
 
-def counts_by_size(grid: dict) -> dict[int, int]:
+def sample_unit(design: str, n: int, d: int, seed: int) -> np.ndarray:
+    """``n`` points of the unit cube [0, 1)^d: scrambled Sobol', Latin hypercube or plain
+    uniform draws (scipy.stats.qmc), from a NumPy stream of ``(seed, DESIGN_STREAM)``.
+
+    Sobol' points keep their balance properties for powers of two; other counts take the
+    first ``n`` points of the sequence (scipy's warning about that is silenced, the README
+    says it)."""
+    import warnings
+
+    from scipy.stats import qmc
+
+    rng = np.random.default_rng([seed, DESIGN_STREAM])
+    if design == "random":
+        return rng.random((n, d))
+    sampler = (qmc.Sobol(d, scramble=True, rng=rng) if design == "sobol"
+               else qmc.LatinHypercube(d, rng=rng))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        return sampler.random(n)
+
+
+def scale(values, u: np.ndarray, integer: bool) -> np.ndarray:
+    """Map unit draws ``u`` (n,) onto an axis: a range ``{low, high, log}`` (integers:
+    every integer in [low, high] equally likely, or log-uniformly), or a list (each value
+    equally likely)."""
+    if not is_range(values):
+        k = len(values)
+        return np.asarray(values)[np.minimum((u * k).astype(np.int64), k - 1)]
+    low, high, log = float(values["low"]), float(values["high"]), bool(values["log"])
+    top = high + 1 if integer else high
+    x = np.exp(np.log(low) + u * (np.log(top) - np.log(low))) if log else low + u * (top - low)
+    if integer:
+        return np.clip(np.floor(x), low, high).astype(np.int64)
+    return np.clip(x, low, high)
+
+
+def _design_table(grid: dict, seed: int) -> pd.DataFrame:
+    """A sampled design: ``samples`` points, each ``replicates`` networks. Networks are
+    numbered by (n_units, point, replicate), so a size's networks are contiguous (the engine
+    batches by size); ``design_point`` keeps the sample's place in the sequence."""
+    sampled = [a for a in GRID_AXES if is_range(grid[a.name]) or len(grid[a.name]) > 1]
+    n = grid["samples"]
+    u = sample_unit(grid["design"], n, len(sampled), seed)
+    points = pd.DataFrame({"design_point": np.arange(n, dtype=np.int64)})
+    for a in GRID_AXES:
+        if a in sampled:
+            points[a.name] = scale(grid[a.name], u[:, sampled.index(a)], a.integer)
+        else:
+            points[a.name] = grid[a.name][0]
+        points[a.name] = points[a.name].astype(np.int64 if a.integer else np.float64)
+    points = points.sort_values(["n_units", "design_point"], kind="stable")
+    return expand(points, grid["replicates"], grid["pairing"])
+
+
+def expand(points: pd.DataFrame, replicates: int, pairing: str) -> pd.DataFrame:
+    """The network table of hyperparameter ``points`` (a table with every axis and
+    ``design_point``, in network order): ``replicates`` networks per point. Streams:
+    ``network_id`` (independent), or the replicate (common: a replicate's networks share
+    their random numbers across the points)."""
+    rep = np.tile(np.arange(replicates, dtype=np.int64), len(points))
+    table = points.loc[points.index.repeat(replicates)].reset_index(drop=True)
+    table.insert(0, "network_id", np.arange(len(table), dtype=np.int64))
+    table["replicate"] = rep
+    table = table[["network_id", *AXES, "replicate", "design_point"]]
+    table["rng_stream"] = table["network_id"] if pairing == "independent" else table["replicate"]
+    return table
+
+
+def counts_by_size(grid: dict, seed: int | None = None) -> dict[int, int]:
+    if grid.get("design", "grid") != "grid":
+        counts = build(grid, seed)["n_units"].value_counts().sort_index()
+        return {int(k): int(v) for k, v in counts.items()}
     per_size = n_networks(grid) // len(grid["n_units"])
     return {int(n): per_size for n in grid["n_units"]}
 

@@ -1,10 +1,11 @@
 """The result-row schema: one row per network, everything needed to rebuild it and its scores.
 
 Columns, in order: ``network_id``, ``sweep_name``, ``task``, the swept axes
-(:data:`esnsweep.core.grid.AXES`), ``replicate``, ``rng_stream``; the random stream's
+(:data:`esnsweep.core.grid.AXES`, ``ridge`` among them), ``replicate``, ``design_point``
+(the grid cell, design sample or search trial), ``rng_stream``; the random stream's
 ``seed`` and ``pairing``; ``task_config`` (the whole task config as JSON, so that a row
 rebuilds its network alone), the phases ``washout``, ``sampling``, ``test``, the readout
-``readout``, ``recurrent``, ``ridge``, ``dtype``, the estimator's ``spectral_squarings`` and
+``readout``, ``recurrent``, ``dtype``, the estimator's ``spectral_squarings`` and
 ``max_redraws``, the compiled ``padded_units``; diagnostics ``raw_spectral_radius``,
 ``reservoir_redraws``, ``readout_rank``, ``max_abs_w_out``, ``saturation_fraction``,
 ``amplitude_ratio`` (per output); metrics ``train_nrmse``, ``nrmse`` (eq. 4), ``nrmse_mean``,
@@ -30,7 +31,8 @@ def result_rows(batch: pd.DataFrame, r: esn.Result, cfg, data: TaskData,
                 n_pad: int) -> pd.DataFrame:
     """The rows of ``batch`` (network table rows) computed with result ``r``."""
     t, e = cfg.task, cfg.esn
-    df = batch[["network_id", *grid.AXES, "replicate", "rng_stream"]].reset_index(drop=True)
+    df = batch[["network_id", *grid.AXES, "replicate", "design_point",
+                "rng_stream"]].reset_index(drop=True)
     df.insert(1, "sweep_name", cfg.sweep_name)
     df.insert(2, "task", t["name"])
     df["seed"] = np.int64(cfg.seed)
@@ -41,7 +43,6 @@ def result_rows(batch: pd.DataFrame, r: esn.Result, cfg, data: TaskData,
         df[key] = np.int64(e[key])
     df["readout"] = e["readout"]
     df["recurrent"] = bool(e.get("recurrent", True))
-    df["ridge"] = float(e["ridge"])
     df["dtype"] = e["dtype"]
     df["padded_units"] = np.int64(n_pad)
     df["raw_spectral_radius"] = r.raw_radius

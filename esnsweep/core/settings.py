@@ -38,9 +38,12 @@ class Settings:
     washout: int
     sampling: int
     test: int
-    readout: str = "pinv"  # "pinv" (MATLAB tolerance) or "ridge"
-    ridge: float = 0.0
-    noise: bool = False  # whether any network of the batch has state noise (level is per network)
+    readout: str = "pinv"  # "pinv" (MATLAB tolerance) or "ridge" (beta per network)
+    # Whether any network of the sweep has state noise / a leak rate below 1 / an input bias
+    # (the values are per network); without, those terms are not compiled in.
+    noise: bool = False
+    leaky: bool = False
+    bias: bool = False
     output_activation: str = "identity"  # "identity" or "tanh"
     dtype: str = "float64"  # dynamics dtype; the readout is always solved in float64
     spectral_squarings: int = 32
@@ -100,8 +103,10 @@ def bytes_per_network(s: Settings) -> int:
     return states + drive + free + weights + (s.steps + 1) * L * item
 
 
-def settings_for(esn_cfg: dict, task: TaskData, n_pad: int, noise: bool) -> Settings:
-    """Static settings of one bucket: phases, readout, scoring windows of the task."""
+def settings_for(esn_cfg: dict, task: TaskData, n_pad: int, noise: bool = False,
+                 leaky: bool = False, bias: bool = False) -> Settings:
+    """Static settings of one bucket: phases, readout, scoring windows of the task, and the
+    dynamics' switches of the sweep (``esnsweep.core.grid.features``)."""
     washout, sampling, score = task.phases or (esn_cfg["washout"], esn_cfg["sampling"],
                                                esn_cfg["test"])
     return Settings(
@@ -112,8 +117,9 @@ def settings_for(esn_cfg: dict, task: TaskData, n_pad: int, noise: bool) -> Sett
         sampling=sampling,
         test=task.test_steps,
         readout=esn_cfg["readout"],
-        ridge=float(esn_cfg["ridge"]),
         noise=bool(noise),
+        leaky=bool(leaky),
+        bias=bool(bias),
         dtype=esn_cfg["dtype"],
         spectral_squarings=esn_cfg["spectral_squarings"],
         max_redraws=esn_cfg["max_redraws"],
@@ -163,7 +169,9 @@ def batch_shape(s: Settings, memory_budget_bytes: float, fixed_batch: int | None
 
 def check_budget(cfg, data: TaskData, backend: str | None = None) -> None:
     """Every reservoir size of ``cfg`` fits ``memory_budget_mb`` (MemoryError otherwise)."""
-    noise = any(v > 0 for v in cfg.grid["noise_level"])
-    for n in cfg.grid["n_units"]:
-        s = settings_for(cfg.esn, data, padded_size(int(n)), noise)
-        batch_shape(s, cfg.memory_budget_mb * 2**20, cfg.batch_size, backend)
+    from esnsweep.core import grid
+
+    # The largest reservoir needs the most memory per network.
+    largest = int(grid.extent(cfg.grid, "n_units")[1])
+    s = settings_for(cfg.esn, data, padded_size(largest), **grid.features(cfg.grid))
+    batch_shape(s, cfg.memory_budget_mb * 2**20, cfg.batch_size, backend)

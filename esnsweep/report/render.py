@@ -20,7 +20,7 @@ from esnsweep.report import boxplot as bp
 
 # Box-plot panels in the paper's order (every axis of esnsweep.core.grid.AXES).
 SWEPT_AXES = ("spectral_radius", "connectivity", "feedback_range", "n_units", "input_scaling",
-              "noise_level")
+              "noise_level", "leak_rate", "ridge", "input_bias")
 PARAM_COLUMNS = ("network_id", "scheme", *SWEPT_AXES, "replicate", "seed", "pairing", "rng_stream")
 # The keys that determine a sweep's results (esnsweep.run.config.SweepConfig.identity).
 IDENTITY_KEYS = ("sweep_name", "seed", "task", "grid", "esn")

@@ -24,7 +24,7 @@ from typing import Any
 from esnsweep.core import grid as grid_mod
 from esnsweep.core.settings import cache_dir  # noqa: F401  (esnsweep.run.config.cache_dir)
 from esnsweep.run import schema, studies
-from esnsweep.run.checks import (ConfigError, boolean, choice, integer, is_int, number,
+from esnsweep.run.checks import (ConfigError, boolean, choice, integer, is_int, is_number, number,
                                  number_list, writable_dir)
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[1]  # the esnsweep package
@@ -156,7 +156,13 @@ def _schema_keys(path: str) -> list[str] | None:
     return None
 
 
+# Keys that became others, with a hint that shows the new spelling.
+MOVED_KEYS = {"esn.ridge": "grid.ridge (a swept axis, one value or a list: grid.ridge=1e-6)"}
+
+
 def _unknown_key_line(full_key: str, task: str | None = None) -> str:
+    if full_key in MOVED_KEYS:
+        return f"{full_key} is now {MOVED_KEYS[full_key]}"
     parent, _, name = full_key.rpartition(".")
     keys = _schema_keys(parent)
     if keys is None and parent == "task" and task in studies.load():
@@ -241,7 +247,10 @@ def variant(overrides: list[str], raw: dict, base: dict | None = None) -> str:
         value = _lookup(raw, key)
         if base is not None and _canonical(key, value) == _canonical(key, _lookup(base, key)):
             continue  # set to the sweep's own value: the same results, the same folder
-        if isinstance(value, dict) or value is None:  # a group choice (task=sine)
+        if key.startswith("grid.") and isinstance(value, dict):  # a range: low-0.1_high-1.5
+            value = "_".join(f"{k}-{_value_text(x)}" for k, x in value.items()
+                             if k != "log" or x)
+        elif isinstance(value, dict) or value is None:  # a group choice (task=sine)
             value = o.get_value_element_as_str()
         elif key.startswith("grid.") and not isinstance(value, list):
             value = [value]
@@ -404,34 +413,28 @@ def validate(cfg, overrides: list[str] | None = None,
     choice("task.name", t.get("name"), tuple(studies.names()))
     study = studies.get(t["name"])
 
-    g = dict(raw["grid"])
-    for axis in grid_mod.AXES:
-        if not isinstance(g[axis], (list, tuple, dict)):  # one value: a one-value axis
-            g[axis] = [g[axis]]
-    for axis in grid_mod.GRID_AXES:
-        g[axis.name] = number_list(f"grid.{axis.name}", g[axis.name], low=axis.low,
-                                   low_open=axis.low_open, high=axis.high,
-                                   integer=axis.integer, what=axis.allowed)
-    g["replicates"] = integer("grid.replicates", g["replicates"], low=1)
-    choice("grid.pairing", g["pairing"], PAIRINGS)
+    g = check_grid(dict(raw["grid"]))
 
     e = dict(raw["esn"])
     integer("esn.washout", e["washout"], low=0)
     sampling = integer("esn.sampling", e["sampling"], low=1)
     integer("esn.test", e["test"], low=1)
-    if not study.own_phases and sampling < max(g["n_units"]):
+    largest = int(grid_mod.extent(g, "n_units")[1])
+    if not study.own_phases and sampling < largest:
         raise ConfigError(
             f"esn.sampling={sampling} is shorter than the largest reservoir "
-            f"(grid.n_units up to {max(g['n_units'])}); the readout needs sampling >= n_units"
+            f"(grid.n_units up to {largest}); the readout needs sampling >= n_units"
         )
     study.check(t, e, g)
     choice("esn.readout", e["readout"], READOUTS)
     boolean("esn.recurrent", e["recurrent"])
-    ridge = number("esn.ridge", e["ridge"], low=0, what="a number >= 0")
-    if e["readout"] == "ridge" and ridge <= 0:
-        raise ConfigError("esn.ridge=0.0 with esn.readout=ridge; allowed: ridge > 0 (or readout=pinv)")
-    if e["readout"] == "pinv" and ridge != 0:
-        raise ConfigError(f"esn.ridge={ridge} is set but esn.readout=pinv; use esn.readout=ridge")
+    low, high = grid_mod.extent(g, "ridge")
+    if e["readout"] == "ridge" and low <= 0:
+        raise ConfigError(f"grid.ridge value {low:g} with esn.readout=ridge; allowed: ridge > 0 "
+                          f"(e.g. grid.ridge=1e-6), or esn.readout=pinv")
+    if e["readout"] == "pinv" and high > 0:
+        raise ConfigError(f"grid.ridge={range_text(g['ridge'])} is set but esn.readout=pinv "
+                          f"ignores it; use esn.readout=ridge")
     choice("esn.dtype", e["dtype"], DTYPES)
     integer("esn.spectral_squarings", e["spectral_squarings"], low=8, what="accuracy ~ 2^-m")
     integer("esn.max_redraws", e["max_redraws"], low=0)
@@ -499,6 +502,70 @@ def validate(cfg, overrides: list[str] | None = None,
         report=report,
         overrides=tuple(overrides),
     )
+
+
+def check_grid(g: dict) -> dict:
+    """The grid node checked and normalised: every axis a list of values, or for a sampled
+    design (``grid.design`` other than ``grid``) possibly a range ``{low, high, log}``."""
+    design = choice("grid.design", g.get("design", "grid"), grid_mod.DESIGNS)
+    samples = g.get("samples")
+    if design == "grid" and samples is not None:
+        raise ConfigError(f"grid.samples={samples!r} is set but grid.design=grid takes every "
+                          f"combination; use grid.design=sobol, lhs or random")
+    if design != "grid":
+        if samples is None:
+            raise ConfigError(f"grid.design={design} needs grid.samples, the number of points "
+                              f"to draw (e.g. grid.samples=4096)")
+        samples = integer("grid.samples", samples, low=1, what=f"points of grid.design={design}")
+    sampled = False
+    for axis in grid_mod.GRID_AXES:
+        key, v = f"grid.{axis.name}", g[axis.name]
+        if isinstance(v, dict):
+            if design == "grid":
+                raise ConfigError(
+                    f"{key}={range_text(v)} is a range, which only a sampled design draws "
+                    f"from; add grid.design=sobol grid.samples=N, or give a list of values")
+            g[axis.name] = _axis_range(key, v, axis)
+            sampled = True
+            continue
+        if not isinstance(v, (list, tuple)):  # one value: a one-value axis
+            v = [v]
+        g[axis.name] = number_list(key, v, low=axis.low, low_open=axis.low_open,
+                                   high=axis.high, integer=axis.integer, what=axis.allowed)
+        sampled = sampled or len(v) > 1
+    if design != "grid" and not sampled:
+        raise ConfigError(f"grid.design={design} has nothing to sample; give at least one axis "
+                          f"as a range, e.g. grid.spectral_radius='{{low: 0.1, high: 1.5}}'")
+    g["design"], g["samples"] = design, samples
+    g["replicates"] = integer("grid.replicates", g["replicates"], low=1)
+    choice("grid.pairing", g["pairing"], PAIRINGS)
+    return g
+
+
+def range_text(v) -> str:
+    """An axis's values as the user writes them: ``[0.1, 0.2]`` or ``{low: 0.1, high: 1}``."""
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k}: {str(x).lower() if isinstance(x, bool) else x}"
+                               for k, x in v.items()) + "}"
+    return "[" + ", ".join(f"{x:g}" if is_number(x) else repr(x) for x in v) + "]"
+
+
+def _axis_range(key: str, v: dict, axis) -> dict:
+    """A range ``{low, high, log}`` of one axis, inside the axis's allowed values."""
+    extra = sorted(set(v) - {"low", "high", "log"})
+    if extra or "low" not in v or "high" not in v:
+        raise ConfigError(f"{key}={range_text(v)} must be a range {{low: L, high: H}} with an "
+                          f"optional log: true" + (f"; unknown keys {extra}" if extra else ""))
+    low, high = number_list(key, [v["low"], v["high"]], low=axis.low, low_open=axis.low_open,
+                            high=axis.high, integer=axis.integer, what=axis.allowed,
+                            unique=False)
+    log = boolean(f"{key}.log", v.get("log", False))
+    if not low < high:
+        raise ConfigError(f"{key} range low={low:g} is not below high={high:g}; allowed: "
+                          f"low < high (one value: give {key}={low:g})")
+    if log and low <= 0:
+        raise ConfigError(f"{key} range low={low:g} with log: true; allowed: low > 0")
+    return {"low": low, "high": high, "log": log}
 
 
 def _plain(obj: Any) -> Any:

@@ -23,7 +23,8 @@ from esnsweep.run import studies
 
 @dataclasses.dataclass
 class Network:
-    """One rebuilt network. Shapes: W (N, N), W_fb (N, L), W_in (N, K), W_out (L, N),
+    """One rebuilt network. Shapes: W (N, N), W_fb (N, L), W_in (N, K), W_bias (N,) (the
+    input bias, zero without one), W_out (L, N), ``leak_rate`` a scalar (1 = no leak),
     teacher (steps + 1, L) = d(0..steps), inputs (steps + 1, K) = u(0..steps),
     noise (steps + 1, N) or None = nu(0..steps) (nu(n) is added to x(n) for
     1 <= n <= washout + sampling), states (sampling, N) = the harvested x(n) the readout was
@@ -32,7 +33,9 @@ class Network:
     W: np.ndarray
     W_fb: np.ndarray
     W_in: np.ndarray
+    W_bias: np.ndarray
     W_out: np.ndarray
+    leak_rate: float
     teacher: np.ndarray
     inputs: np.ndarray
     noise: np.ndarray | None
@@ -60,8 +63,8 @@ def task_config(row) -> dict:
 def esn_config(row) -> dict:
     keys = ("washout", "sampling", "test", "spectral_squarings", "max_redraws")
     out = {k: int(_get(row, k)) for k in keys}
-    out.update(readout=_get(row, "readout"), ridge=float(_get(row, "ridge")),
-               dtype=_get(row, "dtype"), recurrent=bool(row.get("recurrent", True)))
+    out.update(readout=_get(row, "readout"), dtype=_get(row, "dtype"),
+               recurrent=bool(row.get("recurrent", True)))
     return out
 
 
@@ -73,9 +76,9 @@ def _builder(s: esn.Settings):
     def build(params, d, u, recorded):
         weights = esn.make_weights(params, s, recorded)
         nkey = esn.noise_key(params)
-        _, states = esn.harvest(weights, d, u, params.n_units, nkey, s, params.noise_level)
+        _, states = esn.harvest(weights, params, d, u, s)
         targets = d[s.washout + 1 : s.washout + s.sampling + 1]
-        w_out, _ = esn.train_readout(states, targets, params.n_units, s)
+        w_out, _ = esn.train_readout(states, targets, params.n_units, s, params.ridge)
         if s.noise:
             noise = jax.vmap(
                 lambda n: esn.state_noise(nkey, n, params.n_units, params.noise_level, s)
@@ -95,8 +98,8 @@ def rebuild(row) -> Network:
     data = studies.get(task["name"]).build(task, ecfg, int(_get(row, "seed")))
     n_units = int(_get(row, "n_units"))
     n_pad = int(_get(row, "padded_units"))
-    noise_level = float(_get(row, "noise_level"))
-    s = settings.settings_for(ecfg, data, n_pad, noise_level > 0)
+    values = {a: [_get(row, a)] for a in grid.AXES}
+    s = settings.settings_for(ecfg, data, n_pad, **grid.features(values))
     key = engine.network_keys(int(_get(row, "seed")), _get(row, "pairing"),
                               [_get(row, "rng_stream")])[0]
     params = esn.NetworkParams(
@@ -112,7 +115,9 @@ def rebuild(row) -> Network:
         W=np.asarray(weights.w[:n, :n], np.float64),
         W_fb=np.asarray(weights.w_fb[:n], np.float64),
         W_in=np.asarray(weights.w_in[:n], np.float64),
+        W_bias=np.asarray(weights.w_bias[:n], np.float64),
         W_out=np.asarray(w_out[:, :n], np.float64),
+        leak_rate=float(_get(row, "leak_rate")),
         teacher=np.asarray(d, np.float64),
         inputs=np.asarray(u, np.float64),
         noise=np.asarray(noise[:, :n], np.float64) if s.noise else None,
@@ -137,7 +142,7 @@ def free_run(net: Network) -> np.ndarray:
     x = np.zeros(net.W.shape[0])
     for n in range(1, w + s + 1):
         x = esn.reservoir_step(x, net.inputs[n], net.teacher[n - 1], net.W, net.W_in,
-                               net.W_fb, xp=np)
+                               net.W_fb, xp=np, leak_rate=net.leak_rate, w_bias=net.W_bias)
         if net.noise is not None:
             x = x + net.noise[n]
     if net.reset_before_test:
@@ -146,7 +151,8 @@ def free_run(net: Network) -> np.ndarray:
     ys = np.empty((net.test, net.W_out.shape[0]))
     with np.errstate(all="ignore"):
         for k, n in enumerate(range(w + s + 1, w + s + net.test + 1)):
-            x = esn.reservoir_step(x, net.inputs[n], y, net.W, net.W_in, net.W_fb, xp=np)
+            x = esn.reservoir_step(x, net.inputs[n], y, net.W, net.W_in, net.W_fb, xp=np,
+                                   leak_rate=net.leak_rate, w_bias=net.W_bias)
             y = esn.readout(net.W_out, x, net.output_activation, xp=np)
             ys[k] = y
     return ys

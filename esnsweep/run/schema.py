@@ -9,7 +9,8 @@ type cannot express and turns every refusal into one line. A task's schema is it
 (``Study.schema``).
 
 A grid axis is typed ``Any``: it takes a list of values or a single value (a one-value
-axis), which :func:`esnsweep.run.config.validate` checks and turns into a list.
+axis), or for a sampled design a range ``{low, high, log}``, which
+:func:`esnsweep.run.config.validate` checks and turns into a list or a full range.
 """
 
 from __future__ import annotations
@@ -26,7 +27,8 @@ from esnsweep.core.grid import AXES
 # the networks per cell and the pairing of their random streams.
 GridConfig = make_dataclass(
     "GridConfig", [(a, Any, field(default=MISSING)) for a in AXES]
-    + [("replicates", int, field(default=MISSING)), ("pairing", str, field(default=MISSING))])
+    + [("replicates", int, field(default=MISSING)), ("pairing", str, field(default=MISSING)),
+       ("design", str, field(default="grid")), ("samples", Optional[int], field(default=None))])
 
 
 @dataclass
@@ -36,7 +38,6 @@ class EsnConfig:
     test: int = MISSING
     readout: str = MISSING
     recurrent: bool = MISSING
-    ridge: float = MISSING
     dtype: str = MISSING
     spectral_squarings: int = MISSING
     max_redraws: int = MISSING

@@ -28,7 +28,7 @@ from esnsweep.run import studies
 
 def versions() -> dict:
     out = {}
-    for pkg in ("esnsweep", "jax", "jaxlib", "numpy", "pandas", "pyarrow", "hydra-core"):
+    for pkg in ("esnsweep", "jax", "jaxlib", "numpy", "scipy", "pandas", "pyarrow", "hydra-core"):
         try:
             out[pkg] = importlib_metadata.version(pkg)
         except importlib_metadata.PackageNotFoundError:
@@ -80,13 +80,25 @@ def plan_chunks(pending: pd.DataFrame, chunk_size: int, shard_index: int = 0,
 
 
 def dry_run_text(cfg) -> str:
-    counts = grid_mod.counts_by_size(cfg.grid)
+    counts = grid_mod.counts_by_size(cfg.grid, cfg.seed)
     total = grid_mod.n_networks(cfg.grid)
     study = studies.get(cfg.task["name"])
     label = study.label(cfg.task, cfg.esn)
     what = f"task {cfg.task['name']}" + (f", {study.label_key} {label}" if study.label_key else "")
     lines = [f"sweep {cfg.sweep_name}: {what}, pairing {cfg.grid['pairing']}"]
-    lines += [f"  n_units={n:>4}: {c:>7,} networks" for n, c in counts.items()]
+    if len(counts) <= 12:
+        lines += [f"  n_units={n:>4}: {c:>7,} networks" for n, c in counts.items()]
+    else:  # a design over many sizes: by compiled size
+        pads: dict = {}
+        for n, c in counts.items():
+            pad = settings_mod.padded_size(n)
+            lo, hi, k = pads.get(pad, (n, n, 0))
+            pads[pad] = (min(lo, n), max(hi, n), k + c)
+        lines += [f"  n_units={lo:>4}..{hi:<4} (padded to {p:>4}): {k:>7,} networks"
+                  for p, (lo, hi, k) in sorted(pads.items())]
+    if cfg.grid["design"] != "grid":
+        lines.append(f"  design {cfg.grid['design']}: {cfg.grid['samples']:,} points x "
+                     f"{cfg.grid['replicates']} replicates")
     lines.append(f"  total: {total:,} networks")
     if cfg.shard_count > 1:
         mine = (total - cfg.shard_index + cfg.shard_count - 1) // cfg.shard_count
@@ -187,7 +199,7 @@ def run_local(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=pr
     from esnsweep.core import engine as engine_mod
 
     t_start = time.perf_counter()
-    table = grid_mod.shard(grid_mod.build(cfg.grid), cfg.shard_index, cfg.shard_count)
+    table = grid_mod.shard(grid_mod.build(cfg.grid, cfg.seed), cfg.shard_index, cfg.shard_count)
     study = studies.get(cfg.task["name"])
     data = study.build(cfg.task, cfg.esn, cfg.seed)
     eng = engine_mod.Engine(cfg, data)

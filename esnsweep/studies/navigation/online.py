@@ -59,13 +59,14 @@ def esn_controller(name, nets) -> Controller:
     from esnsweep.core.esn import readout, reservoir_step
 
     stack = [jnp.asarray(np.stack([getattr(n, k) for n in nets]))
-             for k in ("W", "W_in", "W_fb", "W_out")]
+             for k in ("W", "W_in", "W_fb", "W_out", "W_bias", "leak_rate")]
     init = (jnp.zeros((len(nets), nets[0].W.shape[0])), jnp.zeros((len(nets), 2)))
 
     def step(p, state, obs):
-        w, w_in, w_fb, w_out = p
+        w, w_in, w_fb, w_out, w_bias, a = p
         x, y = state
-        x = reservoir_step(x, obs["hsv"], y, w, w_in, w_fb)
+        h = reservoir_step(x, obs["hsv"], y, w, w_in, w_fb, w_bias=w_bias)
+        x = (1.0 - a) * x + a * h
         y = readout(w_out, x, "tanh")
         return (x, y), y
 
