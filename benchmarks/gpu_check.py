@@ -20,8 +20,8 @@ import jax
 import numpy as np
 
 import esnsweep  # noqa: F401  (process set-up before jax loads)
-from esnsweep.run import config, sweep
-from esnsweep.run.store import load_results
+from esnsweep.runtime import config, sweep
+from esnsweep.runtime.store import load_results
 
 SETS = ("motor_primitives/set1", "motor_primitives/set2", "motor_primitives/set3")
 

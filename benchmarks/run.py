@@ -40,7 +40,7 @@ import pandas as pd  # noqa: E402
 import reference  # noqa: E402
 
 import esnsweep  # noqa: E402  (sets OpenBLAS threading before numpy loads)
-from esnsweep.run import config, studies, sweep  # noqa: E402
+from esnsweep.runtime import config, studies, sweep  # noqa: E402
 from esnsweep.core import engine, esn, grid, settings
 
 SETS = ("motor_primitives/set1", "motor_primitives/set2", "motor_primitives/set3")

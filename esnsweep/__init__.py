@@ -24,20 +24,20 @@ _PIN = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
 if "xla_cpu_multi_thread_eigen" not in os.environ.get("XLA_FLAGS", ""):
     os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + _PIN).strip()
 
-from esnsweep.run.store import load_results as load_results  # noqa: E402
+from esnsweep.runtime.store import load_results as load_results  # noqa: E402
 
 __version__ = "0.1.0"
 
 
 def free_run(net):
-    """A rebuilt network's free-run outputs; see :func:`esnsweep.run.rebuilding.free_run`."""
-    from esnsweep.run.rebuilding import free_run as _free_run
+    """A rebuilt network's free-run outputs; see :func:`esnsweep.runtime.rebuilding.free_run`."""
+    from esnsweep.runtime.rebuilding import free_run as _free_run
 
     return _free_run(net)
 
 
 def rebuild(row):
-    """The network of one result row; see :func:`esnsweep.run.rebuilding.rebuild`."""
-    from esnsweep.run.rebuilding import rebuild as _rebuild
+    """The network of one result row; see :func:`esnsweep.runtime.rebuilding.rebuild`."""
+    from esnsweep.runtime.rebuilding import rebuild as _rebuild
 
     return _rebuild(row)

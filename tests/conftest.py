@@ -22,7 +22,7 @@ FAST = [
 
 
 def make_cfg(tmp_path, *overrides):
-    from esnsweep.run import config
+    from esnsweep.runtime import config
 
     return config.validate(config.compose([*FAST, f"output_dir={tmp_path}/results", *overrides]))
 

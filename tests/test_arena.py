@@ -176,7 +176,7 @@ def test_navigation_online_is_a_sweep_with_rows_report_and_resume(tmp_path, monk
     report beside the other learners, and a finished run is not redone."""
     import esnsweep
     from esnsweep.cli import main as cli
-    from esnsweep.run import store
+    from esnsweep.runtime import store
     from esnsweep.studies.navigation import online
     from esnsweep.studies.navigation import task as tasks
 
@@ -208,7 +208,7 @@ def test_replay_of_a_navigation_network_matches_its_row(tmp_path, monkeypatch):
     """The shared reservoir step: a rebuilt network replayed in NumPy (tanh outputs, state
     reset before the test, state noise while training) scores what the engine recorded."""
     import esnsweep
-    from esnsweep.run import config, sweep
+    from esnsweep.runtime import config, sweep
     from esnsweep.studies.navigation import task as tasks
 
     small = {1: demonstrations.demonstration(1, 40), 2: demonstrations.demonstration(2, 60)}

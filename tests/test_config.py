@@ -1,6 +1,6 @@
 import pytest
 
-from esnsweep.run import config
+from esnsweep.runtime import config
 
 
 def test_compose_overrides_reach_the_config(tmp_path):

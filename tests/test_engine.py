@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 
 from esnsweep.core import engine, esn, grid, settings
-from esnsweep.run import studies
+from esnsweep.runtime import studies
 
 
 def _engine(cfg, **kw):

@@ -6,7 +6,7 @@ import reference
 
 import esnsweep
 from esnsweep.core import engine
-from esnsweep.run import studies
+from esnsweep.runtime import studies
 
 
 def _engine(cfg, **kw):

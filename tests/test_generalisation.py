@@ -3,7 +3,7 @@ import pytest
 
 import esnsweep
 from esnsweep.studies.motor import arm, generalisation, reproduce
-from esnsweep.run import sweep
+from esnsweep.runtime import sweep
 
 
 def test_shape_error_is_translation_invariant_and_scaled():

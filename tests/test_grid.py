@@ -1,6 +1,6 @@
 import pytest
 
-from esnsweep.run import config
+from esnsweep.runtime import config
 
 from esnsweep.core import grid
 

@@ -11,7 +11,7 @@ import pytest
 from conftest import FAST
 
 import esnsweep
-from esnsweep.run import config, store
+from esnsweep.runtime import config, store
 
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
 
@@ -255,7 +255,7 @@ def test_basic_sweeper_gives_one_job_per_point(tmp_path):
 
 # -- the results folder as the truth ---------------------------------------------------------
 def test_lost_index_and_header_are_rebuilt_from_the_parts(cfg_factory):
-    from esnsweep.run import sweep
+    from esnsweep.runtime import sweep
 
     cfg = cfg_factory("grid.n_units=[6,10]", "grid.replicates=3", "chunk_size=4")
     sweep.run(cfg, log=lambda *_: None)
@@ -320,7 +320,7 @@ def test_multirun_jobs_share_one_pool_of_workers(tmp_path):
 
 # -- workers=auto ----------------------------------------------------------------------------
 def test_auto_workers_one_per_gpu_each_seeing_one(monkeypatch):
-    from esnsweep.run import sweep, workers
+    from esnsweep.runtime import sweep, workers
 
     monkeypatch.setattr(sweep, "may_have_accelerator", lambda: True)
     monkeypatch.setenv("CUDA_VISIBLE_DEVICES", "2,5,7")
@@ -333,7 +333,7 @@ def test_auto_workers_one_per_gpu_each_seeing_one(monkeypatch):
 
 
 def test_auto_workers_follow_the_cpus_this_job_may_use(monkeypatch):
-    from esnsweep.run import sweep
+    from esnsweep.runtime import sweep
 
     monkeypatch.setattr(sweep, "may_have_accelerator", lambda: False)
     cfg = config.validate(config.compose(["workers=auto"]))

@@ -45,7 +45,7 @@ def test_submitit_local_three_shards_equal_one_process(one_process, tmp_path):
     pd.testing.assert_frame_equal(esnsweep.load_results(tmp_path / "out"), one_process,
                                   check_exact=True)
     assert len(list((tmp_path / "mr" / ".submitit").iterdir())) >= 3  # one job each
-    runs = esnsweep.run.store.read_index(tmp_path / "out")["runs"]
+    runs = esnsweep.runtime.store.read_index(tmp_path / "out")["runs"]
     assert sorted(r["shard"] for r in runs) == ["0/3", "1/3", "2/3"]
 
 

@@ -1,12 +1,13 @@
 """The package's layout is its architecture: imports only go down the floors
-core <- run <- report <- studies <- cli, and no study is named in core, run or report."""
+core <- runtime <- report <- studies <- cli (and api), and no study is named in core, runtime
+or report."""
 
 import ast
 import dataclasses
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parent.parent / "esnsweep"
-FLOORS = {"core": 0, "run": 1, "report": 2, "studies": 3, "cli": 4}
+FLOORS = {"core": 0, "runtime": 1, "report": 2, "studies": 3, "cli": 4, "api": 4}
 STUDY_WORDS = ("motor", "navigation", "arena", "sine/", "'sine'", "\"sine\"")
 
 
@@ -69,7 +70,7 @@ def test_the_swept_axes_are_named_once():
     schema and the report's panels follow it."""
     from esnsweep.core import esn, grid
     from esnsweep.report import render
-    from esnsweep.run import schema
+    from esnsweep.runtime import schema
 
     assert esn.NetworkParams._fields == ("key", *grid.AXES)
     fields = [f.name for f in dataclasses.fields(schema.GridConfig)]

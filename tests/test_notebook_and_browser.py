@@ -8,7 +8,7 @@ import nbformat
 import pytest
 from nbclient import NotebookClient
 
-from esnsweep.run import sweep
+from esnsweep.runtime import sweep
 from esnsweep.report import render
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -55,7 +55,7 @@ def _in(venv, *args, cwd, timeout=600):
 
 def test_wheel_ships_configs_and_sweeps(installed, tmp_path):
     r = _in(installed, str(installed / "bin" / "python"), "-c",
-            "import esnsweep, esnsweep.run.config as c; print(esnsweep.__file__); "
+            "import esnsweep, esnsweep.runtime.config as c; print(esnsweep.__file__); "
             "print(c.CONFIG_DIR); print(' '.join(c.available_sweeps()))", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     module, config_dir, sweeps = r.stdout.strip().splitlines()

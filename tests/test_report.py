@@ -2,7 +2,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from esnsweep.run import sweep
+from esnsweep.runtime import sweep
 from esnsweep.report import boxplot as bp
 from esnsweep.report import render
 
@@ -77,7 +77,7 @@ def test_two_results_folders_in_one_report(cfg_factory, tmp_path):
 
 
 def test_navigation_report_sections(tmp_path, monkeypatch):
-    from esnsweep.run import config
+    from esnsweep.runtime import config
     from esnsweep.studies.navigation import task as tasks
     from esnsweep.studies.navigation import demonstrations
 

@@ -10,7 +10,7 @@ from omegaconf import MISSING
 
 import esnsweep
 from esnsweep.core.taskdata import TaskData
-from esnsweep.run import checks, studies
+from esnsweep.runtime import checks, studies
 
 
 @dataclass

@@ -5,7 +5,7 @@ import pytest
 import reference
 
 import esnsweep
-from esnsweep.run import config, sweep
+from esnsweep.runtime import config, sweep
 from esnsweep.studies.sine import task as tasks
 
 

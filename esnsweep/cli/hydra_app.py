@@ -20,9 +20,9 @@ import hydra
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
-from esnsweep.run import config as config_mod
-from esnsweep.run import hydra_setup  # noqa: F401  (schema, resolvers, sweeper plugin)
-from esnsweep.run import sweep as sweep_mod
+from esnsweep.runtime import config as config_mod
+from esnsweep.runtime import hydra_setup  # noqa: F401  (schema, resolvers, sweeper plugin)
+from esnsweep.runtime import sweep as sweep_mod
 
 log = logging.getLogger("esnsweep")
 # The command the user typed (set by esnsweep.cli.main), named in "resume with" messages and
@@ -56,7 +56,7 @@ class Checks(Callback):
     callback's exceptions into warnings, so a refusal ends the command with SystemExit."""
 
     def on_run_start(self, config: DictConfig, **kwargs) -> None:
-        from esnsweep.run import store
+        from esnsweep.runtime import store
 
         try:
             _no_chdir(config)

@@ -28,7 +28,7 @@ def _flags_first(argv: list[str]) -> list[str]:
     Unknown flags and malformed Hydra flags become one line (argparse would print usage)."""
     from hydra._internal.utils import get_args_parser
 
-    from esnsweep.run.config import ConfigError
+    from esnsweep.runtime.config import ConfigError
 
     parser = get_args_parser()
     # Values each flag takes: argparse's nargs (0 for store_true and the like, None for one).
@@ -70,7 +70,7 @@ def describe(e: BaseException) -> tuple[str, int] | None:
     from hydra.errors import HydraException
     from omegaconf.errors import OmegaConfBaseException
 
-    from esnsweep.run import config, store, workers
+    from esnsweep.runtime import config, store, workers
     from esnsweep.cli import sweeper as multirun
     from esnsweep.cli import hydra_app as app
 
@@ -90,7 +90,7 @@ def describe(e: BaseException) -> tuple[str, int] | None:
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     from esnsweep import __version__
-    from esnsweep.run import config
+    from esnsweep.runtime import config
     from esnsweep.cli import hydra_app as app
 
     if "--version" in argv:

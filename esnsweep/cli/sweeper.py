@@ -27,7 +27,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from esnsweep.run import config as config_mod
+from esnsweep.runtime import config as config_mod
 from esnsweep.core import grid as grid_mod
 
 GRID_AXIS_KEYS = tuple(f"grid.{a}" for a in grid_mod.AXES)
@@ -91,7 +91,7 @@ def _compose(sweeper, overrides: list[str]) -> config_mod.SweepConfig:
 def _check(jobs: list[Job], shards: int) -> None:
     """Everything that must hold before a shard job starts (raises ConfigError/StoreError/
     MemoryError, one line)."""
-    from esnsweep.run import store, sweep
+    from esnsweep.runtime import store, sweep
 
     if not isinstance(shards, int) or shards < 1:
         raise config_mod.ConfigError(f"hydra.sweeper.shards={shards!r} must be an integer >= 1")
@@ -116,7 +116,7 @@ def _check(jobs: list[Job], shards: int) -> None:
 def _label_override(cfg) -> str:
     """``<key>=`` of the config key that labels a study's rows (e.g. ``task.scheme=``), or a
     prefix no override has."""
-    from esnsweep.run import studies
+    from esnsweep.runtime import studies
 
     key = studies.get(cfg.task["name"]).label_key
     return f"{key}=" if key else "\0"
@@ -166,7 +166,7 @@ def report_groups(jobs: list[Job]) -> list[tuple[Path, list[Job]]]:
 
 
 def _dry_run(jobs: list[Job], shards: int, kind: str) -> list:
-    from esnsweep.run import sweep
+    from esnsweep.runtime import sweep
 
     print(f"{len(jobs)} batched job(s) x {shards} shard job(s), {kind} launcher")
     for job in jobs:
@@ -211,7 +211,7 @@ def sweep(sweeper, arguments: list[str]) -> list:
     """The Sweeper's ``sweep``: plan, check, launch, report (see the module docstring)."""
     from omegaconf import OmegaConf
 
-    from esnsweep.run import store, sweep as sweep_mod, workers
+    from esnsweep.runtime import store, sweep as sweep_mod, workers
     from esnsweep.cli import hydra_app as app
 
     shards = sweeper.shards
@@ -427,7 +427,7 @@ def _job_dir(ret) -> str:
 
 def _report_missing(jobs: list[Job], shards: int, failures: list[str]) -> dict:
     """Jobs whose results are incomplete -> missing networks; one line per missing shard."""
-    from esnsweep.run import store
+    from esnsweep.runtime import store
 
     incomplete = {}
     for job in jobs:

@@ -13,7 +13,7 @@ rebuilds its network alone), the phases ``washout``, ``sampling``, ``test``, the
 ``mse_<window>`` and ``recovery_steps_<name>`` of the task's scored windows and recovery tests;
 ``diverged``, ``fb_stable`` and ``status`` (``ok``, ``diverged`` = non-finite or > 1e30,
 ``degenerate`` = nilpotent after every redraw). A study adds its own (``scheme``, its label,
-after ``task``; its constant and derived columns) in :mod:`esnsweep.run.sweep`.
+after ``task``; its constant and derived columns) in :mod:`esnsweep.runtime.sweep`.
 """
 
 from __future__ import annotations

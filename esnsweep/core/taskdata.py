@@ -1,7 +1,7 @@
 """What a study gives the engine: the teacher and input sequences and how to score them.
 
 Host-side NumPy, shared by every network of a sweep. A study builds it from its task config
-(``Study.build`` in :mod:`esnsweep.run.studies`); the engine knows nothing else of a study.
+(``Study.build`` in :mod:`esnsweep.runtime.studies`); the engine knows nothing else of a study.
 """
 
 from __future__ import annotations

@@ -22,10 +22,10 @@ from esnsweep.report import boxplot as bp
 SWEPT_AXES = ("spectral_radius", "connectivity", "feedback_range", "n_units", "input_scaling",
               "noise_level", "leak_rate", "ridge", "input_bias")
 PARAM_COLUMNS = ("network_id", "scheme", *SWEPT_AXES, "replicate", "seed", "pairing", "rng_stream")
-# The keys that determine a sweep's results (esnsweep.run.config.SweepConfig.identity).
+# The keys that determine a sweep's results (esnsweep.runtime.config.SweepConfig.identity).
 IDENTITY_KEYS = ("sweep_name", "seed", "task", "grid", "esn")
 # Expensive report sections cached beside the results (hidden from dataset readers).
-CACHE_DIR = ".esnsweep-cache"  # esnsweep.run.store.REPORT_CACHE
+CACHE_DIR = ".esnsweep-cache"  # esnsweep.runtime.store.REPORT_CACHE
 METRIC_COLUMNS = ("nrmse", "nrmse_aligned", "nrmse_pooled", "train_nrmse", "test_mse",
                   "max_abs_w_out", "saturation_fraction", "fb_stable", "recovered", "status")
 
@@ -33,7 +33,7 @@ METRIC_COLUMNS = ("nrmse", "nrmse_aligned", "nrmse_pooled", "train_nrmse", "test
 def _load(results) -> tuple[pd.DataFrame, dict]:
     """One results folder, or several (a list) rendered together: each sweep keeps its own
     box plots, and the generalisation test compares the schemes side by side."""
-    from esnsweep.run.store import load_results, read_provenance
+    from esnsweep.runtime.store import load_results, read_provenance
 
     paths = list(results) if isinstance(results, (list, tuple)) else [results]
     frames = [load_results(p) for p in paths]
@@ -90,8 +90,8 @@ def inputs_key(results, generalisation_sample: int) -> str:
     import hashlib
 
     from esnsweep import __version__
-    from esnsweep.run.store import read_index
-    from esnsweep.run.sweep import git_revision
+    from esnsweep.runtime.store import read_index
+    from esnsweep.runtime.sweep import git_revision
 
     paths = list(results) if isinstance(results, (list, tuple)) else [results]
     parts = []
@@ -122,7 +122,7 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
     postures (§A8); 0 skips that section.
     """
     from esnsweep.report.expectations import table as expectation_table
-    from esnsweep.run import studies
+    from esnsweep.runtime import studies
 
     df, prov = _load(results)
     paths = list(results) if isinstance(results, (list, tuple)) else [results]

@@ -13,8 +13,8 @@ from typing import List
 
 from omegaconf import MISSING
 
-from esnsweep.run.checks import ConfigError, choice, integer, is_number, number, number_list
-from esnsweep.run.studies import Study
+from esnsweep.runtime.checks import ConfigError, choice, integer, is_number, number, number_list
+from esnsweep.runtime.studies import Study
 from esnsweep.studies.motor.arm import NORMALISATIONS, SCHEMES
 
 

@@ -157,8 +157,8 @@ def study(df: pd.DataFrame, sample: int = 100, seed: int = 0) -> pd.DataFrame:
     """§A8 on a results table: per scheme, the best network, ``sample`` random networks with
     NRMSE below the scheme's median, and the kinematic floor. One row per (scheme, group,
     network, magnitude, direction). Rebuilds networks, so it imports JAX via ``rebuild``."""
-    from esnsweep.run.rebuilding import free_run
-    from esnsweep.run.rebuilding import rebuild
+    from esnsweep.runtime.rebuilding import free_run
+    from esnsweep.runtime.rebuilding import rebuild
 
     rng = np.random.default_rng(seed)
     frames = []

@@ -14,7 +14,7 @@ from esnsweep.report.render import html_table, png
 
 def trajectory_figures(df: pd.DataFrame, out: Path) -> list[tuple[str, str, str]]:
     """Best ok network per scheme, rebuilt and replayed on the arm (Figs. 4 and 7)."""
-    from esnsweep.run.rebuilding import free_run, rebuild
+    from esnsweep.runtime.rebuilding import free_run, rebuild
     from esnsweep.studies.motor import reproduce
     from esnsweep.studies.motor.figures import trajectory_figure
 
@@ -50,7 +50,7 @@ def posture_test(df: pd.DataFrame, out: Path, sample: int, cache: Path | None = 
     else:
         res = generalisation.study(df, sample)
         if cache is not None:
-            from esnsweep.run.store import atomic_write
+            from esnsweep.runtime.store import atomic_write
 
             cache.parent.mkdir(parents=True, exist_ok=True)
             atomic_write(cache, lambda f: res.to_parquet(f))

@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 from omegaconf import MISSING
 
-from esnsweep.run.checks import ConfigError, choice, integer
-from esnsweep.run.studies import Study
+from esnsweep.runtime.checks import ConfigError, choice, integer
+from esnsweep.runtime.studies import Study
 
 
 @dataclass

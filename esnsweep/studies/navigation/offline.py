@@ -125,7 +125,7 @@ def mpl_approx(rng, train, test, pixels=4, sigma=0.1, return_rules=False):
 
 
 def esn_runs(setup: str, train_log: int, recurrent: bool, workdir: Path) -> pd.DataFrame:
-    from esnsweep.run import config, store, sweep
+    from esnsweep.runtime import config, store, sweep
 
     out = workdir / f"esn_{setup}_{train_log}_{int(recurrent)}"
     cfg = config.validate(config.compose([

@@ -273,7 +273,7 @@ def closed_loop_columns(rows: pd.DataFrame, task: dict) -> pd.DataFrame:
     ``find_outcomes`` / ``find_seconds`` (exp. 1, ``task.tries`` tries; outcome 1 = reached),
     ``find_successes``, and per start position ``reach_<pos>_outcomes`` / ``_seconds``
     (exp. 2, ``task.repeats`` runs each). A network that diverged off-line is not driven."""
-    from esnsweep.run.rebuilding import rebuild
+    from esnsweep.runtime.rebuilding import rebuild
 
     ok = np.flatnonzero((rows["status"] == "ok").to_numpy())
     n, tries, repeats = len(rows), task["tries"], task["repeats"]

@@ -66,7 +66,7 @@ def online_sections(df: pd.DataFrame, cache: Path, task: dict) -> list[str]:
     if path.is_file():
         base = pd.read_parquet(path)
     else:
-        from esnsweep.run.store import atomic_write
+        from esnsweep.runtime.store import atomic_write
 
         base = online.baselines(count, task["tries"], task["repeats"], seed)
         path.parent.mkdir(parents=True, exist_ok=True)

@@ -9,8 +9,8 @@ from dataclasses import dataclass
 import numpy as np
 from omegaconf import MISSING
 
-from esnsweep.run.checks import boolean, integer, number
-from esnsweep.run.studies import Study
+from esnsweep.runtime.checks import boolean, integer, number
+from esnsweep.runtime.studies import Study
 
 # A network has recovered when the MSE over the second half of every recovery segment is
 # at most this many times its test MSE (and at most FLOOR, whichever is larger; §C2).

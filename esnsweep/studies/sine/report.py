@@ -87,7 +87,7 @@ def expectations(df: pd.DataFrame) -> list[Expectation]:
 
 def replay(row):
     """Outputs, teacher and inputs of one network over its whole free run (NumPy)."""
-    from esnsweep.run.rebuilding import free_run, rebuild
+    from esnsweep.runtime.rebuilding import free_run, rebuild
 
     net = rebuild(row)
     ys = free_run(net)

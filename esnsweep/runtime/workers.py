@@ -7,7 +7,7 @@ with several GPUs: one process per GPU, each seeing its own). A job of shard ``i
 shard ``i``, and bit-identical rows, since a network's result depends only on its own
 parameters.
 
-The workers (``python -m esnsweep.run.worker``) are started once and kept for every job of a
+The workers (``python -m esnsweep.runtime.worker``) are started once and kept for every job of a
 multirun in this process (:func:`keep`), so JAX is imported and programs are compiled once.
 They read one JSON job per line on stdin and answer JSON lines on their stdout:
 ``{"progress": N}`` (networks computed so far in this job), ``{"message": text}`` (a stage
@@ -27,8 +27,8 @@ import tempfile
 import time
 
 from esnsweep.core import grid as grid_mod
-from esnsweep.run import store as store_mod
-from esnsweep.run import sweep as sweep_mod
+from esnsweep.runtime import store as store_mod
+from esnsweep.runtime import sweep as sweep_mod
 
 # Exit codes a worker reports for a job: 0 done, 2 a user mistake (one-line error), 130
 # stopped by Ctrl-C after a chunk.
@@ -44,7 +44,7 @@ class _Worker:
         self.index = index
         self.log = tempfile.TemporaryFile("w+")
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "esnsweep.run.worker"],
+            [sys.executable, "-m", "esnsweep.runtime.worker"],
             env={**os.environ, **env, "ESNSWEEP_PARENT_PID": str(os.getpid())},
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self.log, text=True,
             # Own session: a terminal's Ctrl-C reaches only the parent, which forwards
@@ -197,7 +197,7 @@ def acquire(n: int) -> Pool:
 
 def run_sharded(cfg, store, n_workers: int, t_start: float, argv=None, log=print) -> dict:
     """Compute ``cfg`` (its shard) with ``n_workers`` worker processes writing into
-    ``store``'s folder; a summary as :func:`esnsweep.run.sweep.run_local` gives."""
+    ``store``'s folder; a summary as :func:`esnsweep.runtime.sweep.run_local` gives."""
     table_total = grid_mod.n_networks(cfg.grid)
     mine = len(range(cfg.shard_index, table_total, cfg.shard_count))
     done_before = _rows_of_shard(store, cfg)

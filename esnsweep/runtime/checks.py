@@ -1,6 +1,6 @@
 """Checks of configuration values that a type cannot express, each refusing a bad value
 with a one-line :class:`ConfigError` that names the key, the value and what is allowed.
-Used by :mod:`esnsweep.run.config` and by every study's ``check``."""
+Used by :mod:`esnsweep.runtime.config` and by every study's ``check``."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 """Everything esnsweep's Hydra config refers to, registered on import: the schema
-(:mod:`esnsweep.run.schema`, with every study's task schema), the resolvers
+(:mod:`esnsweep.runtime.schema`, with every study's task schema), the resolvers
 ``esnsweep_results_dir`` (the default ``hydra.run.dir``) and ``esnsweep_help`` (the
 application's ``--help``), and the batched sweeper plugin (``hydra/sweeper=esnsweep``)."""
 
@@ -9,7 +9,7 @@ import textwrap
 
 from omegaconf import OmegaConf
 
-from esnsweep.run import config, schema
+from esnsweep.runtime import config, schema
 
 
 def _results_dir_resolver(*, _root_) -> str:

@@ -1,5 +1,5 @@
-"""A local worker process (``python -m esnsweep.run.worker``), started by
-:mod:`esnsweep.run.workers`.
+"""A local worker process (``python -m esnsweep.runtime.worker``), started by
+:mod:`esnsweep.runtime.workers`.
 
 Reads one job per line on stdin -- ``{"config": <validated, resolved config with its
 shard>}`` -- computes it in this process and answers JSON lines on its original stdout:
@@ -51,7 +51,7 @@ def die_with_parent() -> None:
 
 
 def run_job(job: dict, out) -> dict:
-    from esnsweep.run import config, store, sweep
+    from esnsweep.runtime import config, store, sweep
 
     try:
         cfg = config.validate(job["config"])
@@ -67,7 +67,7 @@ def main() -> int:
     os.dup2(2, 1)  # stray prints (libraries) go to the log, not into the protocol
     sys.stdout = sys.stderr
     # Between jobs a Ctrl-C means nothing here (the parent decides); during a job it asks
-    # to stop after the current chunk (esnsweep.run.sweep._StopAfterChunk).
+    # to stop after the current chunk (esnsweep.runtime.sweep._StopAfterChunk).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     for line in sys.stdin:
         if line.strip():

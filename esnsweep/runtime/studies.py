@@ -45,7 +45,7 @@ class Study:
     """What the engine, the run layer and the report need from one study.
 
     ``build(task, esn, seed) -> TaskData`` makes its sequences; ``check(task, esn, grid)``
-    refuses values a type cannot express (raise ``esnsweep.run.config.ConfigError`` with one
+    refuses values a type cannot express (raise ``esnsweep.runtime.config.ConfigError`` with one
     line); ``label(task, esn)`` is the row's ``scheme`` column (how reports group its
     networks) and ``label_key`` the config key it comes from, if any (``task.scheme``): jobs
     of a multirun that differ only in it share one report; ``columns(task, data)`` are constant

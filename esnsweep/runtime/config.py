@@ -1,6 +1,6 @@
 """Compose the Hydra configuration and check every value before any compute.
 
-The keys and their types are the schema of :mod:`esnsweep.run.schema` (registered in Hydra's
+The keys and their types are the schema of :mod:`esnsweep.runtime.schema` (registered in Hydra's
 ConfigStore); the values are ``configs/config.yaml``, ``configs/task/`` and the ``sweep``
 group (``sweeps/``, linked as ``configs/sweep``). ``compose(overrides)`` runs Hydra's compose
 API on them (the command line is the Hydra application of :mod:`esnsweep.cli.hydra_app`).
@@ -22,9 +22,9 @@ from pathlib import Path
 from typing import Any
 
 from esnsweep.core import grid as grid_mod
-from esnsweep.core.settings import cache_dir  # noqa: F401  (esnsweep.run.config.cache_dir)
-from esnsweep.run import schema, studies
-from esnsweep.run.checks import (ConfigError, boolean, choice, integer, is_int, is_number, number,
+from esnsweep.core.settings import cache_dir  # noqa: F401  (esnsweep.runtime.config.cache_dir)
+from esnsweep.runtime import schema, studies
+from esnsweep.runtime.checks import (ConfigError, boolean, choice, integer, is_int, is_number, number,
                                  number_list, writable_dir)
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[1]  # the esnsweep package
@@ -71,7 +71,7 @@ def compose(overrides: list[str]):
     from hydra import initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
 
-    from esnsweep.run import hydra_setup  # noqa: F401  (what the config refers to)
+    from esnsweep.runtime import hydra_setup  # noqa: F401  (what the config refers to)
 
     GlobalHydra.instance().clear()
     try:

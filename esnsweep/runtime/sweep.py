@@ -1,7 +1,7 @@
 """Run a validated sweep: grid -> chunks -> engine -> crash-safe parquet parts.
 
 :func:`run` is the entry: with several workers it checks, opens the folder and hands the
-shards to worker processes (:mod:`esnsweep.run.workers`; this process then never imports JAX),
+shards to worker processes (:mod:`esnsweep.runtime.workers`; this process then never imports JAX),
 else it computes in this process (:func:`run_local`, also what each worker runs).
 """
 
@@ -19,11 +19,11 @@ from importlib import metadata as importlib_metadata
 
 import pandas as pd
 
-from esnsweep.run import config as config_mod
+from esnsweep.runtime import config as config_mod
 from esnsweep.core import settings as settings_mod
 from esnsweep.core import grid as grid_mod
-from esnsweep.run import store as store_mod
-from esnsweep.run import studies
+from esnsweep.runtime import store as store_mod
+from esnsweep.runtime import studies
 
 
 def versions() -> dict:
@@ -182,7 +182,7 @@ def run(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=print) -
     t_start = time.perf_counter()
     workers = resolve_workers(cfg)
     if workers > 1:
-        from esnsweep.run import workers as workers_mod
+        from esnsweep.runtime import workers as workers_mod
 
         # The parent only checks, opens the folder and supervises: it never imports JAX
         # (a second before the workers can start) unless an accelerator may be present.

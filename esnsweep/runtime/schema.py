@@ -4,13 +4,13 @@ The dataclasses give every key and its type; the YAML files in ``configs/`` and 
 give the values (Hydra's "structured config schema" pattern: ``configs/config.yaml`` starts
 its defaults list with ``esnsweep_schema``, each ``configs/task/<name>.yaml`` with
 ``base_<name>``). OmegaConf then refuses unknown keys (typos, ``+key=...`` appends) and
-values of the wrong type while composing; :mod:`esnsweep.run.config` adds the range checks a
+values of the wrong type while composing; :mod:`esnsweep.runtime.config` adds the range checks a
 type cannot express and turns every refusal into one line. A task's schema is its study's
 (``Study.schema``).
 
 A grid axis is typed ``Any``: it takes a list of values or a single value (a one-value
 axis), or for a sampled design a range ``{low, high, log}``, which
-:func:`esnsweep.run.config.validate` checks and turns into a list or a full range.
+:func:`esnsweep.runtime.config.validate` checks and turns into a list or a full range.
 """
 
 from __future__ import annotations
@@ -67,8 +67,8 @@ class Config:
 
 def register() -> None:
     """Store the schema in Hydra's ConfigStore (idempotent; done on import): the root here,
-    each task's from its study (``task/base_<name>``, :mod:`esnsweep.run.studies`)."""
-    from esnsweep.run import studies
+    each task's from its study (``task/base_<name>``, :mod:`esnsweep.runtime.studies`)."""
+    from esnsweep.runtime import studies
 
     ConfigStore.instance().store(name="esnsweep_schema", node=Config, provider="esnsweep")
     studies.load()

@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from esnsweep.core import engine, esn, grid, settings
-from esnsweep.run import studies
+from esnsweep.runtime import studies
 
 
 @dataclasses.dataclass
