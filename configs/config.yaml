@@ -8,6 +8,7 @@ defaults:
   - _self_
   - task: motor_primitives   # configs/task/: motor_primitives | sine | navigation
   - sweep: demo
+  - search: none             # configs/search/: none | optuna (a batched Optuna search)
   # -m/--multirun compiles the sweep of grid axes into one batched job (esnsweep's sweeper);
   # hydra/sweeper=basic gives Hydra's one job per combination.
   - override hydra/sweeper: esnsweep

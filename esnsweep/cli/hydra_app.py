@@ -112,7 +112,12 @@ def execute(cfg: config_mod.SweepConfig, render: bool = True, command: str | Non
         print(sweep_mod.dry_run_text(cfg))
         return {"computed": 0, "dry_run": True, "folder": str(cfg.output_dir)}
     try:
-        summary = sweep_mod.run(cfg, argv=shlex.split(command)[1:])
+        if cfg.search["name"] != "none":
+            from esnsweep.runtime import search
+
+            summary = search.run(cfg, argv=shlex.split(command)[1:], log=log.info)
+        else:
+            summary = sweep_mod.run(cfg, argv=shlex.split(command)[1:])
     except KeyboardInterrupt:
         raise Interrupted(f"aborted; completed parts in {cfg.output_dir} are intact. Resume "
                           f"with the same command: {command}") from None
@@ -128,6 +133,12 @@ def execute(cfg: config_mod.SweepConfig, render: bool = True, command: str | Non
         log.info(f"esnsweep: {shard}{summary['computed']:,} networks in "
                  f"{summary['wall_time_s']:.1f} s ({rate:,.{0 if rate >= 10 else 2}f} net/s) "
                  f"-> {summary['folder']}")
+    if "best_value" in summary:
+        log.info(f"esnsweep: search {summary['study_name']}: best {cfg.search['objective']} "
+                 f"{summary['best_value']:.4g} at "
+                 + " ".join(f"grid.{k}={v:.6g}" if isinstance(v, float) else f"grid.{k}={v}"
+                            for k, v in summary["best_params"].items())
+                 + f"; storage {summary['storage']}")
     if render:
         out, fresh = render_report([cfg.output_dir], cfg.report_dir)
         summary["report"] = str(out)

@@ -174,7 +174,7 @@ def _dry_run(jobs: list[Job], shards: int, kind: str) -> list:
               f"{job.cfg.output_dir}")
         print(sweep.dry_run_text(job.cfg))
         if shards > 1:
-            total = grid_mod.n_networks(job.cfg.grid)
+            total = sweep.total_networks(job.cfg)
             sizes = [len(range(i, total, shards)) for i in range(shards)]
             each = (f"{sizes[0]:,}" if min(sizes) == max(sizes)
                     else f"{min(sizes):,}-{max(sizes):,}")
@@ -428,18 +428,19 @@ def _job_dir(ret) -> str:
 def _report_missing(jobs: list[Job], shards: int, failures: list[str]) -> dict:
     """Jobs whose results are incomplete -> missing networks; one line per missing shard."""
     from esnsweep.runtime import store
+    from esnsweep.runtime import sweep as sweep_mod
 
     incomplete = {}
     for job in jobs:
         cfg = job.cfg
         index = store.read_index(cfg.output_dir) if cfg.output_dir.is_dir() else {"rows": 0}
-        total = len(range(cfg.shard_index, grid_mod.n_networks(cfg.grid), cfg.shard_count))
+        total = len(range(cfg.shard_index, sweep_mod.total_networks(cfg), cfg.shard_count))
         if index["rows"] >= total:
             continue
         incomplete[job] = total - index["rows"]
         done = _ids(cfg.output_dir, index)
         for i in range(shards):
-            want = len(range(i, grid_mod.n_networks(cfg.grid), shards))
+            want = len(range(i, sweep_mod.total_networks(cfg), shards))
             have = sum(1 for n in done if n % shards == i)
             if have < want:
                 failures.append(f"{cfg.output_dir}: shard {i}/{shards} is missing "

@@ -59,6 +59,9 @@ GRID_AXES = (
     Axis("input_bias", False, 0, False, None, "numbers >= 0"),
 )
 AXES = tuple(a.name for a in GRID_AXES)
+# The value of an axis that leaves the papers' network unchanged (none for the others).
+DEFAULTS = {"input_scaling": 0.0, "noise_level": 0.0, "leak_rate": 1.0, "ridge": 0.0,
+            "input_bias": 0.0}
 AXIS = {a.name: a for a in GRID_AXES}
 PAIRING_CODES = {"independent": 0, "common": 1}
 

@@ -17,13 +17,15 @@ import matplotlib.pyplot as plt
 import pandas as pd
 
 from esnsweep.report import boxplot as bp
+from esnsweep.report import interactions
 
 # Box-plot panels in the paper's order (every axis of esnsweep.core.grid.AXES).
 SWEPT_AXES = ("spectral_radius", "connectivity", "feedback_range", "n_units", "input_scaling",
               "noise_level", "leak_rate", "ridge", "input_bias")
-PARAM_COLUMNS = ("network_id", "scheme", *SWEPT_AXES, "replicate", "seed", "pairing", "rng_stream")
+PARAM_COLUMNS = ("network_id", "scheme", *SWEPT_AXES, "replicate", "design_point", "seed", "pairing",
+                 "rng_stream")
 # The keys that determine a sweep's results (esnsweep.runtime.config.SweepConfig.identity).
-IDENTITY_KEYS = ("sweep_name", "seed", "task", "grid", "esn")
+IDENTITY_KEYS = ("sweep_name", "seed", "task", "grid", "esn", "search")
 # Expensive report sections cached beside the results (hidden from dataset readers).
 CACHE_DIR = ".esnsweep-cache"  # esnsweep.runtime.store.REPORT_CACHE
 METRIC_COLUMNS = ("nrmse", "nrmse_aligned", "nrmse_pooled", "train_nrmse", "test_mse",
@@ -143,22 +145,42 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
     n_ok = int((df["status"] == "ok").sum())
 
     value = study.metric
+    identity = (prov.get("manifest", {}).get("config") or prov.get("config") or {})
+    # A sampled design's or a search's axes are continuous: scatter plots and binned heat
+    # maps instead of a box per value.
+    sampled = (identity.get("grid", {}).get("design", "grid") != "grid"
+               or identity.get("search", {}).get("name", "none") != "none")
     for (name_of_sweep, scheme), sub in df.groupby(["sweep_name", "scheme"], sort=False):
+        stem = f"{name_of_sweep.replace('/', '_')}_" if len(names) > 1 else ""
+        label = f"{name_of_sweep} — {scheme}"
+        if sampled:
+            title = f"{label}: {study.metric_title} of {len(sub):,} networks against each axis"
+            fig = interactions.scatter_panels(sub, axes, value, title=title)
+            if fig is not None:
+                name = f"{stem}scatter_{scheme}.png"
+                figures.append((name, title, png(fig, out / name), "scatter"))
+        title = (f"{label}: median {study.metric_title} over every pair of axes "
+                 f"(the other axes pooled)")
+        fig = interactions.heatmaps(sub, axes, value, title=title)
+        if fig is not None:
+            name = f"{stem}heatmaps_{scheme}.png"
+            figures.append((name, title, png(fig, out / name), "heatmap"))
+        if sampled:
+            continue
         paper = study.figures.get((name_of_sweep, scheme))
         tag = f" (the paper's Fig. {paper})" if paper else ""
         title = f"{name_of_sweep} — {scheme}: {study.metric_title} of {len(sub):,} networks{tag}"
         fig = bp.boxplot_panels(sub, axes, value, title=title)
         if fig is not None:
-            stem = f"{name_of_sweep.replace('/', '_')}_" if len(names) > 1 else ""
             name = (f"fig{paper}_" if paper else "") + f"{stem}boxplots_{scheme}.png"
-            figures.append((name, title, png(fig, out / name)))
+            figures.append((name, title, png(fig, out / name), "box"))
             lower = study.figures.get((name_of_sweep, scheme, "range1e5"))
             tag = f" (the paper's Fig. {lower})" if lower else ""
             ttl = (f"{name_of_sweep} — {scheme}: lower range (10^5) of the error "
                    f"distributions{tag}")
             fig = bp.boxplot_panels(sub, axes, value, decades=5, title=ttl)
             name = (f"fig{lower}_" if lower else "") + f"{stem}boxplots_{scheme}_range1e5.png"
-            figures.append((name, ttl, png(fig, out / name)))
+            figures.append((name, ttl, png(fig, out / name), "box"))
 
     best = df.sort_values(value).head(10)
     best_cols = [c for c in PARAM_COLUMNS + METRIC_COLUMNS if c in df.columns]
@@ -175,16 +197,24 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
     parts.append("<h2>Networks by status</h2>" + html_table(status_counts))
     if not figures:
         parts.append("<p>No swept axis has more than one value: there is nothing to box-plot.</p>")
-    for name, title, data in figures:
+    captions = {
+        "box": "grey box = inter-quartile range, line = median, whiskers = 5 % / 95 % "
+               "quantiles, open circles = beyond the whiskers within 2 IQR, open triangles = "
+               "beyond 2 IQR, arrows = off-scale, black dot = mean, grey square = minimum, red "
+               "count = diverged networks.",
+        "heatmap": "each cell: the median over the networks with those two values (the other "
+                   "axes pooled); an axis with many values is cut into "
+                   f"{interactions.BINS} bins (log-spaced on a log axis) labelled by their "
+                   "centres; 'div' = the median network diverged, blank = no network.",
+        "scatter": "one dot per network; red triangles at the top = diverged networks.",
+    }
+    for name, title, data, kind in figures:
         parts.append(f"<h2>{html.escape(title)}</h2>"
                      f"<img alt='{html.escape(name)}' src='data:image/png;base64,{data}'>"
-                     f"<p class='cap'>{html.escape(name)}: grey box = inter-quartile range, line ="
-                     " median, whiskers = 5 % / 95 % quantiles, open circles = beyond the whiskers"
-                     " within 2 IQR, open triangles = beyond 2 IQR, arrows = off-scale, black dot ="
-                     " mean, grey square = minimum, red count = diverged networks.</p>")
+                     f"<p class='cap'>{html.escape(name)}: {captions[kind]}</p>")
     parts.append(f"<h2>Best networks (lowest {html.escape(study.metric_title)})</h2>"
                  "<div class='wide'>" + html_table(best[best_cols]) + "</div>")
-    if axes:
+    if axes and not sampled:
         parts.append(f"<h2>Best cells (lowest median {html.escape(study.metric_title)})</h2>"
                      + html_table(_cell_table(df, axes, value)))
     if study.sections is not None:

@@ -46,7 +46,7 @@ READOUTS = ("pinv", "ridge")
 PAIRINGS = ("independent", "common")
 # Top-level keys whose values change the results (the sweep's identity, see
 # SweepConfig.identity); overrides of these name the default folders.
-IDENTITY_KEYS = ("seed", "task", "grid", "esn")
+IDENTITY_KEYS = ("seed", "task", "grid", "esn", "search")
 # Hydra launchers that come with an esnsweep extra.
 LAUNCHER_EXTRAS = {"submitit_local": "slurm", "submitit_slurm": "slurm", "ray": "ray",
                    "ray_aws": "ray"}
@@ -150,7 +150,8 @@ def hydra_error_line(e: BaseException) -> str:
 
 def _schema_keys(path: str) -> list[str] | None:
     """The keys of the config node at ``path`` ('' = root) by the schema, if known."""
-    nodes = {"": schema.Config, "grid": schema.GridConfig, "esn": schema.EsnConfig}
+    nodes = {"": schema.Config, "grid": schema.GridConfig, "esn": schema.EsnConfig,
+             "search": schema.SearchConfig}
     if path in nodes:
         return [f.name for f in dataclasses.fields(nodes[path])]
     return None
@@ -181,7 +182,7 @@ def _unknown_keys(raw: dict) -> None:
     for key in raw:
         if key not in _schema_keys(""):
             raise ConfigError(_unknown_key_line(key))
-    for node in ("grid", "esn"):
+    for node in ("grid", "esn", "search"):
         if isinstance(raw.get(node), dict):
             for key in raw[node]:
                 if key not in _schema_keys(node):
@@ -361,6 +362,7 @@ class SweepConfig:
     task: dict
     grid: dict
     esn: dict
+    search: dict
     output_dir: Path
     report_dir: Path
     overwrite: bool
@@ -379,6 +381,8 @@ class SweepConfig:
     def identity(self) -> str:
         """Hash of everything that determines the results (not where or how they run)."""
         keep = {k: self.raw[k] for k in ("sweep_name", "seed", "task", "grid", "esn")}
+        if self.search["name"] != "none":  # without a search, the identity sweeps had
+            keep["search"] = self.raw["search"]
         blob = json.dumps(keep, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
@@ -413,7 +417,12 @@ def validate(cfg, overrides: list[str] | None = None,
     choice("task.name", t.get("name"), tuple(studies.names()))
     study = studies.get(t["name"])
 
-    g = check_grid(dict(raw["grid"]))
+    search = check_search(dict(raw.get("search") or {"name": "none"}))
+    g = check_grid(dict(raw["grid"]), searched=search["name"] != "none")
+    shard_text = str(raw.get("shard"))
+    if search["name"] != "none" and shard_text != "0/1":
+        raise ConfigError(f"shard={shard_text!r} with search={search['name']}: a search's rounds "
+                          f"follow each other in one process; run it without shard=")
 
     e = dict(raw["esn"])
     integer("esn.washout", e["washout"], low=0)
@@ -481,6 +490,7 @@ def validate(cfg, overrides: list[str] | None = None,
         workers = integer("workers", workers, low=1, what="or auto")
 
     raw["grid"] = g
+    raw["search"] = search
     return SweepConfig(
         raw=raw,
         sweep_name=name,
@@ -488,6 +498,7 @@ def validate(cfg, overrides: list[str] | None = None,
         task=t,
         grid=g,
         esn=e,
+        search=search,
         output_dir=output_dir,
         report_dir=report_dir,
         overwrite=overwrite,
@@ -504,10 +515,46 @@ def validate(cfg, overrides: list[str] | None = None,
     )
 
 
-def check_grid(g: dict) -> dict:
+def check_search(sr: dict) -> dict:
+    """The search node checked: ``none``, or an Optuna search's sizes, objective, sampler."""
+    from esnsweep.runtime import search as search_mod
+
+    name = choice("search.name", sr.get("name"), ("none", "optuna"))
+    defaults = dataclasses.asdict(schema.SearchConfig())
+    sr = {**defaults, **sr}
+    if name == "none":
+        changed = sorted(k for k in defaults if k != "name" and sr[k] != defaults[k])
+        if changed:
+            raise ConfigError(f"search.{changed[0]}={sr[changed[0]]!r} is set but no search "
+                              f"runs; add search=optuna")
+        return sr
+    integer("search.trials", sr["trials"], low=1)
+    integer("search.batch", sr["batch"], low=1, what="trials per round")
+    if not isinstance(sr["objective"], str) or not sr["objective"]:
+        raise ConfigError(f"search.objective={sr['objective']!r} must be a metric column name")
+    choice("search.direction", sr["direction"], search_mod.DIRECTIONS)
+    choice("search.sampler", sr["sampler"], search_mod.SAMPLERS)
+    for key in ("storage", "study_name"):
+        if sr[key] is not None and (not isinstance(sr[key], str) or not sr[key]):
+            raise ConfigError(f"search.{key}={sr[key]!r} must be a string or null")
+    needed = ["optuna"] + (["cmaes"] if sr["sampler"] == "cmaes" else [])
+    from importlib.util import find_spec
+
+    for module in needed:
+        if find_spec(module) is None:
+            raise ConfigError(f"search=optuna (sampler {sr['sampler']}) needs {module}; install "
+                              f"it with pip install 'esnsweep[search]'")
+    return sr
+
+
+def check_grid(g: dict, searched: bool = False) -> dict:
     """The grid node checked and normalised: every axis a list of values, or for a sampled
-    design (``grid.design`` other than ``grid``) possibly a range ``{low, high, log}``."""
+    design (``grid.design`` other than ``grid``) or a search possibly a range ``{low, high,
+    log}``."""
     design = choice("grid.design", g.get("design", "grid"), grid_mod.DESIGNS)
+    if searched and design != "grid":
+        raise ConfigError(f"grid.design={design} with search=optuna: a search picks its own "
+                          f"points from the axes' ranges; use one or the other")
     samples = g.get("samples")
     if design == "grid" and samples is not None:
         raise ConfigError(f"grid.samples={samples!r} is set but grid.design=grid takes every "
@@ -521,7 +568,7 @@ def check_grid(g: dict) -> dict:
     for axis in grid_mod.GRID_AXES:
         key, v = f"grid.{axis.name}", g[axis.name]
         if isinstance(v, dict):
-            if design == "grid":
+            if design == "grid" and not searched:
                 raise ConfigError(
                     f"{key}={range_text(v)} is a range, which only a sampled design draws "
                     f"from; add grid.design=sobol grid.samples=N, or give a list of values")
@@ -533,8 +580,9 @@ def check_grid(g: dict) -> dict:
         g[axis.name] = number_list(key, v, low=axis.low, low_open=axis.low_open,
                                    high=axis.high, integer=axis.integer, what=axis.allowed)
         sampled = sampled or len(v) > 1
-    if design != "grid" and not sampled:
-        raise ConfigError(f"grid.design={design} has nothing to sample; give at least one axis "
+    if (design != "grid" or searched) and not sampled:
+        what = "search=optuna" if searched else f"grid.design={design}"
+        raise ConfigError(f"{what} has nothing to sample; give at least one axis "
                           f"as a range, e.g. grid.spectral_radius='{{low: 0.1, high: 1.5}}'")
     g["design"], g["samples"] = design, samples
     g["replicates"] = integer("grid.replicates", g["replicates"], low=1)

@@ -44,6 +44,21 @@ class EsnConfig:
 
 
 @dataclass
+class SearchConfig:
+    """``search``: none (the grid or design is the sweep) or a batched Optuna search
+    (:mod:`esnsweep.runtime.search`); the values are ``configs/search/<name>.yaml``'s."""
+
+    name: str = "none"
+    trials: int = 2048
+    batch: int = 256
+    objective: str = "nrmse"
+    direction: str = "minimize"
+    sampler: str = "tpe"
+    storage: Optional[str] = None
+    study_name: Optional[str] = None
+
+
+@dataclass
 class Config:
     sweep_name: str = MISSING
     seed: int = MISSING
@@ -51,6 +66,7 @@ class Config:
     task: Any = MISSING
     grid: GridConfig = field(default_factory=GridConfig)
     esn: EsnConfig = field(default_factory=EsnConfig)
+    search: SearchConfig = field(default_factory=SearchConfig)
     output_dir: Optional[str] = None
     overwrite: bool = False
     dry_run: bool = False

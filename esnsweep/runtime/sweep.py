@@ -80,6 +80,10 @@ def plan_chunks(pending: pd.DataFrame, chunk_size: int, shard_index: int = 0,
 
 
 def dry_run_text(cfg) -> str:
+    if cfg.search["name"] != "none":
+        from esnsweep.runtime import search
+
+        return search.plan_text(cfg)
     counts = grid_mod.counts_by_size(cfg.grid, cfg.seed)
     total = grid_mod.n_networks(cfg.grid)
     study = studies.get(cfg.task["name"])
@@ -148,7 +152,7 @@ class Progress:
             self.open_line = False
 
 
-class _StopAfterChunk:
+class StopAfterChunk:
     """SIGINT handler: the first Ctrl-C asks to stop after the current chunk."""
 
     def __init__(self):
@@ -228,7 +232,7 @@ def run_local(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=pr
     eng.precompile(
         dict.fromkeys(settings_mod.padded_size(int(c["n_units"].iloc[0])) for c in chunks)
     )
-    with _StopAfterChunk() as stop, contextlib.closing(eng):
+    with StopAfterChunk() as stop, contextlib.closing(eng):
         for chunk in chunks:
             if stop.requested:
                 interrupted = True
@@ -283,11 +287,19 @@ def check_budget(cfg, backend: str | None = None) -> None:
     settings_mod.check_budget(cfg, studies.task_data(cfg), backend)
 
 
+def total_networks(cfg) -> int:
+    """Networks of the whole sweep: the grid's or design's, or a search's trials x
+    replicates."""
+    if cfg.search["name"] != "none":
+        return cfg.search["trials"] * cfg.grid["replicates"]
+    return grid_mod.n_networks(cfg.grid)
+
+
 def open_store(cfg) -> store_mod.ResultStore:
     """The results folder of ``cfg``: checked, created or resumed (nothing computed yet)."""
     header = {
         "sweep_name": cfg.sweep_name,
-        "total_networks": grid_mod.n_networks(cfg.grid),
+        "total_networks": total_networks(cfg),
         "config": cfg.raw,
         "created_with": versions(),
     }

@@ -26,7 +26,6 @@ import sys
 import tempfile
 import time
 
-from esnsweep.core import grid as grid_mod
 from esnsweep.runtime import store as store_mod
 from esnsweep.runtime import sweep as sweep_mod
 
@@ -198,7 +197,7 @@ def acquire(n: int) -> Pool:
 def run_sharded(cfg, store, n_workers: int, t_start: float, argv=None, log=print) -> dict:
     """Compute ``cfg`` (its shard) with ``n_workers`` worker processes writing into
     ``store``'s folder; a summary as :func:`esnsweep.runtime.sweep.run_local` gives."""
-    table_total = grid_mod.n_networks(cfg.grid)
+    table_total = sweep_mod.total_networks(cfg)
     mine = len(range(cfg.shard_index, table_total, cfg.shard_count))
     done_before = _rows_of_shard(store, cfg)
     if 0 < done_before < mine:

@@ -1,0 +1,17 @@
+# Batched Optuna search over the grid's axes: an axis given as a range {low, high, log} is
+# searched (integers for n_units), a list of several values is a categorical choice, one value
+# stays fixed. Each round asks Optuna for `batch` trials and evaluates them (x grid.replicates
+# networks) as one batched engine job. esnsweep --help and README.md explain the rest.
+name: optuna
+# Trials in all (each grid.replicates networks), and trials per round.
+trials: 2048
+batch: 256
+# Any numeric metric column of the rows (nrmse, test_mse, train_nrmse, mse_<window>, ...);
+# a trial's value is its replicates' median, a network that is not ok counting as the worst.
+objective: nrmse
+direction: minimize   # minimize | maximize
+sampler: tpe          # tpe (constant liar) | cmaes (one generation per round) | random | qmc
+# Optuna storage URL; null = sqlite:///<results folder>/_optuna.sqlite3 (optuna-dashboard opens it).
+storage: null
+# null = esnsweep-<sweep_name>-<identity of the config>
+study_name: null

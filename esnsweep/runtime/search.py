@@ -1,0 +1,252 @@
+"""Batched Optuna search (``search=optuna``): each round asks Optuna for ``search.batch``
+trials, evaluates all of them (x ``grid.replicates`` networks) as one batched engine job,
+writes their rows and tells the values back.
+
+The space is the grid's axes: an axis given as a range ``{low, high, log}`` is a float
+distribution (integers for ``n_units``), a list of several values a categorical one; a
+one-value axis stays fixed. The study lives in an Optuna storage: ``search.storage`` (any
+database URL Optuna accepts) or, by default, the SQLite file ``_optuna.sqlite3`` in the
+results folder (``optuna-dashboard sqlite:///results/.../_optuna.sqlite3`` opens it; the
+leading ``_`` hides it from the parquet readers). Every trial is ``replicates`` rows of the
+results' parquet dataset: ``trial_number`` (= ``design_point``), network ids ``trial *
+replicates + replicate``, random streams as a design's (``network_id``, or the replicate
+under ``pairing=common``).
+
+A trial's value is the median over its replicates of ``search.objective`` (any numeric
+column of the rows), where a network that did not end ``ok`` (diverged, degenerate) counts
+as the worst value: +inf when minimising, -inf when maximising. A trial whose median network
+is such a one gets that infinite value; Optuna keeps it COMPLETE and ranks it last, so the
+sampler learns to avoid the region.
+
+Resume: a round's rows are written (one parquet part) before its trials are told. Run again,
+the same command loads the study; trials left RUNNING by a killed run are told from their
+rows where the round was written, else evaluated first with their stored parameters. So no
+trial is evaluated twice and none is lost.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from esnsweep.core import grid as grid_mod
+from esnsweep.core import settings as settings_mod
+from esnsweep.runtime import studies
+from esnsweep.runtime import sweep as sweep_mod
+from esnsweep.runtime.checks import ConfigError
+
+SAMPLERS = ("tpe", "cmaes", "random", "qmc")
+DIRECTIONS = ("minimize", "maximize")
+STORAGE_FILE = "_optuna.sqlite3"  # esnsweep.runtime.store.SEARCH_STORAGE
+
+
+def storage_url(cfg) -> str:
+    return cfg.search["storage"] or f"sqlite:///{Path(cfg.output_dir).resolve() / STORAGE_FILE}"
+
+
+def study_name(cfg) -> str:
+    return cfg.search["study_name"] or f"esnsweep-{cfg.sweep_name}-{cfg.identity()}"
+
+
+def space(g: dict) -> tuple[dict, dict]:
+    """``(distributions, fixed)``: Optuna distributions of the sampled axes, values of the
+    fixed ones."""
+    from optuna.distributions import (CategoricalDistribution, FloatDistribution,
+                                      IntDistribution)
+
+    dists, fixed = {}, {}
+    for a in grid_mod.GRID_AXES:
+        v = g[a.name]
+        if grid_mod.is_range(v):
+            kind = IntDistribution if a.integer else FloatDistribution
+            cast = int if a.integer else float
+            dists[a.name] = kind(cast(v["low"]), cast(v["high"]), log=bool(v["log"]))
+        elif len(v) > 1:
+            dists[a.name] = CategoricalDistribution(list(v))
+        else:
+            fixed[a.name] = v[0]
+    return dists, fixed
+
+
+def make_sampler(cfg):
+    """The configured sampler, seeded by ``seed``. TPE uses the constant liar (trials asked
+    but not yet told count as bad), so the trials of one round spread out; CMA-ES makes one
+    generation per round (population = batch)."""
+    import optuna
+
+    name, seed, batch = cfg.search["sampler"], cfg.seed, cfg.search["batch"]
+    if name == "tpe":
+        return optuna.samplers.TPESampler(seed=seed, constant_liar=True)
+    if name == "cmaes":
+        return optuna.samplers.CmaEsSampler(seed=seed, popsize=batch)
+    if name == "random":
+        return optuna.samplers.RandomSampler(seed=seed)
+    return optuna.samplers.QMCSampler(seed=seed, qmc_type="sobol", scramble=True)
+
+
+def check_objective(objective: str, columns) -> None:
+    if objective not in columns:
+        numeric = ", ".join(columns)
+        raise ConfigError(f"search.objective={objective!r} is not a metric of this task's rows; "
+                          f"allowed: {numeric}")
+
+
+def objective_columns(cfg, data) -> list[str]:
+    """The numeric per-network columns a search can optimise for ``cfg``'s task."""
+    fixed = ["nrmse", "nrmse_mean", "nrmse_pooled", "nrmse_aligned", "train_nrmse",
+             "test_mse", "train_mse", "max_abs_w_out", "saturation_fraction",
+             "readout_rank"]
+    fixed += [f"mse_{name}" for name, *_ in data.windows]
+    fixed += [f"recovery_steps_{name}" for name, *_ in data.recoveries]
+    return list(dict.fromkeys(fixed))
+
+
+def trial_values(rows: pd.DataFrame, objective: str, direction: str) -> pd.Series:
+    """Median over each trial's replicates, non-ok networks counting as the worst value."""
+    worst = math.inf if direction == "minimize" else -math.inf
+    v = rows[objective].astype(float).where(rows["status"] == "ok", worst)
+    v = v.where(np.isfinite(v) | np.isinf(v), worst)  # NaN -> worst
+    return v.groupby(rows["trial_number"]).median()
+
+
+def trial_table(trials: list[tuple[int, dict]], fixed: dict, replicates: int,
+                pairing: str) -> pd.DataFrame:
+    """The network table of ``trials`` ``[(number, params), ...]``: ``replicates`` networks
+    per trial, ids ``number * replicates + replicate``, sorted by size for the engine."""
+    points = pd.DataFrame([{**fixed, **params, "design_point": n} for n, params in trials])
+    for a in grid_mod.GRID_AXES:
+        points[a.name] = points[a.name].astype(np.int64 if a.integer else np.float64)
+    points = points.sort_values(["n_units", "design_point"], kind="stable")
+    table = grid_mod.expand(points, replicates, pairing)
+    table["network_id"] = table["design_point"] * replicates + table["replicate"]
+    if pairing == "independent":
+        table["rng_stream"] = table["network_id"]
+    return table
+
+
+def _delete_study(cfg) -> None:
+    import optuna
+
+    if cfg.search["storage"] is None:
+        with contextlib.suppress(FileNotFoundError):
+            (Path(cfg.output_dir) / STORAGE_FILE).unlink()
+        return
+    with contextlib.suppress(KeyError):
+        optuna.delete_study(study_name=study_name(cfg), storage=storage_url(cfg))
+
+
+def run(cfg, argv: list[str] | None = None, log=print, progress=None) -> dict:
+    """Run (or resume) the search of ``cfg`` into ``cfg.output_dir``; a summary dict like a
+    sweep's (networks computed, wall time, interrupted) plus the best trial."""
+    import optuna
+    from optuna.trial import TrialState
+
+    from esnsweep.core import engine as engine_mod
+    from esnsweep.runtime.store import load_results
+
+    t_start = time.perf_counter()
+    s = cfg.search
+    study_def = studies.get(cfg.task["name"])
+    data = study_def.build(cfg.task, cfg.esn, cfg.seed)
+    check_objective(s["objective"], objective_columns(cfg, data))
+    settings_mod.check_budget(cfg, data)
+    if cfg.overwrite:
+        _delete_study(cfg)
+    store = sweep_mod.open_store(cfg)
+    done_parts = store.scan(log=log)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.create_study(study_name=study_name(cfg), storage=storage_url(cfg),
+                                direction=s["direction"], sampler=make_sampler(cfg),
+                                load_if_exists=True)
+    dists, fixed = space(cfg.grid)
+    replicates, trials = cfg.grid["replicates"], s["trials"]
+    written = (load_results(cfg.output_dir) if done_parts else pd.DataFrame())
+    written_values = (trial_values(written, s["objective"], s["direction"])
+                      if len(written) else pd.Series(dtype=float))
+    # Trials a killed run asked: told from their rows if its round was written, else redone.
+    pending = []
+    for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+        if t.number in written_values.index:
+            study.tell(t.number, float(written_values[t.number]))
+        else:
+            pending.append((t.number, dict(t.params)))
+    finished = len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,
+                                                            TrialState.FAIL)))
+    if finished or pending:
+        log(f"esnsweep: resuming the search {study.study_name}: {finished:,} of {trials:,} "
+            f"trials done" + (f", {len(pending)} to finish" if pending else ""))
+    eng = engine_mod.Engine(cfg, data)
+    prov = {"identity": cfg.identity(), "config": cfg.raw, "versions": sweep_mod.versions(),
+            "device": sweep_mod.device_info(), "git_revision": sweep_mod.git_revision(),
+            "command": argv, "search": {"storage": storage_url(cfg),
+                                        "study_name": study.study_name}}
+    total = trials * replicates
+    if progress is None:
+        progress = sweep_mod.Progress(total, min(finished, trials) * replicates, cfg.progress,
+                                      cfg.sweep_name)
+    computed, rounds, interrupted = 0, 0, False
+    with sweep_mod.StopAfterChunk() as stop, contextlib.closing(eng):
+        while finished + len(pending) < trials or pending:
+            if stop.requested:
+                interrupted = True
+                break
+            k = max(0, min(s["batch"] - len(pending), trials - finished - len(pending)))
+            asked = [study.ask(dists) for _ in range(k)]
+            batch = pending + [(t.number, dict(t.params)) for t in asked]
+            table = trial_table(batch, fixed, replicates, cfg.grid["pairing"])
+            t0 = time.perf_counter()
+            rows = eng.run(table, progress=progress)
+            rows = sweep_mod.study_rows(rows, study_def, cfg, data)
+            rows.insert(rows.columns.get_loc("design_point") + 1, "trial_number",
+                        rows["design_point"])
+            store.write_part(rows, {**prov, "chunk_wall_time_s": time.perf_counter() - t0,
+                                    "round": rounds})
+            values = trial_values(rows, s["objective"], s["direction"])
+            for number, _ in batch:
+                study.tell(number, float(values[number]))
+            computed += len(rows)
+            finished += len(batch)
+            pending = []
+            rounds += 1
+        interrupted = interrupted or stop.requested and finished < trials
+    if hasattr(progress, "close"):
+        progress.close()
+    wall = time.perf_counter() - t_start
+    summary = {"computed": computed, "wall_time_s": wall,
+               "networks_per_s": computed / wall if wall > 0 else 0.0,
+               "compile_s": eng.timings.compile_s, "compute_s": eng.timings.compute_s,
+               "rounds": rounds, "folder": str(cfg.output_dir), "interrupted": interrupted,
+               "storage": storage_url(cfg), "study_name": study.study_name}
+    with contextlib.suppress(ValueError):  # no completed trial yet
+        summary["best_value"] = study.best_value
+        summary["best_params"] = study.best_params
+    if computed:
+        store.record_run({**summary, "shard": "0/1", "device": prov["device"],
+                          "command": argv, "pid": os.getpid(), "in_worker": False,
+                          "finished_unix": time.time()})
+    return summary
+
+
+def plan_text(cfg) -> str:
+    """The dry run of a search: its space and size."""
+    dists, fixed = space(cfg.grid)
+    s, r = cfg.search, cfg.grid["replicates"]
+    lines = [f"search {cfg.sweep_name}: optuna {s['sampler']}, {s['direction']} the median "
+             f"{s['objective']} over {r} replicate(s)",
+             f"  {s['trials']:,} trials in rounds of {s['batch']:,}: {s['trials'] * r:,} "
+             f"networks, {-(-s['trials'] // s['batch'])} batched engine jobs"]
+    for name, d in dists.items():
+        if hasattr(d, "choices"):
+            lines.append(f"  {name}: one of {', '.join(f'{c:g}' for c in d.choices)}")
+        else:
+            lines.append(f"  {name}: {d.low:g} .. {d.high:g}" + (" (log)" if d.log else ""))
+    lines += [f"  {name} = {v:g} (fixed)" for name, v in fixed.items()
+              if v != grid_mod.DEFAULTS.get(name)]
+    lines.append(f"  storage {storage_url(cfg)}, study {study_name(cfg)}")
+    return "\n".join(lines)
