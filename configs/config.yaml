@@ -48,6 +48,9 @@ grid:
   # grid.replicates networks.
   design: grid
   samples: null
+  # Added to every network's random stream (esnsweep-best's rerun lines use it to rebuild one
+  # network of a larger sweep alone); 0 = the streams as numbered.
+  stream_offset: 0
 
 esn:
   washout: 100

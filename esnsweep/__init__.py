@@ -1,8 +1,10 @@
 """esnsweep: JAX-batched hyperparameter sweeps of echo state networks.
 
-Public API: ``load_results(path)`` -> pandas DataFrame of a results folder,
+Public API: ``run(sweep, overrides)`` -> run or resume a sweep as the command line does and
+return its rows; ``evaluate(table, task=...)`` -> score a table of hyperparameter rows in one
+batched job; ``load_results(path)`` -> pandas DataFrame of a results folder,
 ``rebuild(row)`` -> the exact network of a result row as NumPy arrays, ``free_run(net)`` ->
-its free-run outputs.
+its free-run outputs; ``ConfigError``, what a user mistake raises.
 The command lines are ``esnsweep`` (run a sweep) and ``esnsweep-report`` (render a report).
 """
 
@@ -24,6 +26,7 @@ _PIN = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
 if "xla_cpu_multi_thread_eigen" not in os.environ.get("XLA_FLAGS", ""):
     os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + _PIN).strip()
 
+from esnsweep.runtime.checks import ConfigError as ConfigError  # noqa: E402
 from esnsweep.runtime.store import load_results as load_results  # noqa: E402
 
 __version__ = "0.1.0"
@@ -41,3 +44,18 @@ def rebuild(row):
     from esnsweep.runtime.rebuilding import rebuild as _rebuild
 
     return _rebuild(row)
+
+
+def run(sweep=None, overrides=(), *, report=None):
+    """Run or resume a sweep; see :func:`esnsweep.api.run`."""
+    from esnsweep.api import run as _run
+
+    return _run(sweep, overrides, report=report)
+
+
+def evaluate(table, task="motor_primitives", esn=None, overrides=(), seed=0,
+             pairing="independent"):
+    """Score a table of hyperparameter rows; see :func:`esnsweep.api.evaluate`."""
+    from esnsweep.api import evaluate as _evaluate
+
+    return _evaluate(table, task, esn, overrides, seed, pairing)

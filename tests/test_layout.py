@@ -74,5 +74,6 @@ def test_the_swept_axes_are_named_once():
 
     assert esn.NetworkParams._fields == ("key", *grid.AXES)
     fields = [f.name for f in dataclasses.fields(schema.GridConfig)]
-    assert fields == [*grid.AXES, "replicates", "pairing", "design", "samples"]
+    assert fields == [*grid.AXES, "replicates", "pairing", "design", "samples",
+                      "stream_offset"]
     assert sorted(render.SWEPT_AXES) == sorted(grid.AXES)

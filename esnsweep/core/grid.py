@@ -109,7 +109,9 @@ def build(grid: dict, seed: int | None = None) -> pd.DataFrame:
     if grid.get("design", "grid") != "grid":
         if seed is None:
             raise ValueError("a sampled design needs the sweep's seed")
-        return _design_table(grid, seed)
+        table = _design_table(grid, seed)
+        table["rng_stream"] += grid.get("stream_offset", 0)
+        return table
     sizes = [len(grid[a]) for a in AXES] + [grid["replicates"]]
     idx = np.indices(sizes).reshape(len(sizes), -1)
     table = pd.DataFrame({"network_id": np.arange(idx.shape[1], dtype=np.int64)})
@@ -124,6 +126,7 @@ def build(grid: dict, seed: int | None = None) -> pd.DataFrame:
     else:
         group = (idx[0] * sizes[1] + idx[1]) * sizes[rep] + idx[rep]
         table["rng_stream"] = group.astype(np.int64)
+    table["rng_stream"] += grid.get("stream_offset", 0)
     return table
 
 

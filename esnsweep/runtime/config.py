@@ -587,6 +587,7 @@ def check_grid(g: dict, searched: bool = False) -> dict:
     g["design"], g["samples"] = design, samples
     g["replicates"] = integer("grid.replicates", g["replicates"], low=1)
     choice("grid.pairing", g["pairing"], PAIRINGS)
+    g["stream_offset"] = integer("grid.stream_offset", g.get("stream_offset", 0), low=0)
     return g
 
 

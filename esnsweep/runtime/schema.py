@@ -28,7 +28,8 @@ from esnsweep.core.grid import AXES
 GridConfig = make_dataclass(
     "GridConfig", [(a, Any, field(default=MISSING)) for a in AXES]
     + [("replicates", int, field(default=MISSING)), ("pairing", str, field(default=MISSING)),
-       ("design", str, field(default="grid")), ("samples", Optional[int], field(default=None))])
+       ("design", str, field(default="grid")), ("samples", Optional[int], field(default=None)),
+       ("stream_offset", int, field(default=0))])
 
 
 @dataclass

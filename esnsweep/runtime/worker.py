@@ -67,7 +67,7 @@ def main() -> int:
     os.dup2(2, 1)  # stray prints (libraries) go to the log, not into the protocol
     sys.stdout = sys.stderr
     # Between jobs a Ctrl-C means nothing here (the parent decides); during a job it asks
-    # to stop after the current chunk (esnsweep.runtime.sweep._StopAfterChunk).
+    # to stop after the current chunk (esnsweep.runtime.sweep.StopAfterChunk).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     for line in sys.stdin:
         if line.strip():

@@ -212,7 +212,7 @@ def run_sharded(cfg, store, n_workers: int, t_start: float, argv=None, log=print
     progress.message(f"{n_workers} worker processes ...")
     pool = acquire(n_workers)
     try:
-        with sweep_mod._StopAfterChunk() as stop:
+        with sweep_mod.StopAfterChunk() as stop:
             summaries = pool.run(cfg, progress, stop)
     except BaseException:
         progress.close()

@@ -1,0 +1,128 @@
+"""The Python API for notebooks and scripts: the same engine, folders and checks as the
+command line.
+
+``esnsweep.run(sweep="motor_primitives/set2", overrides=["grid.replicates=5"])`` runs (or
+resumes) a sweep, a design or a search exactly as ``esnsweep sweep=... grid.replicates=5``
+would -- the same results folder, resume, provenance and report -- and returns its rows.
+``esnsweep.evaluate(table, task="motor_primitives")`` scores an arbitrary table of
+hyperparameter rows in one batched engine job in this process and returns their rows, written
+nowhere: the building block of :mod:`esnsweep.runtime.search`. A user mistake raises
+:class:`esnsweep.ConfigError` with the command line's one-line message.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shlex
+
+import numpy as np
+import pandas as pd
+
+from esnsweep.core import grid as grid_mod
+from esnsweep.runtime import config as config_mod
+from esnsweep.runtime import studies
+from esnsweep.runtime import sweep as sweep_mod
+from esnsweep.runtime.checks import ConfigError, number_list
+
+
+def _override(key: str, value) -> str:
+    if isinstance(value, str):
+        return f"{key}={value}"
+    return f"{key}={json.dumps(value)}"
+
+
+def _config(overrides: list[str]) -> config_mod.SweepConfig:
+    return config_mod.validate(config_mod.compose(overrides))
+
+
+def run(sweep: str | None = None, overrides=(), *, report: bool | None = None):
+    """Run ``esnsweep [sweep=SWEEP] OVERRIDES...`` in this process and return the results
+    folder's rows (a DataFrame, sorted by ``network_id``); with ``dry_run=true``, the planned
+    network table instead (nothing computed). ``report`` overrides the config's ``report``.
+    Ctrl-C stops after the current chunk and raises ``esnsweep.cli.hydra_app.Interrupted``;
+    the same call resumes."""
+    from esnsweep.cli.hydra_app import execute
+    from esnsweep.runtime import store
+
+    args = ([f"sweep={sweep}"] if sweep else []) + [str(o) for o in overrides]
+    if report is not None:
+        args.append(f"report={str(bool(report)).lower()}")
+    cfg = _config(args)
+    if cfg.dry_run:
+        if cfg.search["name"] != "none":
+            raise ConfigError("dry_run=true of a search: its trials are chosen while it runs; "
+                              "esnsweep.run prints the plan with the command line's dry run")
+        return grid_mod.build(cfg.grid, cfg.seed)
+    sweep_mod.check_budget(cfg)
+    store.check_folder(cfg.output_dir, cfg.identity(), cfg.overwrite)
+    execute(cfg, render=cfg.report, command=shlex.join(["esnsweep", *args]))
+    return store.load_results(cfg.output_dir)
+
+
+def evaluate(table: pd.DataFrame, task="motor_primitives", esn: dict | None = None,
+             overrides=(), seed: int = 0, pairing: str = "independent") -> pd.DataFrame:
+    """Score every row of ``table`` (one network each) in one batched engine job.
+
+    ``table``: any of the axes' columns (``spectral_radius``, ``n_units``, ...; a missing
+    axis takes the config's value, which must then be a single one), and optionally
+    ``network_id`` (default 0..n-1), ``replicate`` (0), ``design_point`` (the row's
+    position) and ``rng_stream`` (``network_id``; under ``pairing=common`` the replicate).
+    A network's key is ``fold_in(fold_in(PRNGKey(seed), pairing), rng_stream)``, so the
+    same row gives the same network as in a sweep with that stream. ``task``: a task name
+    or a dict of ``task.*`` values with its ``name``; ``esn``: ``esn.*`` values;
+    ``overrides``: any further config overrides. Returns the result rows (the sweep's
+    columns), in the table's order.
+    """
+    from esnsweep.core import engine as engine_mod
+
+    if not isinstance(table, pd.DataFrame) or len(table) == 0:
+        raise ConfigError("evaluate(table): table must be a non-empty pandas DataFrame")
+    task = {"name": task} if isinstance(task, str) else dict(task)
+    args = [f"task={task.pop('name', 'motor_primitives')}"]
+    args += [_override(f"task.{k}", v) for k, v in task.items()]
+    args += [_override(f"esn.{k}", v) for k, v in (esn or {}).items()]
+    args += [str(o) for o in overrides] + [f"seed={seed}", f"grid.pairing={pairing}",
+                                           "report=false"]
+    cfg = _config(args)
+    t = table.reset_index(drop=True).copy()
+    g = dict(cfg.grid)
+    for a in grid_mod.GRID_AXES:
+        if a.name not in t:
+            values = g[a.name]
+            if grid_mod.is_range(values) or len(values) != 1:
+                raise ConfigError(f"table has no column {a.name!r} and grid.{a.name} has "
+                                  f"several values; add the column or set grid.{a.name}=VALUE")
+            t[a.name] = values[0]
+        g[a.name] = number_list(f"table column {a.name}", sorted(set(t[a.name].tolist())),
+                                low=a.low, low_open=a.low_open, high=a.high,
+                                integer=a.integer, what=a.allowed)
+        t[a.name] = t[a.name].astype(np.int64 if a.integer else np.float64)
+    g["design"], g["samples"] = "grid", None
+    n = len(t)
+    if "network_id" not in t:
+        t["network_id"] = np.arange(n, dtype=np.int64)
+    if t["network_id"].duplicated().any():
+        raise ConfigError("table column network_id has duplicate values; each row is one "
+                          "network")
+    for col, default in (("replicate", 0), ("design_point", np.arange(n))):
+        if col not in t:
+            t[col] = default
+    if "rng_stream" not in t:
+        t["rng_stream"] = t["network_id"] if pairing == "independent" else t["replicate"]
+    for col in ("network_id", "replicate", "design_point", "rng_stream"):
+        t[col] = t[col].astype(np.int64)
+    cfg = dataclasses.replace(cfg, grid=g)
+    config_mod.check_grid(dict(g))
+    study = studies.get(cfg.task["name"])
+    data = study.build(cfg.task, cfg.esn, cfg.seed)
+    from esnsweep.core import settings as settings_mod
+
+    settings_mod.check_budget(cfg, data)
+    eng = engine_mod.Engine(cfg, data)
+    try:
+        rows = eng.run(t[["network_id", *grid_mod.AXES, "replicate", "design_point",
+                          "rng_stream"]])
+    finally:
+        eng.close()
+    return sweep_mod.study_rows(rows, study, cfg, data)

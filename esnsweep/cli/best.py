@@ -1,0 +1,130 @@
+"""``esnsweep-best RESULTS [--by AXIS ...] [--top K] [--metric M]``: the best networks of a
+results folder (per group if asked), each with the command line that reruns exactly it.
+
+A rerun line names the network's sweep, every task and esn value that differs from that
+sweep's, each axis's value, ``grid.replicates=1`` and ``grid.stream_offset`` = the row's
+random stream (its only network then draws the same weights), and the seed; its one row has
+the same metrics as the row it names, bit for bit (tested).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+
+import pandas as pd
+
+from esnsweep.core import grid as grid_mod
+
+ESN_KEYS = ("washout", "sampling", "test", "readout", "recurrent", "dtype",
+            "spectral_squarings", "max_redraws")
+
+
+def _text(v) -> str:
+    if isinstance(v, bool):
+        return str(v).lower()
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, (list, dict)):
+        return json.dumps(v, separators=(",", ":"))
+    return str(v)
+
+
+def _sweep_values(sweep_name: str):
+    """The composed config of ``sweep=<sweep_name>`` (None if it is not a sweep here)."""
+    from esnsweep.runtime import config
+
+    if sweep_name not in config.available_sweeps():
+        return None
+    try:
+        return config.validate(config.compose([f"sweep={sweep_name}"]))
+    except config.ConfigError:
+        return None
+
+
+def rerun_line(row, base=None) -> str:
+    """The ``esnsweep ...`` command that computes exactly the network of ``row``."""
+    task = json.loads(row["task_config"])
+    args = []
+    if base is not None:
+        args.append(f"sweep={row['sweep_name']}")
+        if task["name"] != base.task["name"]:
+            args.append(f"task={task['name']}")
+    else:
+        args += [f"task={task['name']}", f"sweep_name={row['sweep_name']}"]
+    for k, v in task.items():
+        if k != "name" and (base is None or base.task.get(k) != v
+                            or task["name"] != base.task["name"]):
+            args.append(f"task.{k}={_text(v)}")
+    for k in ESN_KEYS:
+        v = row[k].item() if hasattr(row[k], "item") else row[k]
+        if base is None or base.esn.get(k) != v:
+            args.append(f"esn.{k}={_text(v)}")
+    for a in grid_mod.GRID_AXES:
+        v = row[a.name].item() if hasattr(row[a.name], "item") else row[a.name]
+        v = int(v) if a.integer else float(v)
+        if base is None or base.grid[a.name] != [v]:
+            args.append(f"grid.{a.name}={_text(v)}")
+    args += ["grid.replicates=1", f"grid.pairing={row['pairing']}",
+             f"grid.stream_offset={int(row['rng_stream'])}", f"seed={int(row['seed'])}"]
+    if base is not None and base.search["name"] != "none":
+        args.append("search=none")
+    return shlex.join(["esnsweep", *args])
+
+
+def best(df: pd.DataFrame, metric: str = "nrmse", by=(), top: int = 5) -> pd.DataFrame:
+    """The ``top`` ok networks with the lowest ``metric`` (per group of ``by``)."""
+    ok = df[df["status"] == "ok"].sort_values([*by, metric] if by else metric)
+    if by:
+        ok = ok.sort_values(metric).groupby(list(by), sort=True).head(top)
+        return ok.sort_values([*by, metric])
+    return ok.head(top)
+
+
+def main(argv=None) -> int:
+    from esnsweep.runtime.store import load_results
+
+    p = argparse.ArgumentParser(
+        prog="esnsweep-best",
+        description="The best networks of a results folder, each with the command that "
+                    "reruns exactly it.")
+    p.add_argument("results", help="a results folder (or part file)")
+    p.add_argument("--by", nargs="*", default=[], metavar="AXIS",
+                   help="group by these columns (e.g. n_units scheme): the best of each group")
+    p.add_argument("--top", type=int, default=5, help="networks per group (default 5)")
+    p.add_argument("--metric", default="nrmse", help="column to minimise (default nrmse)")
+    a = p.parse_args(argv)
+    try:
+        df = load_results(a.results)
+    except FileNotFoundError as e:
+        print(f"esnsweep-best: error: {e}", file=sys.stderr)
+        return 2
+    for col in [a.metric, *a.by]:
+        if col not in df.columns:
+            print(f"esnsweep-best: error: {col!r} is not a column of {a.results}; columns: "
+                  f"{', '.join(df.columns)}", file=sys.stderr)
+            return 2
+    if a.top < 1:
+        print(f"esnsweep-best: error: --top {a.top}: allowed: an integer >= 1", file=sys.stderr)
+        return 2
+    rows = best(df, a.metric, a.by, a.top)
+    if rows.empty:
+        print(f"esnsweep-best: no network of {a.results} ended ok", file=sys.stderr)
+        return 1
+    bases = {name: _sweep_values(name) for name in rows["sweep_name"].unique()}
+    axes = [c for c in grid_mod.AXES if df[c].nunique() > 1]
+    shown = list(dict.fromkeys([*a.by, "network_id", "scheme", *axes, "replicate",
+                                a.metric]))
+    with pd.option_context("display.width", 200, "display.max_columns", 30):
+        for _, row in rows.iterrows():
+            values = "  ".join(f"{c}={row[c]:.6g}" if isinstance(row[c], float)
+                               else f"{c}={row[c]}" for c in shown)
+            print(values)
+            print("  " + rerun_line(row, bases[row["sweep_name"]]))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

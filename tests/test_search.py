@@ -1,0 +1,163 @@
+"""The batched Optuna search: storage and parquet agree, a killed search resumes without
+evaluating a trial twice or losing one, and its rows are the networks evaluate() gives."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import optuna
+import pandas as pd
+import pytest
+from conftest import FAST
+
+import esnsweep
+from esnsweep.core import engine
+from esnsweep.runtime import search
+
+SPACE = ["search=optuna", "grid.spectral_radius={low: 0.2, high: 1.4}",
+         "grid.feedback_range={low: 1e-12, high: 0.1, log: true}", "grid.n_units=[8,12]",
+         "grid.replicates=2"]
+
+
+def _study(cfg):
+    return optuna.load_study(study_name=search.study_name(cfg), storage=search.storage_url(cfg))
+
+
+def _check_agreement(cfg, trials):
+    """Every trial is in the storage once, COMPLETE, with the value its parquet rows give."""
+    study = _study(cfg)
+    states = [t.state for t in study.trials]
+    assert len(study.trials) == trials and set(states) == {optuna.trial.TrialState.COMPLETE}
+    rows = esnsweep.load_results(cfg.output_dir)
+    assert len(rows) == trials * cfg.grid["replicates"]
+    assert rows["network_id"].is_unique
+    assert sorted(rows["trial_number"].unique()) == list(range(trials))
+    values = search.trial_values(rows, cfg.search["objective"], cfg.search["direction"])
+    for t in study.trials:
+        assert values[t.number] == t.value
+        got = rows[rows["trial_number"] == t.number].iloc[0]
+        for name, v in t.params.items():
+            assert got[name] == v
+    return study, rows
+
+
+def test_search_storage_and_parquet_agree_and_rows_are_evaluate_rows(cfg_factory):
+    cfg = cfg_factory(*SPACE, "search.trials=20", "search.batch=8")
+    summary = search.run(cfg, log=lambda *_: None)
+    assert summary["rounds"] == 3 and summary["computed"] == 40
+    study, rows = _check_agreement(cfg, 20)
+    assert summary["best_value"] == study.best_value == rows.groupby(
+        "trial_number")["nrmse"].median().min()
+    # TPE after its random start-up picks other points than the first round
+    assert rows["spectral_radius"].between(0.2, 1.4).all()
+    assert rows["feedback_range"].between(1e-12, 0.1).all()
+    # The same networks through the Python API's evaluate: bit for bit.
+    cols = ["network_id", "rng_stream", "spectral_radius", "feedback_range", "n_units",
+            "replicate"]
+    again = esnsweep.evaluate(rows[cols], task="motor_primitives", overrides=FAST)
+    np.testing.assert_array_equal(again["nrmse"].to_numpy(), rows["nrmse"].to_numpy())
+    # A rerun of the finished search computes nothing.
+    assert search.run(cfg, log=lambda *_: None)["computed"] == 0
+
+
+def test_interrupted_between_write_and_tell_or_before_write_resumes(cfg_factory, monkeypatch):
+    """A round written but not told (killed after its part), and trials asked but not
+    evaluated (killed before it): the rerun tells the first from their rows and evaluates
+    the second with their stored parameters."""
+    cfg = cfg_factory(*SPACE, "search.trials=24", "search.batch=8", "search.sampler=random")
+    told = {"n": 0}
+    real_tell = optuna.Study.tell
+
+    def tell_then_die(self, trial, *a, **k):
+        told["n"] += 1
+        if told["n"] == 10:  # the second round's second trial
+            raise RuntimeError("killed")
+        return real_tell(self, trial, *a, **k)
+
+    monkeypatch.setattr(optuna.Study, "tell", tell_then_die)
+    with pytest.raises(RuntimeError, match="killed"):
+        search.run(cfg, log=lambda *_: None)
+    monkeypatch.setattr(optuna.Study, "tell", real_tell)
+    running = _study(cfg).get_trials(states=(optuna.trial.TrialState.RUNNING,))
+    assert len(running) == 7  # written, not told
+
+    real_run = engine.Engine.run
+    calls = {"n": 0}
+
+    def run_then_die(self, *a, **k):
+        calls["n"] += 1
+        raise RuntimeError("killed before the write")
+
+    monkeypatch.setattr(engine.Engine, "run", run_then_die)
+    with pytest.raises(RuntimeError, match="before the write"):
+        search.run(cfg, log=lambda *_: None)
+    monkeypatch.setattr(engine.Engine, "run", real_run)
+    st = _study(cfg)
+    asked = st.get_trials(states=(optuna.trial.TrialState.RUNNING,))
+    assert len(asked) == 8 and len(st.trials) == 24  # round 3 asked, never evaluated
+
+    before = len(esnsweep.load_results(cfg.output_dir))
+    summary = search.run(cfg, log=lambda *_: None)
+    assert summary["computed"] == 16 and before == 32  # only round 3's trials computed
+    _check_agreement(cfg, 24)
+
+
+def test_sigkill_during_a_search_then_the_same_command_finishes_it(tmp_path):
+    args = [sys.executable, "-m", "esnsweep", *FAST, *SPACE, "search.trials=64",
+            "search.batch=8", "output_dir=out"]
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    p = subprocess.Popen(args, cwd=tmp_path, env=env, stdout=subprocess.DEVNULL,
+                         stderr=subprocess.DEVNULL)
+    deadline = time.time() + 240
+    while time.time() < deadline and len(list((tmp_path / "out").glob("part-*"))) < 2:
+        time.sleep(0.05)
+    p.send_signal(signal.SIGKILL)
+    p.wait()
+    parts = len(list((tmp_path / "out").glob("part-*")))
+    assert 2 <= parts < 8  # killed mid-search
+    r = subprocess.run(args, cwd=tmp_path, env=env, capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert "resuming the search" in r.stderr + r.stdout
+    from esnsweep.runtime import config
+
+    cfg = config.validate(config.compose([*FAST, *SPACE, "search.trials=64", "search.batch=8",
+                                          f"output_dir={tmp_path / 'out'}"]))
+    _check_agreement(cfg, 64)
+
+
+@pytest.mark.parametrize("override,fragment", [
+    ("search.trials=0", "search.trials=0 must be an integer >= 1"),
+    ("search.sampler=gp", "search.sampler='gp' is not one of tpe, cmaes, random, qmc"),
+    ("search.direction=down", "search.direction='down' is not one of minimize, maximize"),
+    ("grid.design=sobol", "grid.design=sobol with search=optuna"),
+    ("shard=0/2", "shard='0/2' with search=optuna"),
+])
+def test_bad_search_values_have_one_line_messages(cfg_factory, override, fragment):
+    with pytest.raises(esnsweep.ConfigError) as e:
+        cfg_factory(*SPACE, override)
+    assert fragment in str(e.value) and "\n" not in str(e.value)
+
+
+def test_unknown_objective_is_refused_before_anything_is_written(cfg_factory):
+    cfg = cfg_factory(*SPACE, "search.objective=accuracy")
+    with pytest.raises(esnsweep.ConfigError, match="search.objective='accuracy' is not a metric"):
+        search.run(cfg, log=lambda *_: None)
+    assert not cfg.output_dir.exists()
+
+
+def test_search_keys_without_a_search_are_refused(cfg_factory):
+    with pytest.raises(esnsweep.ConfigError, match="search.trials=5 is set but no search runs"):
+        cfg_factory("search.trials=5")
+
+
+def test_trial_value_counts_diverged_networks_as_worst():
+    rows = pd.DataFrame({"trial_number": [0, 0, 0, 1, 1], "status": ["ok", "diverged",
+                                                                     "diverged", "ok", "ok"],
+                         "nrmse": [0.1, np.nan, 5.0, 0.2, 0.4]})
+    v = search.trial_values(rows, "nrmse", "minimize")
+    assert v[0] == np.inf and v[1] == pytest.approx(0.3)
+    assert search.trial_values(rows, "nrmse", "maximize")[0] == -np.inf
