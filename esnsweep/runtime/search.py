@@ -182,10 +182,8 @@ def run(cfg, argv: list[str] | None = None, log=print, progress=None) -> dict:
         log(f"esnsweep: resuming the search {study.study_name}: {finished:,} of {trials:,} "
             f"trials done" + (f", {len(pending)} to finish" if pending else ""))
     eng = engine_mod.Engine(cfg, data)
-    prov = {"identity": cfg.identity(), "config": cfg.raw, "versions": sweep_mod.versions(),
-            "device": sweep_mod.device_info(), "git_revision": sweep_mod.git_revision(),
-            "command": argv, "search": {"storage": storage_url(cfg),
-                                        "study_name": study.study_name}}
+    prov = {**sweep_mod.provenance(cfg, argv),
+            "search": {"storage": storage_url(cfg), "study_name": study.study_name}}
     total = trials * replicates
     if progress is None:
         progress = sweep_mod.Progress(total, min(finished, trials) * replicates, cfg.progress,

@@ -216,14 +216,7 @@ def run_local(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=pr
         log(f"esnsweep: resuming {cfg.sweep_name}: {len(table) - len(pending):,} of "
             f"{len(table):,} networks already done in {cfg.output_dir}")
     chunks = plan_chunks(pending, cfg.chunk_size, cfg.shard_index, cfg.shard_count)
-    prov = {
-        "identity": cfg.identity(),
-        "config": cfg.raw,
-        "versions": versions(),
-        "device": device_info(),
-        "git_revision": git_revision(),
-        "command": argv,
-    }
+    prov = provenance(cfg, argv)
     if progress is None:
         progress = Progress(len(table), len(table) - len(pending), cfg.progress, cfg.sweep_name)
     computed = 0
@@ -271,6 +264,12 @@ def run_local(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=pr
                           "in_worker": bool(os.environ.get("ESNSWEEP_PARENT_PID")),
                           "finished_unix": time.time()})
     return summary
+
+
+def provenance(cfg, argv) -> dict:
+    """What every part of ``cfg``'s results records of how it was made."""
+    return {"identity": cfg.identity(), "config": cfg.raw, "versions": versions(),
+            "device": device_info(), "git_revision": git_revision(), "command": argv}
 
 
 def study_rows(rows: pd.DataFrame, study, cfg, data) -> pd.DataFrame:
