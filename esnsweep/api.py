@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 
 from esnsweep.core import grid as grid_mod
+from esnsweep.core import settings as settings_mod
 from esnsweep.runtime import config as config_mod
 from esnsweep.runtime import studies
 from esnsweep.runtime import sweep as sweep_mod
@@ -113,11 +114,8 @@ def evaluate(table: pd.DataFrame, task="motor_primitives", esn: dict | None = No
     for col in ("network_id", "replicate", "design_point", "rng_stream"):
         t[col] = t[col].astype(np.int64)
     cfg = dataclasses.replace(cfg, grid=g)
-    config_mod.check_grid(dict(g))
     study = studies.get(cfg.task["name"])
     data = study.build(cfg.task, cfg.esn, cfg.seed)
-    from esnsweep.core import settings as settings_mod
-
     settings_mod.check_budget(cfg, data)
     eng = engine_mod.Engine(cfg, data)
     try:

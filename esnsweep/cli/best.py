@@ -117,12 +117,10 @@ def main(argv=None) -> int:
     axes = [c for c in grid_mod.AXES if df[c].nunique() > 1]
     shown = list(dict.fromkeys([*a.by, "network_id", "scheme", *axes, "replicate",
                                 a.metric]))
-    with pd.option_context("display.width", 200, "display.max_columns", 30):
-        for _, row in rows.iterrows():
-            values = "  ".join(f"{c}={row[c]:.6g}" if isinstance(row[c], float)
-                               else f"{c}={row[c]}" for c in shown)
-            print(values)
-            print("  " + rerun_line(row, bases[row["sweep_name"]]))
+    for _, row in rows.iterrows():
+        print("  ".join(f"{c}={row[c]:.6g}" if isinstance(row[c], float) else f"{c}={row[c]}"
+                        for c in shown))
+        print("  " + rerun_line(row, bases[row["sweep_name"]]))
     return 0
 
 

@@ -27,6 +27,13 @@ from esnsweep.core import esn, grid, metrics, reservoir
 from esnsweep.core.taskdata import TaskData
 
 
+# The numeric per-network metrics of every row (a search's objective is one of these or a
+# task's mse_<window> / recovery_steps_<name>).
+SCALAR_METRICS = ("nrmse", "nrmse_mean", "nrmse_pooled", "nrmse_aligned", "train_nrmse",
+                  "test_mse", "train_mse", "max_abs_w_out", "saturation_fraction",
+                  "readout_rank")
+
+
 def result_rows(batch: pd.DataFrame, r: esn.Result, cfg, data: TaskData,
                 n_pad: int) -> pd.DataFrame:
     """The rows of ``batch`` (network table rows) computed with result ``r``."""

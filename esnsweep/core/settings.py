@@ -13,6 +13,7 @@ import math
 import os
 from pathlib import Path
 
+from esnsweep.core import grid
 from esnsweep.core.taskdata import TaskData
 
 
@@ -169,8 +170,6 @@ def batch_shape(s: Settings, memory_budget_bytes: float, fixed_batch: int | None
 
 def check_budget(cfg, data: TaskData, backend: str | None = None) -> None:
     """Every reservoir size of ``cfg`` fits ``memory_budget_mb`` (MemoryError otherwise)."""
-    from esnsweep.core import grid
-
     # The largest reservoir needs the most memory per network.
     largest = int(grid.extent(cfg.grid, "n_units")[1])
     s = settings_for(cfg.esn, data, padded_size(largest), **grid.features(cfg.grid))
