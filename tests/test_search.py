@@ -49,6 +49,12 @@ def test_search_storage_and_parquet_agree_and_rows_are_evaluate_rows(cfg_factory
     summary = search.run(cfg, log=lambda *_: None)
     assert summary["rounds"] == 3 and summary["computed"] == 40
     study, rows = _check_agreement(cfg, 20)
+    from esnsweep.runtime import studies
+
+    data = studies.task_data(cfg)
+    assert set(search.objective_columns(cfg, data)) <= set(rows.columns)  # every objective is
+    assert all(pd.api.types.is_numeric_dtype(rows[c])                     # a numeric column
+               for c in search.objective_columns(cfg, data))
     assert summary["best_value"] == study.best_value == rows.groupby(
         "trial_number")["nrmse"].median().min()
     # TPE after its random start-up picks other points than the first round
@@ -69,18 +75,19 @@ def test_interrupted_between_write_and_tell_or_before_write_resumes(cfg_factory,
     the second with their stored parameters."""
     cfg = cfg_factory(*SPACE, "search.trials=24", "search.batch=8", "search.sampler=random")
     told = {"n": 0}
-    real_tell = optuna.Study.tell
+    storage_class = optuna.storages.RDBStorage
+    real_tell = storage_class.set_trial_state_values
 
-    def tell_then_die(self, trial, *a, **k):
-        told["n"] += 1
+    def tell_then_die(self, trial_id, state, *a, **k):  # the storage's tell
+        told["n"] += state == optuna.trial.TrialState.COMPLETE
         if told["n"] == 10:  # the second round's second trial
             raise RuntimeError("killed")
-        return real_tell(self, trial, *a, **k)
+        return real_tell(self, trial_id, state, *a, **k)
 
-    monkeypatch.setattr(optuna.Study, "tell", tell_then_die)
+    monkeypatch.setattr(storage_class, "set_trial_state_values", tell_then_die)
     with pytest.raises(RuntimeError, match="killed"):
         search.run(cfg, log=lambda *_: None)
-    monkeypatch.setattr(optuna.Study, "tell", real_tell)
+    monkeypatch.setattr(storage_class, "set_trial_state_values", real_tell)
     running = _study(cfg).get_trials(states=(optuna.trial.TrialState.RUNNING,))
     assert len(running) == 7  # written, not told
 

@@ -18,7 +18,8 @@ as the worst value: +inf when minimising, -inf when maximising. A trial whose me
 is such a one gets that infinite value; Optuna keeps it COMPLETE and ranks it last, so the
 sampler learns to avoid the region.
 
-Resume: a round's rows are written (one parquet part) before its trials are told. Run again,
+Resume: a round's trials are stored (RUNNING, with their parameters) before their networks are
+computed, and its rows written (one parquet part) before its trials are told. Run again,
 the same command loads the study; trials left RUNNING by a killed run are told from their
 rows where the round was written, else evaluated first with their stored parameters. So no
 trial is evaluated twice and none is lost.
@@ -99,12 +100,12 @@ def check_objective(objective: str, columns) -> None:
 
 def objective_columns(cfg, data) -> list[str]:
     """The numeric per-network columns a search can optimise for ``cfg``'s task."""
-    fixed = ["nrmse", "nrmse_mean", "nrmse_pooled", "nrmse_aligned", "train_nrmse",
-             "test_mse", "train_mse", "max_abs_w_out", "saturation_fraction",
-             "readout_rank"]
+    from esnsweep.core.rows import SCALAR_METRICS
+
+    fixed = list(SCALAR_METRICS)
     fixed += [f"mse_{name}" for name, *_ in data.windows]
     fixed += [f"recovery_steps_{name}" for name, *_ in data.recoveries]
-    return list(dict.fromkeys(fixed))
+    return fixed
 
 
 def trial_values(rows: pd.DataFrame, objective: str, direction: str) -> pd.Series:
@@ -141,11 +142,40 @@ def _delete_study(cfg) -> None:
         optuna.delete_study(study_name=study_name(cfg), storage=storage_url(cfg))
 
 
+def open_storage(cfg):
+    """The search's Optuna storage. The default SQLite file is put in WAL mode with
+    ``synchronous=NORMAL`` (a commit is then not an fsync; a killed process loses nothing
+    committed, and the parquet parts are the truth anyway): 256 trials written and told
+    take ~2 s here instead of ~15 s."""
+    import optuna
+
+    if cfg.search["storage"] is not None:
+        return optuna.storages.RDBStorage(cfg.search["storage"])
+    import sqlite3
+
+    from sqlalchemy import event
+
+    path = Path(cfg.output_dir).resolve() / STORAGE_FILE
+    with contextlib.closing(sqlite3.connect(path)) as con:
+        con.execute("pragma journal_mode=WAL")  # persists in the file
+    storage = optuna.storages.RDBStorage(storage_url(cfg))
+    event.listen(storage.engine, "connect",
+                 lambda con, _: con.execute("pragma synchronous=NORMAL"))
+    storage.engine.dispose()  # reconnect with the pragma
+    return storage
+
+
 def run(cfg, argv: list[str] | None = None, log=print, progress=None) -> dict:
     """Run (or resume) the search of ``cfg`` into ``cfg.output_dir``; a summary dict like a
-    sweep's (networks computed, wall time, interrupted) plus the best trial."""
+    sweep's (networks computed, wall time, interrupted) plus the best trial.
+
+    Optuna's asks run against an in-memory mirror of the stored study (its sampler sees the
+    same trials; asking through the SQL storage costs ~40-60 ms a trial here); each asked
+    trial is then written to the storage as RUNNING with its parameters, before its
+    networks are computed, and told there after its round's part is written.
+    """
     import optuna
-    from optuna.trial import TrialState
+    from optuna.trial import TrialState, create_trial
 
     from esnsweep.core import engine as engine_mod
     from esnsweep.runtime.store import load_results
@@ -161,29 +191,39 @@ def run(cfg, argv: list[str] | None = None, log=print, progress=None) -> dict:
     store = sweep_mod.open_store(cfg)
     done_parts = store.scan(log=log)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    study = optuna.create_study(study_name=study_name(cfg), storage=storage_url(cfg),
-                                direction=s["direction"], sampler=make_sampler(cfg),
-                                load_if_exists=True)
+    storage = open_storage(cfg)
+    name = study_name(cfg)
+    optuna.create_study(study_name=name, storage=storage, direction=s["direction"],
+                        load_if_exists=True)
+    sid = storage.get_study_id_from_name(name)
     dists, fixed = space(cfg.grid)
     replicates, trials = cfg.grid["replicates"], s["trials"]
     written = (load_results(cfg.output_dir) if done_parts else pd.DataFrame())
     written_values = (trial_values(written, s["objective"], s["direction"])
                       if len(written) else pd.Series(dtype=float))
+
+    def tell(number: int, value: float) -> None:
+        storage.set_trial_state_values(
+            storage.get_trial_id_from_study_id_trial_number(sid, number),
+            TrialState.COMPLETE, [value])
+
     # Trials a killed run asked: told from their rows if its round was written, else redone.
     pending = []
-    for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+    for t in storage.get_all_trials(sid, deepcopy=False, states=(TrialState.RUNNING,)):
         if t.number in written_values.index:
-            study.tell(t.number, float(written_values[t.number]))
+            tell(t.number, float(written_values[t.number]))
         else:
             pending.append((t.number, dict(t.params)))
-    finished = len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,
-                                                            TrialState.FAIL)))
+    done = storage.get_all_trials(sid, deepcopy=False, states=(TrialState.COMPLETE,))
+    mirror = optuna.create_study(direction=s["direction"], sampler=make_sampler(cfg))
+    mirror.add_trials(done)
+    finished = len(done)
     if finished or pending:
-        log(f"esnsweep: resuming the search {study.study_name}: {finished:,} of {trials:,} "
+        log(f"esnsweep: resuming the search {name}: {finished:,} of {trials:,} "
             f"trials done" + (f", {len(pending)} to finish" if pending else ""))
     eng = engine_mod.Engine(cfg, data)
     prov = {**sweep_mod.provenance(cfg, argv),
-            "search": {"storage": storage_url(cfg), "study_name": study.study_name}}
+            "search": {"storage": storage_url(cfg), "study_name": name}}
     total = trials * replicates
     if progress is None:
         progress = sweep_mod.Progress(total, min(finished, trials) * replicates, cfg.progress,
@@ -195,8 +235,14 @@ def run(cfg, argv: list[str] | None = None, log=print, progress=None) -> dict:
                 interrupted = True
                 break
             k = max(0, min(s["batch"] - len(pending), trials - finished - len(pending)))
-            asked = [study.ask(dists) for _ in range(k)]
-            batch = pending + [(t.number, dict(t.params)) for t in asked]
+            asked = [mirror.ask(dists) for _ in range(k)]
+            stored = []
+            for t in asked:
+                template = create_trial(state=TrialState.RUNNING, params=t.params,
+                                        distributions=dists)
+                tid = storage.create_new_trial(sid, template_trial=template)
+                stored.append((storage.get_trial_number_from_id(tid), dict(t.params)))
+            batch = pending + stored
             table = trial_table(batch, fixed, replicates, cfg.grid["pairing"])
             t0 = time.perf_counter()
             rows = eng.run(table, progress=progress)
@@ -206,8 +252,13 @@ def run(cfg, argv: list[str] | None = None, log=print, progress=None) -> dict:
             store.write_part(rows, {**prov, "chunk_wall_time_s": time.perf_counter() - t0,
                                     "round": rounds})
             values = trial_values(rows, s["objective"], s["direction"])
-            for number, _ in batch:
-                study.tell(number, float(values[number]))
+            for number, params in pending:
+                tell(number, float(values[number]))
+                mirror.add_trial(create_trial(params=params, distributions=dists,
+                                              value=float(values[number])))
+            for t, (number, _) in zip(asked, stored):
+                tell(number, float(values[number]))
+                mirror.tell(t, float(values[number]))
             computed += len(rows)
             finished += len(batch)
             pending = []
@@ -220,7 +271,8 @@ def run(cfg, argv: list[str] | None = None, log=print, progress=None) -> dict:
                "networks_per_s": computed / wall if wall > 0 else 0.0,
                "compile_s": eng.timings.compile_s, "compute_s": eng.timings.compute_s,
                "rounds": rounds, "folder": str(cfg.output_dir), "interrupted": interrupted,
-               "storage": storage_url(cfg), "study_name": study.study_name}
+               "storage": storage_url(cfg), "study_name": name}
+    study = optuna.load_study(study_name=name, storage=storage)
     with contextlib.suppress(ValueError):  # no completed trial yet
         summary["best_value"] = study.best_value
         summary["best_params"] = study.best_params
