@@ -26,7 +26,8 @@ def _rows(cfg):
     [
         ("task.scheme=task_rel", "grid.feedback_range=[1e-15,0.05,1.0]"),
         ("task.scheme=joint_abs", "grid.feedback_range=[0.01,1.0]", "grid.n_units=[7,13]"),
-        ("task.scheme=task_abs", "grid.feedback_range=[0.1]", "esn.readout=ridge", "grid.ridge=1e-6"),
+        ("task.scheme=task_abs", "grid.feedback_range=[0.1]", "esn.readout=ridge",
+         "grid.ridge=1e-6"),
         ("task.scheme=joint_rel", "grid.feedback_range=[0.5]", "grid.noise_level=[1e-3]"),
         # The axes added later, together: a leak, an input bias and a swept ridge.
         ("task.scheme=task_rel", "grid.feedback_range=[0.05]", "esn.readout=ridge",

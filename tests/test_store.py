@@ -176,7 +176,8 @@ def test_workers_give_identical_rows_and_die_with_parent(uninterrupted, tmp_path
     p.send_signal(signal.SIGKILL)
     p.communicate()
     time.sleep(1.0)
-    orphans = subprocess.run(["pgrep", "-f", "esnsweep.runtime.worker"], capture_output=True, text=True)
+    orphans = subprocess.run(["pgrep", "-f", "esnsweep.runtime.worker"], capture_output=True,
+                             text=True)
     assert orphans.stdout.strip() == ""
     r = _cli([*args, "output_dir=out", "workers=2"], tmp_path)
     _, err = r.communicate(timeout=300)

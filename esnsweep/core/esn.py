@@ -67,7 +67,8 @@ def make_weights(params: NetworkParams, s: Settings, recorded=None) -> Weights:
     """Draw and scale the weights of one network (SCIENCE.md §1.2).
 
     Sub-keys: 0 -> reservoir (redraw ``t`` uses ``fold_in(k_res, t)``), 1 -> feedback,
-    2 -> input, 3 -> state noise, 4 -> bias. ``recorded = (raw_radius, redraws)`` (from a result row)
+    2 -> input, 3 -> state noise, 4 -> bias. ``recorded = (raw_radius, redraws)`` (from a
+    result row)
     reuses the recorded draw and radius instead of searching and estimating again, so a
     row rebuilds to exactly its network even if the radius estimator has changed since.
     """

@@ -3,15 +3,17 @@
 Order (outermost first): ``n_units``, ``connectivity``, ``spectral_radius``,
 ``feedback_range``, ``input_scaling``, ``noise_level``, ``leak_rate``, ``ridge``,
 ``input_bias``, ``replicate``, each in the order the config lists it (single-valued axes do
-not change the ids, so the axes added later left every earlier sweep's ids as they were). ``network_id`` is
-the row index. Networks of one size are contiguous, which the engine uses to batch them.
+not change the ids, so the axes added later left every earlier sweep's ids as they were).
+``network_id`` is the row index. Networks of one size are contiguous, which the engine uses
+to batch them.
 
 Random streams: a network's key is ``fold_in(fold_in(PRNGKey(seed), pairing_code),
 rng_stream)``. With ``pairing=independent`` (code 0) ``rng_stream = network_id``: every
 network has its own reservoir. With ``pairing=common`` (code 1) ``rng_stream`` is the index
 of the network's ``(n_units, connectivity, replicate)`` group, so networks that differ only in
 spectral radius or feedback range share the raw reservoir and feedback matrices
-(W = lambda * W0 / rho(W0), W_fb = r * B_fb) -- common random numbers.
+(W = lambda * W0 / rho(W0), W_fb = r * B_fb) -- common random numbers. ``grid.stream_offset``
+is added to every stream (a rerun of one network of a larger sweep gives it its stream).
 
 Designs (``grid.design``): ``grid`` is the full factorial grid above; ``sobol``, ``lhs`` and
 ``random`` draw ``grid.samples`` points from the axes given as ranges ``{low, high, log}``

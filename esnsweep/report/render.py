@@ -22,8 +22,8 @@ from esnsweep.report import interactions
 # Box-plot panels in the paper's order (every axis of esnsweep.core.grid.AXES).
 SWEPT_AXES = ("spectral_radius", "connectivity", "feedback_range", "n_units", "input_scaling",
               "noise_level", "leak_rate", "ridge", "input_bias")
-PARAM_COLUMNS = ("network_id", "scheme", *SWEPT_AXES, "replicate", "design_point", "seed", "pairing",
-                 "rng_stream")
+PARAM_COLUMNS = ("network_id", "scheme", *SWEPT_AXES, "replicate", "design_point", "seed",
+                 "pairing", "rng_stream")
 # The keys that determine a sweep's results (esnsweep.runtime.config.SweepConfig.identity).
 IDENTITY_KEYS = ("sweep_name", "seed", "task", "grid", "esn", "search")
 # Expensive report sections cached beside the results (hidden from dataset readers).

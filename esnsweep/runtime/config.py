@@ -24,8 +24,8 @@ from typing import Any
 from esnsweep.core import grid as grid_mod
 from esnsweep.core.settings import cache_dir  # noqa: F401  (esnsweep.runtime.config.cache_dir)
 from esnsweep.runtime import schema, studies
-from esnsweep.runtime.checks import (ConfigError, boolean, choice, integer, is_int, is_number, number,
-                                 number_list, writable_dir)
+from esnsweep.runtime.checks import (ConfigError, boolean, choice, integer, is_int, is_number,
+                                     number, number_list, writable_dir)
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[1]  # the esnsweep package
 REPO_ROOT = PACKAGE_ROOT.parent
