@@ -51,7 +51,7 @@ def one_round_vs_optimize(trials: int, folder: Path) -> dict:
     """The same ``trials`` points: one batched engine job vs study.optimize, one at a time."""
     import optuna
 
-    from esnsweep.core import engine, grid
+    from esnsweep.core import engine
     from esnsweep.runtime import config, search, studies
 
     cfg = config.validate(config.compose(["sweep=motor_primitives/set2", "search=optuna",
