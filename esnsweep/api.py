@@ -37,6 +37,28 @@ def _config(overrides: list[str]) -> config_mod.SweepConfig:
     return config_mod.validate(config_mod.compose(overrides))
 
 
+KNOWN_COLUMNS = (*grid_mod.AXES, "network_id", "replicate", "design_point", "rng_stream")
+
+
+def _check_columns(t: pd.DataFrame, overrides) -> None:
+    """Refuse a column that misspells an axis (other columns, e.g. a results table's
+    metrics, are ignored) and an override of an axis the table also gives."""
+    import difflib
+
+    for col in map(str, t.columns):
+        if any(k in col for k in KNOWN_COLUMNS):  # an axis or a name built on one
+            continue
+        close = difflib.get_close_matches(col, KNOWN_COLUMNS, n=1, cutoff=0.85)
+        if close:
+            raise ConfigError(f"table column {col!r} is not an axis; did you mean {close[0]!r}? "
+                              f"(columns read: {', '.join(KNOWN_COLUMNS)})")
+    for o in overrides:
+        key = str(o).lstrip("+~").split("=", 1)[0]
+        if key.startswith("grid.") and key[5:] in t.columns:
+            raise ConfigError(f"{o} sets an axis the table gives as a column; the table's "
+                              f"values would be used: drop the column or the override")
+
+
 def run(sweep: str | None = None, overrides=(), *, report: bool | None = None):
     """Run ``esnsweep [sweep=SWEEP] OVERRIDES...`` in this process and return the results
     folder's rows (a DataFrame, sorted by ``network_id``); with ``dry_run=true``, the planned
@@ -85,8 +107,12 @@ def evaluate(table: pd.DataFrame, task="motor_primitives", esn: dict | None = No
     args += [_override(f"esn.{k}", v) for k, v in (esn or {}).items()]
     args += [str(o) for o in overrides] + [f"seed={seed}", f"grid.pairing={pairing}",
                                            "report=false"]
+    if "ridge" in table.columns and len(table) and float(table["ridge"].max()) > 0:
+        # the config's own ridge check sees the table's (each value is checked below)
+        args.append(f"grid.ridge={float(table['ridge'].max())!r}")
     cfg = _config(args)
     t = table.reset_index(drop=True).copy()
+    _check_columns(t, overrides)
     g = dict(cfg.grid)
     for a in grid_mod.GRID_AXES:
         if a.name not in t:
@@ -100,6 +126,12 @@ def evaluate(table: pd.DataFrame, task="motor_primitives", esn: dict | None = No
                                 integer=a.integer, what=a.allowed)
         t[a.name] = t[a.name].astype(np.int64 if a.integer else np.float64)
     g["design"], g["samples"] = "grid", None
+    if cfg.esn["readout"] == "pinv" and max(g["ridge"]) > 0:
+        raise ConfigError(f"table column ridge={config_mod.range_text(g['ridge'])} with "
+                          f"esn.readout=pinv, which ignores it; pass esn={{'readout': 'ridge'}}")
+    if cfg.esn["readout"] == "ridge" and min(g["ridge"]) <= 0:
+        raise ConfigError("table column ridge has a value <= 0 with esn.readout=ridge; "
+                          "allowed: ridge > 0")
     n = len(t)
     if "network_id" not in t:
         t["network_id"] = np.arange(n, dtype=np.int64)

@@ -48,6 +48,17 @@ def test_evaluate_scores_a_table_like_the_sweep(tmp_path, monkeypatch):
         esnsweep.evaluate(table.assign(n_units=0), overrides=FAST)
     with pytest.raises(esnsweep.ConfigError, match="no column 'spectral_radius'"):
         esnsweep.evaluate(table.drop(columns="spectral_radius"), overrides=FAST)
+    with pytest.raises(esnsweep.ConfigError, match="did you mean 'leak_rate'"):
+        esnsweep.evaluate(table.assign(leak_rat=0.5), overrides=FAST)
+    with pytest.raises(esnsweep.ConfigError, match="sets an axis the table gives"):
+        esnsweep.evaluate(table, overrides=[*FAST, "grid.connectivity=0.5"])
+    with pytest.raises(esnsweep.ConfigError, match="esn.readout=pinv ignores it"):
+        esnsweep.evaluate(table.assign(ridge=1e-6), overrides=FAST)
+    ridged = esnsweep.evaluate(table.assign(ridge=1e-6), esn={"readout": "ridge"},
+                               overrides=FAST)
+    assert (ridged["ridge"] == 1e-6).all() and (ridged["readout"] == "ridge").all()
+    extra = esnsweep.evaluate(df.head(3), overrides=FAST)  # a results table's own columns
+    np.testing.assert_array_equal(extra["nrmse"].to_numpy(), df["nrmse"].head(3).to_numpy())
 
 
 def test_best_lines_rerun_exactly_the_network_they_name(tmp_path, monkeypatch):
@@ -73,6 +84,12 @@ def test_best_lines_rerun_exactly_the_network_they_name(tmp_path, monkeypatch):
         assert done.returncode == 0, done.stderr
         (again,) = esnsweep.load_results(out).itertuples()
         assert again.nrmse == row.nrmse and again.train_nrmse == row.train_nrmse
+    worst = best.best(df, "nrmse", top=1, maximize=True)
+    assert worst["nrmse"].iloc[0] == df.loc[df.status == "ok", "nrmse"].max()
+    piped = subprocess.run(f"{shlex.quote(sys.executable)} -m esnsweep.cli.best "
+                           f"{shlex.quote(str(made))} --top 50 | head -1", shell=True,
+                           capture_output=True, text=True, timeout=300)
+    assert "Traceback" not in piped.stderr and piped.stdout.startswith("network_id=")
     bad = subprocess.run([sys.executable, "-m", "esnsweep.cli.best", str(made), "--by", "size"],
                          capture_output=True, text=True, timeout=300)
     assert bad.returncode == 2 and "'size' is not a column" in bad.stderr

@@ -48,6 +48,10 @@ def test_search_storage_and_parquet_agree_and_rows_are_evaluate_rows(cfg_factory
     cfg = cfg_factory(*SPACE, "search.trials=20", "search.batch=8")
     summary = search.run(cfg, log=lambda *_: None)
     assert summary["rounds"] == 3 and summary["computed"] == 40
+    # where the study is kept is not part of what it computes
+    moved = cfg_factory(*SPACE, "search.trials=20", "search.batch=8",
+                        "search.study_name=elsewhere")
+    assert moved.identity() == cfg.identity()
     study, rows = _check_agreement(cfg, 20)
     from esnsweep.runtime import studies
 
@@ -142,6 +146,7 @@ def test_sigkill_during_a_search_then_the_same_command_finishes_it(tmp_path):
     ("search.direction=down", "search.direction='down' is not one of minimize, maximize"),
     ("grid.design=sobol", "grid.design=sobol with search=optuna"),
     ("shard=0/2", "shard='0/2' with search=optuna"),
+    ("search.storage=foo://bar", "search.storage='foo://bar' is not a database URL"),
 ])
 def test_bad_search_values_have_one_line_messages(cfg_factory, override, fragment):
     with pytest.raises(esnsweep.ConfigError) as e:
@@ -154,6 +159,18 @@ def test_unknown_objective_is_refused_before_anything_is_written(cfg_factory):
     with pytest.raises(esnsweep.ConfigError, match="search.objective='accuracy' is not a metric"):
         search.run(cfg, log=lambda *_: None)
     assert not cfg.output_dir.exists()
+
+
+@pytest.mark.parametrize("extra,fragment", [
+    (["search.objective=nrmsee", "dry_run=true"], "search.objective='nrmsee' is not a metric"),
+    (["-m", "hydra.sweeper.shards=2", "dry_run=true"], "hydra.sweeper.shards=2 with search"),
+    (["grid.input_scaling=0.5"], "task motor_primitives has no input"),
+])
+def test_search_mistakes_found_before_anything_is_written(tmp_path, extra, fragment):
+    r = subprocess.run([sys.executable, "-m", "esnsweep", *SPACE, *extra], cwd=tmp_path,
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2 and fragment in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and list(tmp_path.iterdir()) == []
 
 
 def test_search_keys_without_a_search_are_refused(cfg_factory):

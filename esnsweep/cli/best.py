@@ -74,12 +74,15 @@ def rerun_line(row, base=None) -> str:
     return shlex.join(["esnsweep", *args])
 
 
-def best(df: pd.DataFrame, metric: str = "nrmse", by=(), top: int = 5) -> pd.DataFrame:
-    """The ``top`` ok networks with the lowest ``metric`` (per group of ``by``)."""
-    ok = df[df["status"] == "ok"].sort_values([*by, metric] if by else metric)
+def best(df: pd.DataFrame, metric: str = "nrmse", by=(), top: int = 5,
+         maximize: bool = False) -> pd.DataFrame:
+    """The ``top`` ok networks with the lowest (``maximize``: highest) ``metric``, per group
+    of ``by`` if given."""
+    ok = df[df["status"] == "ok"].sort_values(metric, ascending=not maximize, kind="stable")
     if by:
-        ok = ok.sort_values(metric).groupby(list(by), sort=True).head(top)
-        return ok.sort_values([*by, metric])
+        ok = ok.groupby(list(by), sort=True).head(top)
+        return ok.sort_values([*by, metric], ascending=[True] * len(by) + [not maximize],
+                              kind="stable")
     return ok.head(top)
 
 
@@ -95,6 +98,7 @@ def main(argv=None) -> int:
                    help="group by these columns (e.g. n_units scheme): the best of each group")
     p.add_argument("--top", type=int, default=5, help="networks per group (default 5)")
     p.add_argument("--metric", default="nrmse", help="column to minimise (default nrmse)")
+    p.add_argument("--maximize", action="store_true", help="the highest --metric is best")
     a = p.parse_args(argv)
     try:
         df = load_results(a.results)
@@ -109,7 +113,7 @@ def main(argv=None) -> int:
     if a.top < 1:
         print(f"esnsweep-best: error: --top {a.top}: allowed: an integer >= 1", file=sys.stderr)
         return 2
-    rows = best(df, a.metric, a.by, a.top)
+    rows = best(df, a.metric, a.by, a.top, a.maximize)
     if rows.empty:
         print(f"esnsweep-best: no network of {a.results} ended ok", file=sys.stderr)
         return 1
@@ -117,10 +121,17 @@ def main(argv=None) -> int:
     axes = [c for c in grid_mod.AXES if df[c].nunique() > 1]
     shown = list(dict.fromkeys([*a.by, "network_id", "scheme", *axes, "replicate",
                                 a.metric]))
-    for _, row in rows.iterrows():
-        print("  ".join(f"{c}={row[c]:.6g}" if isinstance(row[c], float) else f"{c}={row[c]}"
-                        for c in shown))
-        print("  " + rerun_line(row, bases[row["sweep_name"]]))
+    try:
+        for _, row in rows.iterrows():
+            print("  ".join(f"{c}={row[c]:.6g}" if isinstance(row[c], float)
+                            else f"{c}={row[c]}" for c in shown))
+            print("  " + rerun_line(row, bases[row["sweep_name"]]))
+        sys.stdout.flush()
+    except BrokenPipeError:  # e.g. esnsweep-best ... | head: the reader has what it wanted
+        import os
+
+        # Python's recipe: point stdout at devnull so the exit's flush does not fail again.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
     return 0
 
 

@@ -64,8 +64,9 @@ def plan(arguments: list[str], config_loader=None) -> list[list[str]]:
             continue
         if o.is_interval_sweep():
             raise config_mod.ConfigError(
-                f"{o.input_line}: interval sweeps need a search, not a grid; give values "
-                f"({key}=a,b,c), range(start,stop,step) or choice(a,b,c)")
+                f"{o.input_line}: esnsweep's sweeper takes values, not intervals; give values "
+                f"({key}=a,b,c), range(start,stop,step) or choice(a,b,c), or a range "
+                f"{key}='{{low: a, high: b}}' with search=optuna or grid.design=sobol")
         values = list(o.sweep_iterator())
         texts = list(o.sweep_string_iterator())
         if o.key_or_group in GRID_AXIS_KEYS and not o.is_delete() \
@@ -88,13 +89,23 @@ def _compose(sweeper, overrides: list[str]) -> config_mod.SweepConfig:
     return config_mod.validate(composed, list(overrides))
 
 
+def _check_shards(jobs: list[Job], shards: int) -> None:
+    """The shard count suits every job (also checked for a dry run)."""
+    if not isinstance(shards, int) or shards < 1:
+        raise config_mod.ConfigError(f"hydra.sweeper.shards={shards!r} must be an integer >= 1")
+    for job in jobs:
+        if shards > 1 and job.cfg.search["name"] != "none":
+            raise config_mod.ConfigError(
+                f"hydra.sweeper.shards={shards} with search={job.cfg.search['name']}: a "
+                f"search's rounds follow each other in one process; leave shards at 1")
+
+
 def _check(jobs: list[Job], shards: int) -> None:
     """Everything that must hold before a shard job starts (raises ConfigError/StoreError/
     MemoryError, one line)."""
     from esnsweep.runtime import store, sweep
 
-    if not isinstance(shards, int) or shards < 1:
-        raise config_mod.ConfigError(f"hydra.sweeper.shards={shards!r} must be an integer >= 1")
+    _check_shards(jobs, shards)
     folders: dict[Path, Job] = {}
     for job in jobs:
         cfg = job.cfg
@@ -219,6 +230,9 @@ def sweep(sweeper, arguments: list[str]) -> list:
             for n, overrides in enumerate(plan(arguments, sweeper.hydra_context.config_loader))]
     kind = _launcher_kind(sweeper.launcher)
     if any(job.cfg.dry_run for job in jobs):
+        _check_shards(jobs, shards)
+        for job in jobs:
+            sweep_mod.check_task_values(job.cfg)
         return _dry_run(jobs, shards, kind)
     app._no_chdir(sweeper.config)
     _check(jobs, shards)

@@ -98,7 +98,7 @@ def heatmaps(df: pd.DataFrame, axes: list[str], metric: str = "nrmse", *, title:
         if grid.size <= 144:
             for (j, i), v in np.ndenumerate(grid):
                 if np.isfinite(v):
-                    text = "div" if v >= SENTINEL else f"{v:.1g}"
+                    text = "div" if v >= SENTINEL else f"{v:.2g}"
                     ax.text(i, j, text, ha="center", va="center", fontsize=7,
                             color="white" if v > np.sqrt(lo * hi) else "black")
     for k in range(len(pairs), rows * cols):

@@ -220,7 +220,11 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
     if study.sections is not None:
         parts += study.sections(df, out, first / CACHE_DIR,
                                 {"generalisation_sample": generalisation_sample, "key": key})
-    checks = study.expectations(df) if study.expectations is not None else []
+    # The papers' claims are about grid cells: a design's or search's values are no levels.
+    checks = study.expectations(df) if study.expectations is not None and not sampled else []
+    if sampled and study.expectations is not None:
+        parts.append("<p>The papers' expectations are judged on full grids only (their claims "
+                     "compare grid cells); this is a sampled design or a search.</p>")
     if checks:
         parts.append("<h2>Expectations from the papers (SCIENCE.md)</h2>"
                      + html_table(expectation_table(checks)))

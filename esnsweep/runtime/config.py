@@ -47,6 +47,8 @@ PAIRINGS = ("independent", "common")
 # Top-level keys whose values change the results (the sweep's identity, see
 # SweepConfig.identity); overrides of these name the default folders.
 IDENTITY_KEYS = ("seed", "task", "grid", "esn", "search")
+# Keys of where a search's study is kept, not of its results.
+SEARCH_PLACE_KEYS = ("storage", "study_name")
 # Hydra launchers that come with an esnsweep extra.
 LAUNCHER_EXTRAS = {"submitit_local": "slurm", "submitit_slurm": "slurm", "ray": "ray",
                    "ray_aws": "ray"}
@@ -100,7 +102,8 @@ def hydra_error_line(e: BaseException) -> str:
             extra = LAUNCHER_EXTRAS[name]
             return (f"hydra/launcher={name} is not installed; install it with "
                     f"pip install 'esnsweep[{extra}]'")
-        if group == "sweep":
+        if group == "sweep" or group.startswith("sweep/"):
+            name = path.removeprefix("sweep/")
             return (f"sweep={name!r} is not a sweep; available: {', '.join(available_sweeps())} "
                     f"(a sweep is a file sweeps/<name>.yaml, or sweep/<name>.yaml in a folder "
                     f"given with --config-dir)")
@@ -240,7 +243,8 @@ def variant(overrides: list[str], raw: dict, base: dict | None = None) -> str:
         except Exception:
             continue
         key = o.key_or_group
-        if key.split(".")[0].split("/")[0] not in IDENTITY_KEYS:
+        if key.split(".")[0].split("/")[0] not in IDENTITY_KEYS or \
+                key in {f"search.{k}" for k in SEARCH_PLACE_KEYS}:
             continue
         if o.is_delete():
             items[key] = f"~{key}"
@@ -382,7 +386,8 @@ class SweepConfig:
         """Hash of everything that determines the results (not where or how they run)."""
         keep = {k: self.raw[k] for k in ("sweep_name", "seed", "task", "grid", "esn")}
         if self.search["name"] != "none":  # without a search, the identity sweeps had
-            keep["search"] = self.raw["search"]
+            keep["search"] = {k: v for k, v in self.raw["search"].items()
+                              if k not in SEARCH_PLACE_KEYS}
         blob = json.dumps(keep, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
@@ -537,6 +542,15 @@ def check_search(sr: dict) -> dict:
     for key in ("storage", "study_name"):
         if sr[key] is not None and (not isinstance(sr[key], str) or not sr[key]):
             raise ConfigError(f"search.{key}={sr[key]!r} must be a string or null")
+    if sr["storage"] is not None:
+        from sqlalchemy.engine import make_url
+
+        try:
+            make_url(sr["storage"]).get_dialect()
+        except Exception as e:
+            raise ConfigError(f"search.storage={sr['storage']!r} is not a database URL Optuna "
+                              f"can open ({_first_line(str(e))}); e.g. sqlite:///study.db, "
+                              f"postgresql://user@host/db, or null for the default") from None
     needed = ["optuna"] + (["cmaes"] if sr["sampler"] == "cmaes" else [])
     from importlib.util import find_spec
 

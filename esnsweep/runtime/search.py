@@ -79,8 +79,12 @@ def make_sampler(cfg):
     """The configured sampler, seeded by ``seed``. TPE uses the constant liar (trials asked
     but not yet told count as bad), so the trials of one round spread out; CMA-ES makes one
     generation per round (population = batch)."""
+    import warnings
+
     import optuna
 
+    # QMCSampler is marked experimental; the warning would print Optuna's source path.
+    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
     name, seed, batch = cfg.search["sampler"], cfg.seed, cfg.search["batch"]
     if name == "tpe":
         return optuna.samplers.TPESampler(seed=seed, constant_liar=True)
@@ -218,7 +222,7 @@ def run(cfg, argv: list[str] | None = None, log=print, progress=None) -> dict:
     mirror = optuna.create_study(direction=s["direction"], sampler=make_sampler(cfg))
     mirror.add_trials(done)
     finished = len(done)
-    if finished or pending:
+    if (finished or pending) and finished < trials:
         log(f"esnsweep: resuming the search {name}: {finished:,} of {trials:,} "
             f"trials done" + (f", {len(pending)} to finish" if pending else ""))
     eng = engine_mod.Engine(cfg, data)
@@ -289,8 +293,9 @@ def plan_text(cfg) -> str:
     s, r = cfg.search, cfg.grid["replicates"]
     lines = [f"search {cfg.sweep_name}: optuna {s['sampler']}, {s['direction']} the median "
              f"{s['objective']} over {r} replicate(s)",
-             f"  {s['trials']:,} trials in rounds of {s['batch']:,}: {s['trials'] * r:,} "
-             f"networks, {-(-s['trials'] // s['batch'])} batched engine jobs"]
+             f"  {s['trials']:,} trials in rounds of {min(s['batch'], s['trials']):,}: "
+             f"{s['trials'] * r:,} networks, {-(-s['trials'] // s['batch'])} batched "
+             f"engine job(s)"]
     for name, d in dists.items():
         if hasattr(d, "choices"):
             lines.append(f"  {name}: one of {', '.join(f'{c:g}' for c in d.choices)}")

@@ -282,8 +282,26 @@ def study_rows(rows: pd.DataFrame, study, cfg, data) -> pd.DataFrame:
 
 
 def check_budget(cfg, backend: str | None = None) -> None:
-    """Every reservoir size of ``cfg`` fits ``memory_budget_mb`` (MemoryError otherwise)."""
-    settings_mod.check_budget(cfg, studies.task_data(cfg), backend)
+    """Every reservoir size of ``cfg`` fits ``memory_budget_mb`` (MemoryError otherwise),
+    and the values that only the task's sequences can judge are allowed (ConfigError)."""
+    data = studies.task_data(cfg)
+    check_task_values(cfg, data)
+    settings_mod.check_budget(cfg, data, backend)
+
+
+def check_task_values(cfg, data=None) -> None:
+    """Values only the task's sequences can judge: an input scaling needs a task with
+    inputs; a search's objective must be one of its rows' metrics."""
+    data = data if data is not None else studies.task_data(cfg)
+    if data.n_inputs == 0 and grid_mod.extent(cfg.grid, "input_scaling")[1] > 0:
+        raise config_mod.ConfigError(
+            f"grid.input_scaling={config_mod.range_text(cfg.grid['input_scaling'])} but task "
+            f"{cfg.task['name']} has no input, so it would change nothing; allowed: 0 "
+            f"(grid.input_bias adds a constant input)")
+    if cfg.search["name"] != "none":
+        from esnsweep.runtime import search
+
+        search.check_objective(cfg.search["objective"], search.objective_columns(cfg, data))
 
 
 def total_networks(cfg) -> int:
