@@ -216,7 +216,7 @@ def test_multirun_mistakes_write_nothing(tmp_path):
     one_line_error(esnsweep_cli("-m", "grid.connectivity=0.5,1.5", cwd=tmp_path),
                    "grid.connectivity value 1.5")
     one_line_error(esnsweep_cli("-m", "grid.spectral_radius=interval(0.1,1)", cwd=tmp_path),
-                   "interval sweeps need a search")
+                   "takes values, not intervals")
     one_line_error(esnsweep_cli("-m", "seed=1,2", "output_dir=same", cwd=tmp_path),
                    "would write different sweeps into output_dir='same'")
     one_line_error(esnsweep_cli("-m", "hydra.sweeper.shards=0", cwd=tmp_path),
