@@ -4,6 +4,7 @@
 
 Runs the three motor-primitive sets (one process, device-memory-sized batches) in float64 and
 in float32 dynamics (float64 readout), and prints wall time, networks/s, device memory peak
+networks/s per reservoir size
 and, for float32, how closely it matches float64 (same status, rank correlation of nrmse).
 Last, set 1 again with another batch and chunk size: the rows must be bit-identical.
 """
@@ -52,6 +53,9 @@ def main(argv=None) -> int:
                 print(f"{dtype} {name}: {len(df):,} networks in {wall:.1f} s "
                       f"({len(df) / wall:,.0f} net/s; compile {s['compile_s']:.1f} s), "
                       f"device peak {peak:,.0f} MiB")
+                sizes = sorted(s["per_size"].items(), key=lambda kv: int(kv[0]))
+                print("  net/s per size (non-compiling calls): " + ", ".join(
+                    f"N={n} {c / sec:,.0f}" for n, (c, sec) in sizes if sec > 0))
         name = SETS[0]
         out = Path(tmp) / "rerun"
         cfg = config.validate(config.compose([

@@ -1,22 +1,23 @@
-"""Benchmark esnsweep on the motor-primitive study against NumPy and ReservoirPy baselines.
+"""Benchmark esnsweep on the motor-primitive study against its peers, in one run.
 
-    python benchmarks/run.py --quick     # ~1-2 min: every set with 1 network per cell
+    python benchmarks/run.py --quick     # ~5 min: every set with 1 network per cell
     python benchmarks/run.py             # the full study: 11,340 + 30,800 + 19,600 networks
     python benchmarks/run.py --cold-cache      # ... compiling into an empty cache (a first run)
     python benchmarks/run.py --replicates 3    # 9,261 networks: the linear-scaling check
+    python benchmarks/run.py --peers numpy reservoirpy   # a subset of the peers
 
 For each set the engine runs end to end exactly as ``esnsweep sweep=...`` does (grid, weights,
 spectral scaling, simulation, readout, metrics, parquet parts), into a temporary folder. Then,
-in the same process and on the same networks (rebuilt with ``esnsweep.rebuild``), a sample per
-reservoir size runs through
-
-- a plain NumPy loop, one network at a time (``tests/reference.py``: eigvals scaling, teacher
-  forcing, pinv, free run), and
-- ReservoirPy 0.4, one network at a time (``pip install -e '.[bench]'``), feedback emulated as
-  input (Win = W_fb, u(n) = d(n-1)) during teacher forcing and with ``step`` in the free run,
-
-and the script prints networks/s per size, the stage split, peak RSS, the speed-up ratios and
-the agreement of the metrics. Figures also land in ``benchmarks/out/`` (JSON + parquet).
+in the same process, on ``--sample`` networks per set and reservoir size (whole grid cells,
+default 50 networks = 3 cells of 20; rebuilt with ``esnsweep.rebuild``, so the same weights),
+each peer of ``benchmarks/peers.py`` runs on every core (a joblib process per core, one
+thread each): the NumPy loop, ReservoirPy, and OpenReservoirComputing as documented, jitted
+by a careful user and vmapped per grid cell (``pip install -e '.[bench]'``). A peer's
+whole-study time is its measured rate per set and size times that size's networks; the
+table prints the sample size beside every rate. Agreement: each peer's teacher-forced NRMSE
+against the NumPy oracle on the same weights (ORC with the same ridge readout). Figures also
+land in ``benchmarks/out/`` (JSON + parquet). ``benchmarks/roofline.py`` prints the per-stage
+bound of this machine; ``benchmarks/float32.py`` the float32 check of the box statistics.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ sys.path.insert(0, str(HERE.parent / "tests"))
 import jax  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
-import reference  # noqa: E402
+import peers  # noqa: E402
 
 import esnsweep  # noqa: E402  (sets OpenBLAS threading before numpy loads)
 from esnsweep.runtime import config, studies, sweep  # noqa: E402
@@ -72,83 +73,93 @@ def time_weights(cfg) -> float:
     return total
 
 
-def numpy_baseline(net) -> dict:
-    """One network in NumPy: scale by eigvals (as a NumPy user would), then train and score."""
-    t0 = time.perf_counter()
-    rho = np.abs(np.linalg.eigvals(net.W)).max()
-    w = net.W * (net.row["spectral_radius"] / rho)
-    net_np = type(net)(**{**net.__dict__, "W": w})
-    out = reference.run(net_np, ridge=float(net.row["ridge"]))
-    out["seconds"] = time.perf_counter() - t0
-    return out
-
-
-def reservoirpy_baseline(net) -> dict | None:
-    try:
-        from reservoirpy.nodes import Reservoir, Ridge
-    except ImportError:
-        return None
-    w, s, t = net.washout, net.sampling, net.test
-    t0 = time.perf_counter()
-    n = net.W.shape[0]
-    rho = np.abs(np.linalg.eigvals(net.W)).max()
-    W = net.W * (net.row["spectral_radius"] / rho)
-    res = Reservoir(W=W, Win=net.W_fb, bias=np.zeros(n), input_dim=net.W_fb.shape[1])
-    forced = net.teacher[0 : w + s]  # u(n) = d(n-1) for n = 1..w+s
-    states = res.run(forced)
-    readout = Ridge(ridge=float(net.row["ridge"]), fit_bias=False)
-    targets = net.teacher[w + 1 : w + s + 1]
-    readout.fit(states[w:], targets)
-    y = readout.run(states[-1:]).reshape(-1)
-    ys = []
-    for _ in range(t):
-        y = readout.step(res.step(y)).reshape(-1)
-        ys.append(y)
-    seconds = time.perf_counter() - t0
-    d_test = net.teacher[w + s + 1 : w + s + t + 1]
-    fit = readout.run(states[w:])
-    return {"seconds": seconds, "nrmse": reference.nrmse_sum(np.array(ys), d_test),
-            "train_nrmse": reference.nrmse_sum(fit, targets)}
-
-
-def run_set(name: str, replicates: int, sample: int, workdir: Path,
-            pairing: str = "independent") -> dict:
+def run_engine(name: str, replicates: int, workdir: Path, pairing: str) -> dict:
+    """One set through the engine, exactly as ``esnsweep sweep=NAME`` runs it."""
     overrides = [f"sweep={name}", f"output_dir={workdir / name.replace('/', '_')}",
                  "report=false", "progress=false", "overwrite=true",
                  f"grid.replicates={replicates}", f"grid.pairing={pairing}"]
     cfg = config.validate(config.compose(overrides))
     summary = sweep.run(cfg, log=lambda *_: None)
+    return {"name": name, "cfg": cfg, "summary": summary}
+
+
+def run_peers(run: dict, sample: int, chosen: list[str]) -> dict:
+    """The peers on a sample of the set's networks, and the engine's weights stage timed."""
+    name, cfg, summary = run["name"], run["cfg"], run["summary"]
     # Weights are timed in this one process; with N worker processes they ran N at a time.
     weights_s = time_weights(cfg) / summary.get("workers", 1)
     df = esnsweep.load_results(cfg.output_dir)
     rng = np.random.default_rng(0)
-    rows = []
+    rows, timing = [], []
     for n_units, sub in df.groupby("n_units"):
-        take = sub.iloc[rng.choice(len(sub), size=min(sample, len(sub)), replace=False)]
-        for _, row in take.iterrows():
-            net = esnsweep.rebuild(row)
-            ref = numpy_baseline(net)
-            rp = reservoirpy_baseline(net)
-            tf_rel = abs(row["train_nrmse"] - ref["train_nrmse"]) / max(ref["train_nrmse"], 1e-300)
-            ref_status = "ok" if np.isfinite(ref["nrmse"]) and ref["nrmse"] <= 1e30 else "diverged"
-            rows.append({
-                "set": name, "n_units": int(n_units), "network_id": int(row["network_id"]),
-                "numpy_s": ref["seconds"], "reservoirpy_s": rp["seconds"] if rp else np.nan,
-                "train_nrmse": row["train_nrmse"], "numpy_train_nrmse": ref["train_nrmse"],
-                "reservoirpy_train_nrmse": rp["train_nrmse"] if rp else np.nan,
-                "train_nrmse_abs_diff": abs(row["train_nrmse"] - ref["train_nrmse"]),
-                "train_nrmse_rel_diff": tf_rel,
-                "status": row["status"], "numpy_status": ref_status,
-            })
+        # Whole grid cells (all their replicates), enough for ``sample`` networks: the
+        # vmapped ORC peer takes one cell per call, the others the same networks one by one.
+        cells = sub.groupby(["spectral_radius", "connectivity", "feedback_range"]).indices
+        keys = list(cells)
+        per_cell = len(next(iter(cells.values())))
+        pick = rng.choice(len(keys), size=min(len(keys), -(-sample // per_cell)), replace=False)
+        groups = [[esnsweep.rebuild(sub.iloc[i]) for i in cells[keys[k]]] for k in pick]
+        nets = [n for g in groups for n in g]
+        results = {}
+        for peer in chosen:
+            out, wall = peers.run_pool(peer, groups)
+            results[peer] = out
+            timing.append({"set": name, "n_units": int(n_units), "peer": peer,
+                           "networks": len(nets), "wall_s": wall})
+        if any(p in ("orc-jit", "orc-vmap") for p in chosen):
+            results["numpy-ridge"], _ = peers.run_pool("numpy-ridge", groups)
+        for i, net in enumerate(nets):
+            row = net.row
+            rec = {"set": name, "n_units": int(n_units), "network_id": int(row["network_id"]),
+                   "status": row["status"], "train_nrmse": row["train_nrmse"],
+                   "nrmse": row["nrmse"]}
+            for peer, out in results.items():
+                rec[f"{peer}_train_nrmse"] = out[i]["train_nrmse"]
+                rec[f"{peer}_nrmse"] = out[i]["nrmse"]
+            rows.append(rec)
     return {"name": name, "networks": len(df), "summary": summary, "weights_s": weights_s,
-            "baseline": pd.DataFrame(rows)}
+            "baseline": pd.DataFrame(rows), "timing": pd.DataFrame(timing),
+            "counts": df["n_units"].value_counts().to_dict()}
+
+
+def agreement_lines(base: pd.DataFrame) -> list[str]:
+    """How closely each peer on the same weights reproduces the reference it should equal."""
+    def rel(a, b):
+        return (a - b).abs() / b.abs().clip(lower=1e-300)
+
+    ok = base[base["status"] == "ok"]
+    out = [f"agreement on {len(base)} sampled networks (teacher-forced NRMSE, relative "
+           "difference; free runs are chaotic and are not compared one by one):"]
+    pairs = [("esnsweep", "train_nrmse", "numpy", "numpy_train_nrmse", "pinv, same weights"),
+             ("reservoirpy", "reservoirpy_train_nrmse", "numpy", "numpy_train_nrmse",
+              "its Ridge(ridge=0) vs pinv, same weights"),
+             ("orc-jit", "orc-jit_train_nrmse", "numpy-ridge", "numpy-ridge_train_nrmse",
+              f"ridge beta={peers.ORC_BETA:g} both, same weights"),
+             ("orc-vmap", "orc-vmap_train_nrmse", "numpy-ridge", "numpy-ridge_train_nrmse",
+              f"ridge beta={peers.ORC_BETA:g} both, same weights")]
+    for a, ca, b, cb, what in pairs:
+        if ca in ok and cb in ok:
+            r = rel(ok[ca], ok[cb])
+            above = ok[cb] >= 1e-6
+            out.append(f"  {a} vs {b} ({what}): median {r.median():.1e}, <= 1e-6 for "
+                       f"{(r <= 1e-6).mean():.0%} ({(r[above] <= 1e-6).mean():.0%} of the "
+                       f"{int(above.sum())} above the float64 fitting floor 1e-6)")
+    if "orc-docs_train_nrmse" in ok:
+        out.append("  orc-docs draws its own reservoirs (normal values, its own sparsity "
+                   "pattern): median train NRMSE "
+                   f"{ok['orc-docs_train_nrmse'].median():.2e} vs esnsweep's "
+                   f"{ok['train_nrmse'].median():.2e} on the same hyperparameters")
+    return out
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="1 network per cell (about a minute)")
+    ap.add_argument("--quick", action="store_true", help="1 network per cell (a few minutes)")
     ap.add_argument("--sample", type=int, default=None,
-                    help="baseline networks per reservoir size (default 3 quick, 10 full)")
+                    help="peer networks per reservoir size and set (default 8 quick, 50 full;"
+                         " whole grid cells, so up to one cell more)")
+    ap.add_argument("--peers", nargs="*", default=None,
+                    help=f"peers to time (default: those installed of {' '.join(peers.TIMED)})")
     ap.add_argument("--out", default=str(HERE / "out"))
     ap.add_argument("--replicates", type=int, default=None,
                     help="networks per grid cell (default 1 quick, 20 full = the study); "
@@ -158,8 +169,11 @@ def main(argv=None) -> int:
     ap.add_argument("--cold-cache", action="store_true",
                     help="compile into an empty persistent cache (a user's first run)")
     args = ap.parse_args(argv)
-    sample = args.sample or (3 if args.quick else 10)
+    sample = args.sample or (8 if args.quick else 50)
     replicates = args.replicates or (1 if args.quick else 20)
+    chosen = args.peers if args.peers is not None else [
+        p for p in peers.TIMED if peers.available(p)]
+    missing = [p for p in peers.TIMED if p not in chosen]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t_all = time.perf_counter()
@@ -167,15 +181,21 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         if args.cold_cache:  # the worker processes read it when they start
             os.environ["ESNSWEEP_CACHE_DIR"] = str(Path(tmp) / "cache")
-        for name in SETS:
-            results.append(run_set(name, replicates, sample, Path(tmp), args.pairing))
+        runs = [run_engine(name, replicates, Path(tmp), args.pairing) for name in SETS]
+        # The engine's peak memory: this process and its (finished) worker processes, before
+        # any peer or the weights timing runs here.
+        engine_rss = peak_rss_mib()
+        for run in runs:
+            results.append(run_peers(run, sample, chosen))
     wall_all = time.perf_counter() - t_all
 
     base = pd.concat([r["baseline"] for r in results], ignore_index=True)
+    timing = pd.concat([r["timing"] for r in results], ignore_index=True)
     workers = results[0]["summary"].get("workers", 1)
+    cores = os.cpu_count() or 1
     kind = "full study" if replicates == 20 else f"{replicates} per cell"
     lines = [f"esnsweep benchmark ({kind}) on "
-             f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+             f"{platform.processor() or platform.machine()}, {cores} cores, "
              f"backend {jax.default_backend()}, float64, {workers} worker process(es), "
              f"{'empty' if args.cold_cache else 'warm'} compilation cache, pairing {args.pairing}",
              ""]
@@ -195,57 +215,57 @@ def main(argv=None) -> int:
     lines += ["", "(weights = generation + spectral scaling, timed separately on the same "
               "batches; sim+ro = compute - weights; compile = first call per bucket)", ""]
 
-    per_size = {}
-    for r in results:
-        for k, (n, sec) in r["summary"]["per_size"].items():
-            a = per_size.setdefault(int(k), [0, 0.0])
-            a[0] += n
-            a[1] += sec
-    lines.append(f"{'N':>5}{'esnsweep net/s':>16}{'numpy net/s':>13}{'reservoirpy net/s':>19}"
-                 f"{'x numpy':>9}{'x rpy':>8}")
+    # Per set and size: the engine's rate (its non-compiling calls) and each peer's, all on
+    # every core; peers on ``networks`` sampled networks (whole cells) of that size.
+    lines.append(f"peers on all {cores} cores (a process per core), networks/s, on n sampled "
+                 "networks per set and size:")
+    head = f"{'set':<6}{'N':>5}{'n':>5}{'esnsweep':>10}" + "".join(f"{p:>13}" for p in chosen)
+    lines.append(head + "".join(f"{'x ' + p:>13}" for p in chosen))
+    study = {p: 0.0 for p in chosen}
     ratios = []
-    for n in sorted(per_size):
-        eng_rate = per_size[n][0] / per_size[n][1] if per_size[n][1] > 0 else np.nan
-        b = base[base["n_units"] == n]
-        np_rate = 1 / b["numpy_s"].mean() if len(b) else np.nan
-        has_rp = len(b) and b["reservoirpy_s"].notna().any()
-        rp_rate = 1 / b["reservoirpy_s"].mean() if has_rp else np.nan
-        ratios.append({"n_units": n, "esnsweep_per_s": eng_rate, "numpy_per_s": np_rate,
-                       "reservoirpy_per_s": rp_rate})
-        lines.append(f"{n:>5}{eng_rate:>16,.0f}{np_rate:>13,.1f}{rp_rate:>19,.1f}"
-                     f"{eng_rate / np_rate:>9.1f}{eng_rate / rp_rate:>8.1f}")
-    # Whole-study baselines: per-size sample means weighted by each size's network count.
-    counts = pd.Series({n: v[0] for n, v in per_size.items()})
-    np_mean = base.groupby("n_units")["numpy_s"].mean().reindex(counts.index)
-    rp_mean = base.groupby("n_units")["reservoirpy_s"].mean().reindex(counts.index)
-    scale = total_net / counts.sum()
-    np_study = float((np_mean * counts).sum() * scale)
-    rp_study = float((rp_mean * counts).sum() * scale) if rp_mean.notna().all() else float("nan")
-    lines += ["", f"whole run: esnsweep {total_wall:.1f} s; NumPy loop (estimated from the sample) "
-              f"{np_study:.0f} s = {np_study / total_wall:.1f}x; ReservoirPy {rp_study:.0f} s = "
-              f"{rp_study / total_wall:.1f}x", f"peak RSS {peak_rss_mib():.0f} MiB; "
-              f"benchmark wall {wall_all:.0f} s"]
-    same_status = (base["status"] == base["numpy_status"]).mean()
-    tracked = base[base["status"] == "ok"]
-    above = tracked[tracked["numpy_train_nrmse"] >= 1e-6]
-    lines += ["", f"agreement on {len(base)} sampled networks: same status {same_status:.1%}; "
-              "teacher-forced error |delta train_nrmse| median "
-              f"{tracked['train_nrmse_abs_diff'].median():.1e}, "
-              f"max {tracked['train_nrmse_abs_diff'].max():.1e}; relative <= 1e-6 for "
-              f"{(tracked['train_nrmse_rel_diff'] <= 1e-6).mean():.1%} "
-              f"({(above['train_nrmse_rel_diff'] <= 1e-6).mean():.1%} of the {len(above)} whose "
-              f"error is above the float64 fitting floor, train_nrmse >= 1e-6)"]
+    for r in results:
+        per_size = r["summary"]["per_size"]
+        for n_units, sub in r["timing"].groupby("n_units"):
+            n_eng, sec = per_size[str(n_units)] if str(n_units) in per_size else per_size[n_units]
+            eng_rate = n_eng / sec if sec > 0 else float("nan")
+            rates = {row.peer: row.networks / row.wall_s for row in sub.itertuples()}
+            networks = int(sub["networks"].iloc[0])
+            count = int(r["counts"][n_units])
+            for p in chosen:  # the whole set's networks of this size at the peer's rate
+                study[p] += count / rates[p]
+            ratios.append({"set": r["name"], "n_units": int(n_units), "sample": networks,
+                           "esnsweep_per_s": eng_rate, **{f"{p}_per_s": rates[p] for p in chosen}})
+            lines.append(f"{r['name'][-4:]:<6}{n_units:>5}{networks:>5}{eng_rate:>10,.0f}"
+                         + "".join(f"{rates[p]:>13,.1f}" for p in chosen)
+                         + "".join(f"{eng_rate / rates[p]:>13.1f}" for p in chosen))
+    lines += ["", f"whole run: esnsweep {total_wall:.1f} s end to end (start-up, compile, "
+              "parquet included)"]
+    for p in chosen:
+        lines.append(f"  {p:<12} {study[p]:>9,.0f} s for the same networks at its sampled "
+                     f"rates = {study[p] / total_wall:.1f}x esnsweep")
+    if missing:
+        lines.append(f"  not installed / not chosen: {' '.join(missing)} "
+                     "(pip install -e '.[bench]')")
+    fastest = min(study, key=study.get) if study else None
+    if fastest:
+        lines.append(f"fastest peer: {fastest}, esnsweep {study[fastest] / total_wall:.1f}x "
+                     "faster on the whole run")
+    lines += ["", f"esnsweep peak RSS {engine_rss:.0f} MiB (largest process of the three "
+              f"runs); with the peers {peak_rss_mib():.0f} MiB; benchmark wall {wall_all:.0f} s",
+              ""]
+    lines += agreement_lines(base)
     text = "\n".join(lines)
     print(text)
     stamp = time.strftime("%Y%m%d-%H%M%S")
     tag = "quick" if args.quick else "full" if replicates == 20 else f"r{replicates}"
     tag += "-common" if args.pairing == "common" else ""
     base.to_parquet(out / f"baseline-{tag}-{stamp}.parquet")
+    timing.to_parquet(out / f"peers-{tag}-{stamp}.parquet")
     (out / f"summary-{tag}-{stamp}.json").write_text(json.dumps({
-        "text": text, "sets": [{k: v for k, v in r.items() if k != "baseline"} for r in results],
-        "per_size": ratios, "peak_rss_mib": peak_rss_mib(), "wall_s": wall_all,
-        "numpy_study_s": np_study, "reservoirpy_study_s": rp_study,
-        "versions": sweep.versions(), "device": sweep.device_info(),
+        "text": text, "sets": [{k: v for k, v in r.items() if k not in ("baseline", "timing", "counts")}
+                               for r in results],
+        "per_size": ratios, "peak_rss_mib": engine_rss, "wall_s": wall_all,
+        "study_s": study, "versions": sweep.versions(), "device": sweep.device_info(),
     }, indent=1, default=str))
     return 0
 

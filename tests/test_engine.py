@@ -146,3 +146,31 @@ def test_designs_are_reproducible_and_inside_their_ranges(cfg_factory):
         if design != "random":  # stratified: every quarter of the radius range is hit
             quarters = np.floor((t["spectral_radius"] - 0.1) / 1.4 * 4).clip(0, 3)
             assert set(quarters) == {0, 1, 2, 3}
+
+
+def test_common_pairing_computes_each_raw_radius_once_and_exactly(cfg_factory):
+    # Under pairing=common the radius of a shared raw reservoir is computed once per distinct
+    # (key, size, connectivity); the rows must still not depend on batching or order, and the
+    # radius must be the one of that network's own raw matrix.
+    cfg = cfg_factory("grid.pairing=common", "grid.n_units=[7,12]",
+                      "grid.connectivity=[0.3,0.9]", "grid.feedback_range=[0.01,1.0]",
+                      "grid.spectral_radius=[0.5,0.9]", "grid.replicates=3")
+    table = grid.build(cfg.grid)
+    eng = _engine(cfg, batch_size=64)
+    assert eng.shares_radii
+    a = eng.run(table)
+    b = _engine(cfg, batch_size=5).run(table.sample(frac=1.0, random_state=2))
+    pd.testing.assert_frame_equal(_frame(a), _frame(b), check_exact=True)
+    per_raw = a.groupby(["rng_stream", "n_units", "connectivity"])["raw_spectral_radius"]
+    assert per_raw.nunique().eq(1).all() and per_raw.ngroups == 3 * 2 * 2
+    keys = engine.network_keys(cfg.seed, "common", table["rng_stream"])
+    for i in (0, len(table) // 2, len(table) - 1):
+        r = table.iloc[i]
+        s = eng.settings(settings.padded_size(int(r.n_units)))
+        row = a.set_index("network_id").loc[r.network_id]
+        k_res = jax.random.fold_in(jax.random.wrap_key_data(keys[i]), 0)
+        w0 = esn.reservoir.draw_raw_reservoir(
+            jax.random.fold_in(k_res, int(row["reservoir_redraws"])), int(r.n_units),
+            float(r.connectivity), s.n_pad)
+        rho = np.abs(np.linalg.eigvals(np.asarray(w0))).max()
+        np.testing.assert_allclose(row["raw_spectral_radius"], rho, rtol=1e-9)

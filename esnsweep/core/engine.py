@@ -73,17 +73,30 @@ def network_keys(seed: int, pairing: str, streams) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=None)
-def batched_runner(s: esn.Settings, micro: int, calls: int):
+def batched_runner(s: esn.Settings, micro: int, calls: int, recorded: bool = False):
     """jit of ``lax.map`` over ``calls`` micro-batches of ``vmap(run_network)`` (cached:
-    compiled once per bucket). Takes and returns ``calls * micro`` networks."""
-    per_batch = jax.vmap(lambda p, d, u: esn.run_network(p, d, u, s), in_axes=(0, None, None))
+    compiled once per bucket). Takes and returns ``calls * micro`` networks; with
+    ``recorded`` it also takes their raw radii ``(rho, redraws)`` (``shared_radii``)."""
+    if recorded:
+        per_batch = jax.vmap(lambda p, r, d, u: esn.run_network(p, d, u, s, r),
+                             in_axes=(0, 0, None, None))
+    else:
+        per_batch = jax.vmap(lambda p, d, u: esn.run_network(p, d, u, s),
+                             in_axes=(0, None, None))
 
-    def run(params, teacher, inputs):
-        split = jax.tree_util.tree_map(lambda a: a.reshape((calls, micro) + a.shape[1:]), params)
-        out = jax.lax.map(lambda p: per_batch(p, teacher, inputs), split)
+    def run(*args):
+        *own, teacher, inputs = args
+        split = jax.tree_util.tree_map(lambda a: a.reshape((calls, micro) + a.shape[1:]), own)
+        out = jax.lax.map(lambda o: per_batch(*o, teacher, inputs), split)
         return jax.tree_util.tree_map(lambda a: a.reshape((calls * micro,) + a.shape[2:]), out)
 
     return jax.jit(run)
+
+
+@functools.lru_cache(maxsize=None)
+def radius_runner(s: esn.Settings, micro: int):
+    """jit of ``vmap(esn.raw_radius)`` over one micro-batch of the bucket's size."""
+    return jax.jit(jax.vmap(lambda p: esn.raw_radius(p, s)))
 
 
 class Engine:
@@ -108,12 +121,19 @@ class Engine:
         self._compiled: set = set()
         self._executables: dict = {}
         self._compiler = None
+        # Under common random numbers the networks of a replicate that differ only in their
+        # scaling share one raw reservoir: its spectral radius is computed once for them.
+        self.shares_radii = cfg.grid["pairing"] == "common" and bool(
+            cfg.esn.get("recurrent", True))
 
     def _abstract_args(self, n_pad: int):
         b = self.batch_size(n_pad)
         params = esn.NetworkParams(
             key=jax.ShapeDtypeStruct((b, 2), jnp.uint32),
             **{a.name: jax.ShapeDtypeStruct((b,), a.dtype) for a in grid.GRID_AXES})
+        if self.shares_radii:
+            radii = (jax.ShapeDtypeStruct((b,), jnp.float64), jax.ShapeDtypeStruct((b,), jnp.int32))
+            return params, radii, self.teacher_seq, self.inputs
         return params, self.teacher_seq, self.inputs
 
     def precompile(self, n_pads) -> None:
@@ -134,7 +154,7 @@ class Engine:
             shape = self.batch_shape(int(n_pad))
             self._executables[s] = self._compiler.submit(
                 lambda s=s, shape=shape, args=args:
-                    batched_runner(s, *shape).lower(*args).compile()
+                    batched_runner(s, *shape, self.shares_radii).lower(*args).compile()
             )
 
     def close(self) -> None:
@@ -189,12 +209,16 @@ class Engine:
         if future is not None:
             runner = future.result()
         else:
-            runner = batched_runner(s, *self.batch_shape(n_pad))
+            runner = batched_runner(s, *self.batch_shape(n_pad), self.shares_radii)
+        radii = self.shared_radii(params, s) if self.shares_radii else None
         compiles = s not in self._compiled
         pending = []
         for k in range(calls):
             batch_params = jax.tree_util.tree_map(lambda a: a[k * b : (k + 1) * b], params)
-            pending.append(runner(batch_params, self.teacher_seq, self.inputs))
+            own = (batch_params,)
+            if radii is not None:
+                own += (tuple(r[k * b : (k + 1) * b] for r in radii),)
+            pending.append(runner(*own, self.teacher_seq, self.inputs))
             if compiles and k == 0:  # the first call of a bucket compiles: timed apart
                 jax.block_until_ready(pending[0])
                 self._compiled.add(s)
@@ -216,6 +240,26 @@ class Engine:
                 slot[1] += dt * count / timed
         self.timings.networks += n
         return self._rows(sub, result, n_pad)
+
+    def shared_radii(self, params: esn.NetworkParams, s: esn.Settings):
+        """``(rho, redraws)`` per network, computed once per distinct raw reservoir (key,
+        size, connectivity) in micro-batches of the bucket's size, so a network's radius
+        depends only on its raw reservoir, never on which networks share the batch."""
+        ident = np.column_stack([params.key.astype(np.float64), params.n_units,
+                                 params.connectivity])
+        _, first, inverse = np.unique(ident, axis=0, return_index=True, return_inverse=True)
+        micro = self.batch_shape(s.n_pad)[0]
+        fill = np.concatenate([first, np.full(-len(first) % micro, first[0])])
+        fn = radius_runner(s, micro)
+        rho, redraws = [], []
+        for i in range(0, len(fill), micro):
+            p = jax.tree_util.tree_map(lambda a: a[fill[i : i + micro]], params)
+            r, t = fn(p)
+            rho.append(np.asarray(r))
+            redraws.append(np.asarray(t))
+        rho = np.concatenate(rho)[: len(first)][inverse.reshape(-1)]
+        redraws = np.concatenate(redraws)[: len(first)][inverse.reshape(-1)]
+        return rho, redraws
 
     def _rows(self, batch: pd.DataFrame, r: esn.Result, n_pad: int) -> pd.DataFrame:
         return rows.result_rows(batch, r, self.cfg, self.data, n_pad)

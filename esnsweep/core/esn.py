@@ -275,13 +275,24 @@ class Result(NamedTuple):
     recovery_steps: jax.Array  # (len(s.recoveries),), -1 = not recovered
 
 
-def run_network(params: NetworkParams, teacher, inputs, s: Settings) -> Result:
+def raw_radius(params: NetworkParams, s: Settings):
+    """``(rho, redraws)`` of a network's raw reservoir (the first non-degenerate draw), the
+    part of ``make_weights`` that networks sharing a raw reservoir share."""
+    k_res = jax.random.fold_in(jax.random.wrap_key_data(params.key), 0)
+    _, rho, redraws = reservoir.draw_reservoir(
+        k_res, params.n_units, params.connectivity, s.n_pad, s.spectral_squarings,
+        s.max_redraws)
+    return rho, redraws
+
+
+def run_network(params: NetworkParams, teacher, inputs, s: Settings, recorded=None) -> Result:
     """Build, train and score one network.
 
     ``teacher`` (steps + 1, L) float64 and ``inputs`` (steps + 1, K) float64 are shared by all
-    networks of a batch.
+    networks of a batch. ``recorded = (rho, redraws)``: the raw reservoir's radius, computed
+    once for the networks that share it (``raw_radius``), instead of per network.
     """
-    weights = make_weights(params, s)
+    weights = make_weights(params, s, recorded)
     x_last, states = harvest(weights, params, teacher, inputs, s)
     targets = teacher[s.washout + 1 : s.washout + s.sampling + 1]
     w_out, rank = train_readout(states, targets, params.n_units, s, params.ridge)
