@@ -76,7 +76,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=str(Path(__file__).resolve().parent / "out"))
     args = ap.parse_args(argv)
     rng = np.random.default_rng(0)
-    tables, times = [], {"float64": 0.0, "float32": 0.0}
+    tables, times, lines = [], {"float64": 0.0, "float32": 0.0}, []
     with tempfile.TemporaryDirectory() as tmp:
         for name in SETS:
             d64, t64 = run(name, "float64", args.replicates, Path(tmp))
@@ -87,13 +87,16 @@ def main(argv=None) -> int:
                     == d32.set_index("network_id").loc[d64["network_id"], "status"]).mean()
             cmp = compare(d64, d32, args.boot, rng).assign(set=name)
             tables.append(cmp)
-            print(f"{name}: {len(d64):,} networks, float64 {t64:.1f} s, float32 {t32:.1f} s; "
-                  f"same status {same:.1%}; {cmp['inside'].mean():.0%} of {len(cmp)} box "
-                  "statistics inside the float64 bootstrap 95 % interval", flush=True)
+            lines.append(f"{name}: {len(d64):,} networks, float64 {t64:.1f} s, float32 "
+                         f"{t32:.1f} s; same status {same:.1%}; {cmp['inside'].mean():.0%} of "
+                         f"{len(cmp)} box statistics inside the float64 bootstrap 95 % interval")
+            print(lines[-1], flush=True)
     allc = pd.concat(tables, ignore_index=True)
-    print(f"\nall sets: float32 {times['float32']:.1f} s vs float64 {times['float64']:.1f} s "
-          f"({times['float64'] / times['float32']:.2f}x); {allc['inside'].sum()} of {len(allc)} "
-          f"statistics ({allc['inside'].mean():.0%}) inside their float64 interval")
+    lines.append(f"all sets: float32 {times['float32']:.1f} s vs float64 "
+                 f"{times['float64']:.1f} s ({times['float64'] / times['float32']:.2f}x); "
+                 f"{allc['inside'].sum()} of {len(allc)} statistics ({allc['inside'].mean():.0%}) "
+                 "inside their float64 interval")
+    print("\n" + lines[-1])
     outside = allc[~allc["inside"]]
     if len(outside):
         print("\noutside (set, axis, value, statistic: float64 [interval] float32):")
@@ -102,7 +105,9 @@ def main(argv=None) -> int:
                   f"[{r.low:.3g}, {r.high:.3g}] {r.float32:.3g}")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    allc.to_parquet(out / f"float32-{time.strftime('%Y%m%d-%H%M%S')}.parquet")
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    allc.to_parquet(out / f"float32-{stamp}.parquet")
+    (out / f"float32-{stamp}.txt").write_text("\n".join(lines) + "\n")
     return 0
 
 

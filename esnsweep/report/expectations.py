@@ -18,12 +18,15 @@ class Expectation:
     id: str
     text: str
     measured: str
-    reproduced: bool
+    reproduced: bool | None  # None: the table cannot answer it (``measured`` says why)
+
+
+RESULT = {True: "reproduced", False: "not reproduced", None: "not answerable"}
 
 
 def table(expectations: list[Expectation]) -> pd.DataFrame:
     return pd.DataFrame([{"id": e.id, "expectation": e.text, "measured": e.measured,
-                          "result": "reproduced" if e.reproduced else "not reproduced"}
+                          "result": RESULT[e.reproduced]}
                          for e in expectations])
 
 

@@ -1,103 +1,320 @@
-"""The checkable expectations of SCIENCE.md §A11, measured on a results table.
+"""The checkable expectations of SCIENCE.md §A11, each clause of its wording, on a results
+table.
 
-Each check applies only when the table can answer it (the scheme and the swept axes it
-needs are present) and returns the expectation, the measured figures and whether the data
-reproduce it. Statistics are on log10(nrmse) with diverged values at the 1e30 sentinel.
-Thresholds where the paper gives none (a "small" effect = medians within a factor 2;
-"constant" = within a factor 2) are stated in the measured text.
+Every expectation is one function that evaluates every clause it can answer from one sweep's
+table and names the clauses it cannot (and why); the verdict is "reproduced" when every
+answerable clause holds, "not answerable" when none is. Statistics are on log10(NRMSE_sum)
+with diverged networks at the 1e30 sentinel (as in the box plots). Where the papers give no
+number, the threshold is a proposal, named in ``THRESHOLDS`` below and printed with the
+figure it judges.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+from scipy import stats
 
 from esnsweep.report.expectations import SENTINEL, Expectation
 
+SR, CONN, FB, N = "spectral_radius", "connectivity", "feedback_range", "n_units"
+
+THRESHOLDS = {
+    # "no systematic / general effect", "small effect", "nearly constant" (E-A2, A3, A5, A6,
+    # A10): the medians of all levels within this factor of each other [PROP].
+    "similar_medians_factor": 2.0,
+    # E-A2: Kruskal-Wallis across the levels finds no difference at this level (SCIENCE.md
+    # names the test, not the level) [PROP].
+    "kruskal_alpha": 0.05,
+    # E-A1 "overall performance is good": the set's median NRMSE_sum below this (sqrt(2) =
+    # 1.41 is the error of predicting each task-space output's mean) [PROP].
+    "good_median_nrmse": 1.0,
+    # E-A5 "the best networks": this many best networks, of which at least this share at
+    # r = 1.0 or 1e-15, and the single best among them [PROP].
+    "best_networks": 10,
+    "best_share": 0.5,
+    # E-A5 "the extremes" of the feedback range: r <= 1e-13 or r >= 0.6 (SCIENCE.md).
+    "extreme_low_feedback": 1e-13,
+    "extreme_high_feedback": 0.6,
+    # E-A9 "around lambda* = 0.8": within this distance of 0.8 [PROP].
+    "radius_tolerance": 0.1,
+    # E-A9 "r = 1.0 gives a much wider distribution": its IQR (decades) at least this factor
+    # times the median IQR of the other feedback levels [PROP].
+    "much_wider_factor": 2.0,
+    # E-A10 "extreme values concentrate at small lambda* and large N": of the networks in the
+    # lowest and highest ``extreme_quantile`` of the errors, the share with lambda* <= 0.6 and
+    # N >= 75 at least ``concentration_factor`` times that corner's share of the grid [PROP].
+    "extreme_quantile": 0.01,
+    "small_radius": 0.6,
+    "large_units": 75,
+    "concentration_factor": 1.5,
+    # E-A10 "nearly uniform (on the log scale)": the Kolmogorov-Smirnov distance of the
+    # N = 100 log errors from a uniform law between their 5 % and 95 % quantiles at most
+    # this [PROP].
+    "uniform_ks": 0.1,
+}
+
+
 def _log(df: pd.DataFrame) -> pd.Series:
     v = df["nrmse"].to_numpy(dtype=float)
-    v = np.where(np.abs(v) <= SENTINEL, v, SENTINEL)
+    v = np.where(np.isfinite(v) & (np.abs(v) <= SENTINEL), v, SENTINEL)
     return pd.Series(np.log10(np.maximum(v, 1e-300)), index=df.index)
 
 
-def _by(df, axis):
-    g = _log(df).groupby(df[axis])
-    return g.median(), g.quantile(0.25), g.quantile(0.75), g.min()
+def _levels(df: pd.DataFrame, axis: str) -> pd.DataFrame:
+    """Per level of ``axis``: median, q1, q3, IQR, min, whisker span (decades)."""
+    logs = _log(df)
+    rows = {}
+    for value, y in logs.groupby(df[axis]):
+        q1, med, q3 = np.quantile(y, [0.25, 0.5, 0.75])
+        iqr = q3 - q1
+        inside = y[(y >= q1 - 1.5 * iqr) & (y <= q3 + 1.5 * iqr)]
+        rows[value] = {"median": med, "q1": q1, "q3": q3, "iqr": iqr, "min": y.min(),
+                       "whiskers": inside.max() - inside.min()}
+    return pd.DataFrame(rows).T.sort_index()
 
 
-def _fmt(levels) -> str:
-    return ", ".join(f"{k:g}: {10 ** v:.3g}" for k, v in levels.items())
-
-
-def check(df: pd.DataFrame) -> list[Expectation]:
-    out: list[Expectation] = []
-    for scheme, sub in df.groupby("scheme"):
-        out += _check_scheme(scheme, sub)
-    return out
+def _fmt(series: pd.Series, decades: bool = False) -> str:
+    if decades:
+        return ", ".join(f"{k:g}: {v:.2f}" for k, v in series.items())
+    return ", ".join(f"{k:g}: {10 ** v:.3g}" for k, v in series.items())
 
 
 def _varied(df, axis) -> bool:
     return axis in df.columns and df[axis].nunique() > 1
 
 
-def _check_scheme(scheme: str, df: pd.DataFrame) -> list[Expectation]:
-    res: list[Expectation] = []
+class _Clauses:
+    """Clauses of one expectation: ``(label, holds or None, measured text)``."""
+
+    def __init__(self):
+        self.items: list[tuple[str, bool | None, str]] = []
+
+    def add(self, label: str, holds, measured: str):
+        self.items.append((label, None if holds is None else bool(holds), measured))
+
+    def expectation(self, eid: str, text: str) -> Expectation:
+        answered = [h for _, h, _ in self.items if h is not None]
+        verdict = all(answered) if answered else None
+        parts = []
+        for label, holds, measured in self.items:
+            mark = "cannot answer" if holds is None else ("holds" if holds else "fails")
+            parts.append(f"({label}) {mark}: {measured}")
+        return Expectation(eid, text, "; ".join(parts), verdict)
+
+
+def _similar(df, axis) -> tuple[bool, str]:
+    lv = _levels(df, axis)
+    ratio = 10 ** (lv["median"].max() - lv["median"].min())
+    limit = THRESHOLDS["similar_medians_factor"]
+    return ratio <= limit, f"medians {_fmt(lv['median'])}; max/min {ratio:.3g} (limit {limit:g})"
+
+
+def e_a1(df) -> Expectation | None:
+    axes = [a for a in (SR, CONN, FB) if _varied(df, a)]
+    if not axes:
+        return None
+    c = _Clauses()
+    for axis in axes:
+        lv = _levels(df, axis)
+        c.add(f"{axis} IQRs overlap", lv["q1"].max() <= lv["q3"].min(),
+              f"highest q1 {10 ** lv['q1'].max():.3g}, lowest q3 {10 ** lv['q3'].min():.3g}")
+    med = 10 ** float(np.median(_log(df)))
+    c.add("overall performance good", med < THRESHOLDS["good_median_nrmse"],
+          f"median NRMSE {med:.3g} (limit {THRESHOLDS['good_median_nrmse']:g})")
+    return c.expectation("E-A1", "task_rel: the IQRs of all factor levels overlap; overall "
+                         "performance is good")
+
+
+def e_a2(df) -> Expectation | None:
+    if not _varied(df, CONN):
+        return None
+    c = _Clauses()
+    groups = [y.to_numpy() for _, y in _log(df).groupby(df[CONN])]
+    h, p = stats.kruskal(*groups)
+    alpha = THRESHOLDS["kruskal_alpha"]
+    c.add("Kruskal-Wallis finds no difference", p >= alpha,
+          f"H = {h:.3g}, p = {p:.3g} (alpha {alpha:g}, {len(groups)} levels)")
+    c.add("medians within a factor", *_similar(df, CONN))
+    return c.expectation("E-A2", "task_rel: connectivity has no systematic effect")
+
+
+def e_a3(df) -> Expectation | None:
+    if not _varied(df, FB) or df[FB].max() > 0.1:  # the 0.01-0.09 range of set 1
+        return None
+    c = _Clauses()
+    c.add("medians within a factor", *_similar(df, FB))
+    return c.expectation("E-A3", "task_rel: the feedback range (0.01-0.09) has only a small "
+                         "effect")
+
+
+def e_a4(df) -> Expectation | None:
+    if not _varied(df, SR) or 0.9 not in set(df[SR]):
+        return None
+    c = _Clauses()
     logs = _log(df)
     best = df.loc[logs.idxmin()]
-    sr = "spectral_radius"
+    c.add("global minimum at 0.9", best[SR] == 0.9,
+          f"best network at {best[SR]:g} (NRMSE {best['nrmse']:.3g})")
+    lv = _levels(df, SR)
+    smaller = lv.loc[lv.index < 0.9, "median"]
+    if len(smaller):
+        c.add("0.9 median worse than every smaller radius's median",
+              lv.loc[0.9, "median"] > smaller.max(),
+              f"median at 0.9 {10 ** lv.loc[0.9, 'median']:.3g}; below 0.9 {_fmt(smaller)}")
+    else:
+        c.add("0.9 median worse than smaller radii", None, "no radius below 0.9 swept")
+    return c.expectation("E-A4", "task_rel: the global minimum lies at spectral radius 0.9, "
+                         "although its median is worse than the medians at smaller radii")
+
+
+def e_a5(df) -> Expectation | None:
+    if not _varied(df, FB) or df[FB].max() < 0.99 or df[FB].min() > 1e-14:
+        return None  # set 2's 1e-15..1 range
+    c = _Clauses()
+    c.add("median nearly constant", *_similar(df, FB))
+    lv = _levels(df, FB)
+    lo, hi = THRESHOLDS["extreme_low_feedback"], THRESHOLDS["extreme_high_feedback"]
+    extreme = (lv.index <= lo) | (lv.index >= hi)
+    for what in ("iqr", "whiskers"):
+        e, m = lv.loc[extreme, what].mean(), lv.loc[~extreme, what].mean()
+        c.add(f"{what} wider at the extremes", e > m,
+              f"mean {what} (decades) at r <= {lo:g} or >= {hi:g}: {e:.2f}, between: {m:.2f}")
+    k, share = THRESHOLDS["best_networks"], THRESHOLDS["best_share"]
+    top = df.loc[_log(df).nsmallest(k).index, FB]
+    at = top.isin([1.0, 1e-15])
+    c.add("best networks at r = 1.0 or 1e-15", bool(at.iloc[0]) and at.mean() >= share,
+          f"best network at {top.iloc[0]:g}; {int(at.sum())} of the {k} best at 1.0 or 1e-15 "
+          f"(need the best and {share:.0%})")
+    return c.expectation("E-A5", "task_rel: the median is nearly constant across r while the "
+                         "IQR and whiskers widen at the extremes; the best networks sit at "
+                         "r = 1.0 or 1e-15")
+
+
+def e_a6(df) -> Expectation | None:
+    if not _varied(df, N):
+        return None
+    c = _Clauses()
+    c.add("no general effect of N (medians)", *_similar(df, N))
+    best = df.loc[_log(df).idxmin()]
+    c.add("best network has N = 12", int(best[N]) == 12, f"best network N = {int(best[N])}")
+    return c.expectation("E-A6", "task_rel: N (10-20) has no general effect; the best network "
+                         "has N = 12")
+
+
+def e_a7(df, scheme: str) -> Expectation | None:
+    if not _varied(df, SR) or 0.9 not in set(df[SR]) or df[SR].max() <= 0.9:
+        return None
+    c = _Clauses()
+    lv = _levels(df, SR)
+    above = lv.loc[lv.index > 0.9, "iqr"]
+    c.add("IQR larger at every radius above 0.9", (above > lv.loc[0.9, "iqr"]).all(),
+          f"IQR (decades) at 0.9 {lv.loc[0.9, 'iqr']:.2f}; above {_fmt(above, decades=True)}")
+    return c.expectation("E-A7", f"{scheme}: spectral radius > 0.9 increases the error "
+                         "variance (IQR)")
+
+
+def _slope(lv: pd.Series) -> float:
+    return float(np.polyfit(lv.index.to_numpy(float), lv.to_numpy(float), 1)[0])
+
+
+def e_a9(df) -> Expectation | None:
+    if not _varied(df, SR) or df[N].max() > 20:  # set 2's joint_abs (N 10-20)
+        return None
+    c = _Clauses()
+    lv = _levels(df, SR)
+    s_min, s_iqr = _slope(lv["min"]), _slope(lv["iqr"])
+    c.add("minimum decreases with the radius while the distribution widens",
+          s_min < 0 and s_iqr > 0,
+          f"minima {_fmt(lv['min'])} (slope {s_min:.2f} decades per unit radius); IQR slope "
+          f"{s_iqr:.2f}")
+    best = df.loc[_log(df).idxmin()]
+    tol = THRESHOLDS["radius_tolerance"]
+    c.add("best cell around radius 0.8, r = 1.0, N = 20",
+          abs(best[SR] - 0.8) <= tol + 1e-12 and best[FB] == 1.0 and int(best[N]) == 20,
+          f"best network: radius {best[SR]:g}, r {best[FB]:g}, N {int(best[N])}, NRMSE "
+          f"{best['nrmse']:.3g} (radius within {tol:g} of 0.8)")
+    if _varied(df, FB) and 1.0 in set(df[FB]):
+        fl = _levels(df, FB)
+        wide = fl.loc[1.0, "iqr"]
+        others = float(np.median(fl.loc[fl.index != 1.0, "iqr"]))
+        k = THRESHOLDS["much_wider_factor"]
+        c.add("r = 1.0 much wider yet holds the global best",
+              wide >= k * others and best[FB] == 1.0,
+              f"IQR at r = 1.0 {wide:.2f} decades vs median {others:.2f} elsewhere (need "
+              f"{k:g}x); best at r = {best[FB]:g}")
+    c.add("N = 10 already usable (E_shape small)", None,
+          "needs the replays' E_shape per network, which a sweep table does not hold (the "
+          "posture test of the report samples below-median networks)")
+    return c.expectation("E-A9", "joint_abs (set 2): minimum error decreases with the radius "
+                         "while the distribution widens; best cell around 0.8 / r = 1.0 / "
+                         "N = 20; r = 1.0 wider yet holds the best; N = 10 usable")
+
+
+def e_a10(df) -> Expectation | None:
+    if not _varied(df, N) or df[N].max() < 100:  # set 3 (N 25-100)
+        return None
+    c = _Clauses()
+    c.add("wider and larger errors than set 2", None,
+          "compares two sweeps; one sweep's table cannot answer it (the reproduction matrix "
+          "compares set 2 and set 3)")
+    logs = _log(df)
+    q = THRESHOLDS["extreme_quantile"]
+    lo, hi = logs.quantile(q), logs.quantile(1 - q)
+    extreme = (logs <= lo) | (logs >= hi)
+    corner = (df[SR] <= THRESHOLDS["small_radius"]) & (df[N] >= THRESHOLDS["large_units"])
+    share, base = corner[extreme].mean(), corner.mean()
+    f = THRESHOLDS["concentration_factor"]
+    c.add("extremes concentrate at small radius and large N", share >= f * base,
+          f"{share:.0%} of the {int(extreme.sum())} extreme networks (lowest/highest {q:.0%}) "
+          f"have radius <= {THRESHOLDS['small_radius']:g} and N >= "
+          f"{THRESHOLDS['large_units']}, against {base:.0%} of the grid (need {f:g}x)")
+    best = df.loc[logs.idxmin()]
+    c.add("an N = 100 network attains the minimum", int(best[N]) == 100,
+          f"best network N = {int(best[N])}, NRMSE {best['nrmse']:.3g}")
+    y = logs[df[N] == 100].to_numpy()
+    a, b = np.quantile(y, [0.05, 0.95])
+    ks = stats.kstest(y[(y >= a) & (y <= b)], stats.uniform(a, b - a).cdf).statistic
+    c.add("N = 100 nearly uniform on the log scale", ks <= THRESHOLDS["uniform_ks"],
+          f"KS distance from uniform on [{10 ** a:.2g}, {10 ** b:.2g}] = {ks:.3f} (limit "
+          f"{THRESHOLDS['uniform_ks']:g})")
+    if _varied(df, FB):
+        c.add("no clear effect of r", *_similar(df, FB))
+    return c.expectation("E-A10", "joint_abs (set 3): wider and larger errors than set 2; "
+                         "extremes at small radius and large N; an N = 100 network attains "
+                         "the minimum; N = 100 nearly uniform; no clear effect of r")
+
+
+NEEDS_REPLAYS = {
+    "E-A8": "joint_rel: E_shape under posture change much larger than task_rel, growing with m, "
+            "above the kinematic floor",
+    "E-A11": "almost every cell holds a few suitable networks (E_shape < 5 % of width, not "
+             "diverged)",
+    "E-A12": "task_rel: reproductions from displaced positions keep the shape",
+    "E-A13": "joint_abs: the reproduction looks like a smoothed, more symmetrical original",
+}
+
+
+def check(df: pd.DataFrame) -> list[Expectation]:
+    out: list[Expectation] = []
+    for scheme, sub in df.groupby("scheme"):
+        out += _check_scheme(scheme, sub)
+    for eid, text in NEEDS_REPLAYS.items():
+        why = ("qualitative only (visual inspection of the best networks' figures)"
+               if eid == "E-A13" else "needs E_shape of replayed networks, not in a sweep "
+               "table; see the report's posture-test section")
+        out.append(Expectation(eid, text, why, None))
+    return out
+
+
+def _check_scheme(scheme: str, df: pd.DataFrame) -> list[Expectation]:
     if scheme == "task_rel":
-        overlap = []
-        for axis in (sr, "connectivity", "feedback_range"):
-            if _varied(df, axis):
-                _, q1, q3, _ = _by(df, axis)
-                overlap.append((axis, q1.max() <= q3.min()))
-        if overlap:
-            res.append(Expectation(
-                "E-A1", "task_rel: the IQRs of all levels of each factor overlap",
-                "; ".join(f"{a}: {'overlap' if ok else 'do not overlap'}" for a, ok in overlap),
-                all(ok for _, ok in overlap)))
-        for eid, axis, what in (("E-A2", "connectivity", "connectivity has no systematic effect"),
-                                ("E-A3", "feedback_range", "the feedback range has a small effect"),
-                                ("E-A6", "n_units", "the reservoir size has no general effect")):
-            if _varied(df, axis):
-                med, *_ = _by(df, axis)
-                ratio = 10 ** (med.max() - med.min())
-                res.append(Expectation(eid, f"task_rel: {what} (medians within a factor 2)",
-                                       f"medians {_fmt(med)}; max/min = {ratio:.3g}", ratio <= 2))
-        if _varied(df, sr) and 0.9 in set(df[sr]):
-            med, *_ = _by(df, sr)
-            smaller = med[med.index < 0.9]
-            ok = best[sr] == 0.9 and (len(smaller) == 0 or med[0.9] > smaller.min())
-            res.append(Expectation(
-                "E-A4", "task_rel: the global minimum lies at spectral radius 0.9 although its "
-                "median is worse than at smaller radii",
-                f"best network at {best[sr]:g} (NRMSE {best['nrmse']:.3g}); median at 0.9 = "
-                f"{10 ** med[0.9]:.3g}, best median below 0.9 = "
-                f"{10 ** smaller.min() if len(smaller) else float('nan'):.3g}", bool(ok)))
-        if _varied(df, "feedback_range") and df["feedback_range"].max() >= 0.99:
-            r = best["feedback_range"]
-            res.append(Expectation(
-                "E-A5", "task_rel: the best networks sit at feedback range 1.0 or 1e-15",
-                f"best network at feedback range {r:g}", r in (1.0, 1e-15)))
-    if _varied(df, sr) and df[sr].max() > 0.9 and 0.9 in set(df[sr]):
-        _, q1, q3, _ = _by(df, sr)
-        iqr = q3 - q1
-        above = iqr[iqr.index > 0.9].max()
-        res.append(Expectation(
-            "E-A7", f"{scheme}: spectral radius > 0.9 widens the error distribution (IQR)",
-            f"IQR (decades) at 0.9 = {iqr[0.9]:.2f}, above 0.9 = {above:.2f}", above > iqr[0.9]))
-    if scheme == "joint_abs" and _varied(df, sr):
-        _, _, _, mins = _by(df, sr)
-        slope = np.polyfit(mins.index.to_numpy(float), mins.to_numpy(), 1)[0]
-        res.append(Expectation(
-            "E-A9", "joint_abs: the minimum error decreases with the spectral radius",
-            f"minima by radius {_fmt(mins)}; slope {slope:.2f} decades per unit radius",
-            slope < 0))
-        if _varied(df, "n_units"):
-            res.append(Expectation(
-                "E-A9/A10", "joint_abs: the best network is found at the largest reservoir "
-                "size swept (N = 20 in set 2, N = 100 in set 3)",
-                f"best network: N = {int(best['n_units'])}, radius {best[sr]:g}, feedback "
-                f"{best['feedback_range']:g}, NRMSE {best['nrmse']:.3g}",
-                int(best["n_units"]) == int(df["n_units"].max())))
-    return res
+        found = [e_a1(df), e_a2(df), e_a3(df), e_a4(df), e_a5(df)]
+        if df[N].max() <= 20:
+            found.append(e_a6(df))
+    elif scheme == "joint_abs":
+        found = [e_a9(df), e_a10(df)]
+    else:
+        found = []
+    found.append(e_a7(df, scheme))
+    return [e for e in found if e is not None]
