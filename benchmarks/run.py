@@ -9,7 +9,7 @@
 For each set the engine runs end to end exactly as ``esnsweep sweep=...`` does (grid, weights,
 spectral scaling, simulation, readout, metrics, parquet parts), into a temporary folder. Then,
 in the same process, on ``--sample`` networks per set and reservoir size (whole grid cells,
-default 50 networks = 3 cells of 20; rebuilt with ``esnsweep.rebuild``, so the same weights),
+at least 50 networks: 3 cells of 20 in the study; rebuilt with ``esnsweep.rebuild``, so the same weights),
 each peer of ``benchmarks/peers.py`` runs on every core (a joblib process per core, one
 thread each): the NumPy loop, ReservoirPy, and OpenReservoirComputing as documented, jitted
 by a careful user and vmapped per grid cell (``pip install -e '.[bench]'``). A peer's

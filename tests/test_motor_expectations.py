@@ -150,12 +150,51 @@ def test_e_a10_answers_four_clauses_and_names_the_fifth():
     assert e.reproduced is False and "nearly uniform on the log scale) fails" in e.measured
 
 
-@pytest.mark.parametrize("eid", ["E-A8", "E-A11", "E-A12", "E-A13"])
+@pytest.mark.parametrize("eid", ["E-A11", "E-A12", "E-A13"])
 def test_expectations_a_sweep_table_cannot_answer_say_so(eid):
     df = grid("task_rel", {"connectivity": [0.1, 0.9]}, lambda c: -1.0)
-    e = {e.id: e for e in ex.check(df)}[eid]
+    e = {e.id: e for e in ex.check(df)}[eid]  # E-A12 without the posture test's results
     assert e.reproduced is None and e.measured
     assert table([e])["result"].iloc[0] == "not answerable"
+
+
+def posture(e_shape) -> pd.DataFrame:
+    """A posture-test table: e_shape(scheme, group, m) for m in 0.05..0.4, 8 directions."""
+    rows = []
+    for scheme in ("task_rel", "joint_rel"):
+        for group in ("best", "below-median sample", "kinematic floor"):
+            for m in (0.0, 0.05, 0.1, 0.2, 0.4):
+                for d in range(8):
+                    rows.append({"scheme": scheme, "group": group, "magnitude": m,
+                                 "direction": d, "e_shape": e_shape(scheme, group, m)})
+    return pd.DataFrame(rows)
+
+
+def _two_schemes(joint_centre=-1.0):
+    return pd.concat([grid("task_rel", {"connectivity": [0.1, 0.9]}, lambda c: -1.0),
+                      grid("joint_rel", {"connectivity": [0.1, 0.9]}, lambda c: joint_centre)])
+
+
+def test_e_a8_and_e_a12_from_the_posture_test():
+    def paper(scheme, group, m):  # joint_rel distorts with m, task_rel sits at its floor
+        if scheme == "task_rel":
+            return 0.002
+        return 0.01 * m if group == "kinematic floor" else 0.5 * m
+
+    found = {e.id: e for e in ex.check(_two_schemes(), posture(paper))}
+    assert found["E-A8"].reproduced is True, found["E-A8"].measured
+    assert found["E-A12"].reproduced is True, found["E-A12"].measured
+
+    def flat(scheme, group, m):  # joint_rel no worse than task_rel; task_rel off its floor
+        if group == "kinematic floor":
+            return 0.0
+        return 0.05
+
+    found = {e.id: e for e in ex.check(_two_schemes(), posture(flat))}
+    assert found["E-A8"].reproduced is False and found["E-A12"].reproduced is False
+    # Without the posture test only E-A8's NRMSE clause is answerable, and it fails here:
+    e = {e.id: e for e in ex.check(_two_schemes(joint_centre=1.0))}["E-A8"]
+    assert e.reproduced is False and "cannot answer" in e.measured
 
 
 def test_thresholds_are_named_once():

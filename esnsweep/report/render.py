@@ -221,7 +221,8 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
         parts += study.sections(df, out, first / CACHE_DIR,
                                 {"generalisation_sample": generalisation_sample, "key": key})
     # The papers' claims are about grid cells: a design's or search's values are no levels.
-    checks = study.expectations(df) if study.expectations is not None and not sampled else []
+    checks = (study.expectations(df, out) if study.expectations is not None and not sampled
+              else [])
     if sampled and study.expectations is not None:
         parts.append("<p>The papers' expectations are judged on full grids only (their claims "
                      "compare grid cells); this is a sampled design or a search.</p>")

@@ -53,7 +53,8 @@ class Study:
     is the headline metric of its reports. ``own_phases``: the task fixes washout, sampling
     and test itself (``esn.*`` phases unused). ``figures`` maps (sweep_name, label) to the
     paper's figure number. ``sections(df, out, cache, options) -> [html]`` and
-    ``expectations(df) -> [Expectation]`` are its report sections and checks.
+    ``expectations(df, report_dir) -> [Expectation]`` are its report sections and checks
+    (``report_dir``: the report folder, where the sections left their tables).
     """
 
     name: str
@@ -72,7 +73,7 @@ class Study:
     own_phases: bool = False
     figures: dict = dataclasses.field(default_factory=dict)
     sections: Callable[[pd.DataFrame, Path, Path, dict], list[str]] | None = None
-    expectations: Callable[[pd.DataFrame], list] | None = None
+    expectations: Callable[[pd.DataFrame, Path], list] | None = None
 
 
 _STUDIES: dict[str, Study] = {}

@@ -9,6 +9,7 @@ on the arm and test the generalisation to displaced start postures (§A8).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import List
 
 from omegaconf import MISSING
@@ -84,10 +85,16 @@ def sections(df, out, cache, options):
     return motor_sections(df, out, cache, options)
 
 
-def expectations(df):
+def expectations(df, report_dir=None):
+    """The §A11 verdicts; with the posture test's results of this report (E-A8, E-A12)."""
+    import pandas as pd
+
     from esnsweep.studies.motor.expectations import check as motor_checks
 
-    return motor_checks(df)
+    gen = None
+    if report_dir is not None and (Path(report_dir) / "generalisation.parquet").is_file():
+        gen = pd.read_parquet(Path(report_dir) / "generalisation.parquet")
+    return motor_checks(df, gen)
 
 
 STUDY = Study(

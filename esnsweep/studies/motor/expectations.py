@@ -52,6 +52,12 @@ THRESHOLDS = {
     # N = 100 log errors from a uniform law between their 5 % and 95 % quantiles at most
     # this [PROP].
     "uniform_ks": 0.1,
+    # E-A12 "E_shape at the kinematic floor": the best task_rel network's median E_shape at
+    # every displacement within this many % of the figure's width of the floor's [PROP].
+    "floor_tolerance_pct": 1.0,
+    # E-A8 "E_shape ... >> task_rel": joint_rel's median E_shape (displaced postures, the
+    # below-median sample) at least this factor times task_rel's [PROP].
+    "much_larger_factor": 10.0,
 }
 
 
@@ -112,7 +118,7 @@ def _similar(df, axis) -> tuple[bool, str]:
 
 def e_a1(df) -> Expectation | None:
     axes = [a for a in (SR, CONN, FB) if _varied(df, a)]
-    if not axes:
+    if not axes or df[FB].max() > 0.1:  # set 1: feedback range 0.01-0.09
         return None
     c = _Clauses()
     for axis in axes:
@@ -285,24 +291,100 @@ def e_a10(df) -> Expectation | None:
                          "the minimum; N = 100 nearly uniform; no clear effect of r")
 
 
-NEEDS_REPLAYS = {
-    "E-A8": "joint_rel: E_shape under posture change much larger than task_rel, growing with m, "
-            "above the kinematic floor",
-    "E-A11": "almost every cell holds a few suitable networks (E_shape < 5 % of width, not "
-             "diverged)",
-    "E-A12": "task_rel: reproductions from displaced positions keep the shape",
-    "E-A13": "joint_abs: the reproduction looks like a smoothed, more symmetrical original",
+def _posture(gen: pd.DataFrame | None, scheme: str, group: str) -> pd.Series | None:
+    """Median E_shape (% of width) per displacement m > 0 of one scheme's group."""
+    if gen is None or gen.empty:
+        return None
+    sub = gen[(gen["scheme"] == scheme) & (gen["group"] == group) & (gen["magnitude"] > 0)]
+    if sub.empty:
+        return None
+    return sub.groupby("magnitude")["e_shape"].median() * 100
+
+
+NO_POSTURE = ("needs the posture test's E_shape (the report's §A8 section; "
+              "--generalisation-sample > 0)")
+
+
+def e_a8(df, gen) -> Expectation | None:
+    if "joint_rel" not in set(df["scheme"]):
+        return None
+    c = _Clauses()
+    has_task = "task_rel" in set(df["scheme"])
+    if has_task:
+        med = {s: float(np.median(_log(df[df["scheme"] == s]))) for s in ("joint_rel", "task_rel")}
+        ratio = 10 ** abs(med["joint_rel"] - med["task_rel"])
+        limit = THRESHOLDS["similar_medians_factor"]
+        c.add("NRMSE at the original posture comparable to task_rel", ratio <= limit,
+              f"median NRMSE joint_rel {10 ** med['joint_rel']:.3g}, task_rel "
+              f"{10 ** med['task_rel']:.3g} (within {limit:g}x?)")
+    else:
+        c.add("NRMSE comparable to task_rel", None, "task_rel is not in this table")
+    joint = _posture(gen, "joint_rel", "below-median sample")
+    floor = _posture(gen, "joint_rel", "kinematic floor")
+    task = _posture(gen, "task_rel", "below-median sample")
+    if joint is None:
+        for label in ("E_shape >> task_rel", "grows with m", "above the kinematic floor"):
+            c.add(label, None, NO_POSTURE)
+    else:
+        if task is not None:
+            k = THRESHOLDS["much_larger_factor"]
+            c.add("E_shape >> task_rel", (joint >= k * task.reindex(joint.index)).all(),
+                  f"median E_shape by m joint_rel {_fmt_pct(joint)}, task_rel "
+                  f"{_fmt_pct(task)} (need {k:g}x)")
+        else:
+            c.add("E_shape >> task_rel", None, "task_rel's posture test is not in this report")
+        c.add("grows with m", _slope(joint) > 0 and joint.iloc[-1] > joint.iloc[0],
+              f"median E_shape by m {_fmt_pct(joint)}")
+        if floor is not None:
+            c.add("above the kinematic floor", (joint > floor.reindex(joint.index)).all(),
+                  f"floor by m {_fmt_pct(floor)}")
+        else:
+            c.add("above the kinematic floor", None, "no kinematic floor in the posture test")
+    return c.expectation("E-A8", "joint_rel: good NRMSE at the original posture (comparable "
+                         "to task_rel) but E_shape under posture change >> task_rel, growing "
+                         "with m, above the kinematic floor")
+
+
+def e_a12(df, gen) -> Expectation | None:
+    if "task_rel" not in set(df["scheme"]):
+        return None
+    c = _Clauses()
+    best = _posture(gen, "task_rel", "best")
+    floor = _posture(gen, "task_rel", "kinematic floor")
+    if best is None or floor is None:
+        c.add("displaced reproductions keep the shape", None, NO_POSTURE)
+    else:
+        tol = THRESHOLDS["floor_tolerance_pct"]
+        gap = best - floor.reindex(best.index)
+        c.add("displaced reproductions keep the shape (E_shape at the floor)",
+              (gap <= tol).all(),
+              f"best network's median E_shape by m {_fmt_pct(best)}, floor {_fmt_pct(floor)} "
+              f"(within {tol:g} % of the width)")
+    return c.expectation("E-A12", "task_rel: reproductions started from displaced positions "
+                         "keep the shape (E_shape at the kinematic floor)")
+
+
+def _fmt_pct(series: pd.Series) -> str:
+    return ", ".join(f"m={k:g}: {v:.2f} %" for k, v in series.items())
+
+
+UNANSWERABLE = {
+    "E-A11": ("almost every cell holds a few suitable networks (E_shape < 5 % of width, not "
+              "diverged)", "needs E_shape for networks of every cell; the posture test replays "
+              "a sample of below-median networks, not every cell"),
+    "E-A13": ("joint_abs: the reproduction looks like a smoothed, more symmetrical original",
+              "qualitative only (visual inspection of the best networks' figures)"),
 }
 
 
-def check(df: pd.DataFrame) -> list[Expectation]:
+def check(df: pd.DataFrame, generalisation: pd.DataFrame | None = None) -> list[Expectation]:
+    """Every expectation this table (and the report's posture-test results
+    ``generalisation``, ``esnsweep.studies.motor.generalisation.study``) can be asked."""
     out: list[Expectation] = []
     for scheme, sub in df.groupby("scheme"):
         out += _check_scheme(scheme, sub)
-    for eid, text in NEEDS_REPLAYS.items():
-        why = ("qualitative only (visual inspection of the best networks' figures)"
-               if eid == "E-A13" else "needs E_shape of replayed networks, not in a sweep "
-               "table; see the report's posture-test section")
+    out += [e for e in (e_a8(df, generalisation), e_a12(df, generalisation)) if e is not None]
+    for eid, (text, why) in UNANSWERABLE.items():
         out.append(Expectation(eid, text, why, None))
     return out
 

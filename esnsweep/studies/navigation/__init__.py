@@ -48,7 +48,7 @@ def sections(df, out, cache, options):
     return navigation_sections(df, out, cache, options)
 
 
-def expectations(df):
+def expectations(df, report_dir=None):
     from esnsweep.studies.navigation.report import expectations as navigation_expectations
 
     return navigation_expectations(df)

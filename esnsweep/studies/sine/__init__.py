@@ -66,7 +66,7 @@ def sections(df, out, cache, options):
     return sine_sections(df, out, cache, options)
 
 
-def expectations(df):
+def expectations(df, report_dir=None):
     from esnsweep.studies.sine.report import expectations as sine_expectations
 
     return sine_expectations(df)
