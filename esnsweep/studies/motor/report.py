@@ -44,6 +44,8 @@ def posture_test(df: pd.DataFrame, out: Path, sample: int, cache: Path | None = 
     from esnsweep.studies.motor.figures import generalisation_figure
 
     if sample <= 0 or not (df["status"] == "ok").any():
+        # No posture test this time: no earlier render's table for the verdicts to read.
+        (out / "generalisation.parquet").unlink(missing_ok=True)
         return None
     if cache is not None and cache.is_file():
         res = pd.read_parquet(cache)
