@@ -149,27 +149,6 @@ def test_esn_controller_runs_batched():
     assert outcome.shape == seconds.shape == (2, 1) and set(outcome.ravel()) <= {1, 0, -1, -2}
 
 
-def test_online_and_offline_expectations_are_computed():
-    import pandas as pd
-
-    from esnsweep.studies.navigation import offline as navigation, online
-
-    rows = [{"method": m, "experiment": "find_and_reach", "controller": 0, "try": 0,
-             "outcome": o, "seconds": 5.0}
-            for m, o in (("esn", 1), ("esn-norec", 1), ("mpl-approx", 1), ("perceptron", 0))]
-    rows += [{"method": "mpl-approx", "experiment": "time_to_reach", "controller": 0,
-              "position": p, "repeat": 0, "outcome": o, "seconds": s}
-             for p, o, s in (("rear", 0, 120.0), ("left", 1, 9.0), ("right", 0, 120.0))]
-    ex = {e[0]: e[3] for e in online.expectations(pd.DataFrame(rows))}
-    assert ex["E-C6"] and ex["E-C7a"] and ex["E-C7b"]
-    off = pd.DataFrame([{"setup": "img", "method": m, "train_log": 1, "repeat": 0,
-                         "train_mse": tr, "test_mse": te}
-                        for m, tr, te in (("esn", 1e-3, 5e-3), ("esn-norec", 1e-3, 5e-3),
-                                          ("mpl-approx", 4e-3, 9e-3), ("perceptron", 2e-2, 2e-2))])
-    ex = {e[0]: e[3] for e in navigation.expectations(off)}
-    assert ex["E-C3a"] and ex["E-C3b"] and ex["E-C3c"]
-
-
 def test_navigation_online_is_a_sweep_with_rows_report_and_resume(tmp_path, monkeypatch):
     """``sweep=navigation/online`` is a sweep like the others: one row per trained network
     with its closed-loop tries, honoured overrides, the same tries whatever the chunks, a

@@ -24,6 +24,31 @@ class Expectation:
 RESULT = {True: "reproduced", False: "not reproduced", None: "not answerable"}
 
 
+class Clauses:
+    """The clauses of one expectation, each ``(label, holds or None, measured text)``: the
+    verdict is reproduced when every answerable clause holds, None when none is answerable;
+    the measured text names every clause and what decided it."""
+
+    def __init__(self):
+        self.items: list[tuple[str, bool | None, str]] = []
+
+    def add(self, label: str, holds, measured: str):
+        self.items.append((label, None if holds is None else bool(holds), measured))
+
+    def expectation(self, eid: str, text: str) -> Expectation:
+        answered = [h for _, h, _ in self.items if h is not None]
+        verdict = all(answered) if answered else None
+        parts = []
+        for label, holds, measured in self.items:
+            mark = "cannot answer" if holds is None else ("holds" if holds else "fails")
+            parts.append(f"({label}) {mark}: {measured}")
+        return Expectation(eid, text, "; ".join(parts), verdict)
+
+    def row(self, eid: str, text: str) -> tuple[str, str, str, bool | None]:
+        e = self.expectation(eid, text)
+        return e.id, e.text, e.measured, e.reproduced
+
+
 def table(expectations: list[Expectation]) -> pd.DataFrame:
     return pd.DataFrame([{"id": e.id, "expectation": e.text, "measured": e.measured,
                           "result": RESULT[e.reproduced]}

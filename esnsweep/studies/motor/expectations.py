@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from esnsweep.report.expectations import SENTINEL, Expectation
+from esnsweep.report.expectations import SENTINEL, Clauses, Expectation
 
 SR, CONN, FB, N = "spectral_radius", "connectivity", "feedback_range", "n_units"
 
@@ -90,25 +90,6 @@ def _varied(df, axis) -> bool:
     return axis in df.columns and df[axis].nunique() > 1
 
 
-class _Clauses:
-    """Clauses of one expectation: ``(label, holds or None, measured text)``."""
-
-    def __init__(self):
-        self.items: list[tuple[str, bool | None, str]] = []
-
-    def add(self, label: str, holds, measured: str):
-        self.items.append((label, None if holds is None else bool(holds), measured))
-
-    def expectation(self, eid: str, text: str) -> Expectation:
-        answered = [h for _, h, _ in self.items if h is not None]
-        verdict = all(answered) if answered else None
-        parts = []
-        for label, holds, measured in self.items:
-            mark = "cannot answer" if holds is None else ("holds" if holds else "fails")
-            parts.append(f"({label}) {mark}: {measured}")
-        return Expectation(eid, text, "; ".join(parts), verdict)
-
-
 def _similar(df, axis) -> tuple[bool, str]:
     lv = _levels(df, axis)
     ratio = 10 ** (lv["median"].max() - lv["median"].min())
@@ -120,7 +101,7 @@ def e_a1(df) -> Expectation | None:
     axes = [a for a in (SR, CONN, FB) if _varied(df, a)]
     if not axes or df[FB].max() > 0.1:  # set 1: feedback range 0.01-0.09
         return None
-    c = _Clauses()
+    c = Clauses()
     for axis in axes:
         lv = _levels(df, axis)
         c.add(f"{axis} IQRs overlap", lv["q1"].max() <= lv["q3"].min(),
@@ -135,7 +116,7 @@ def e_a1(df) -> Expectation | None:
 def e_a2(df) -> Expectation | None:
     if not _varied(df, CONN):
         return None
-    c = _Clauses()
+    c = Clauses()
     groups = [y.to_numpy() for _, y in _log(df).groupby(df[CONN])]
     h, p = stats.kruskal(*groups)
     alpha = THRESHOLDS["kruskal_alpha"]
@@ -148,7 +129,7 @@ def e_a2(df) -> Expectation | None:
 def e_a3(df) -> Expectation | None:
     if not _varied(df, FB) or df[FB].max() > 0.1:  # the 0.01-0.09 range of set 1
         return None
-    c = _Clauses()
+    c = Clauses()
     c.add("medians within a factor", *_similar(df, FB))
     return c.expectation("E-A3", "task_rel: the feedback range (0.01-0.09) has only a small "
                          "effect")
@@ -157,7 +138,7 @@ def e_a3(df) -> Expectation | None:
 def e_a4(df) -> Expectation | None:
     if not _varied(df, SR) or 0.9 not in set(df[SR]):
         return None
-    c = _Clauses()
+    c = Clauses()
     logs = _log(df)
     best = df.loc[logs.idxmin()]
     c.add("global minimum at 0.9", best[SR] == 0.9,
@@ -177,7 +158,7 @@ def e_a4(df) -> Expectation | None:
 def e_a5(df) -> Expectation | None:
     if not _varied(df, FB) or df[FB].max() < 0.99 or df[FB].min() > 1e-14:
         return None  # set 2's 1e-15..1 range
-    c = _Clauses()
+    c = Clauses()
     c.add("median nearly constant", *_similar(df, FB))
     lv = _levels(df, FB)
     lo, hi = THRESHOLDS["extreme_low_feedback"], THRESHOLDS["extreme_high_feedback"]
@@ -200,7 +181,7 @@ def e_a5(df) -> Expectation | None:
 def e_a6(df) -> Expectation | None:
     if not _varied(df, N):
         return None
-    c = _Clauses()
+    c = Clauses()
     c.add("no general effect of N (medians)", *_similar(df, N))
     best = df.loc[_log(df).idxmin()]
     c.add("best network has N = 12", int(best[N]) == 12, f"best network N = {int(best[N])}")
@@ -211,7 +192,7 @@ def e_a6(df) -> Expectation | None:
 def e_a7(df, scheme: str) -> Expectation | None:
     if not _varied(df, SR) or 0.9 not in set(df[SR]) or df[SR].max() <= 0.9:
         return None
-    c = _Clauses()
+    c = Clauses()
     lv = _levels(df, SR)
     above = lv.loc[lv.index > 0.9, "iqr"]
     c.add("IQR larger at every radius above 0.9", (above > lv.loc[0.9, "iqr"]).all(),
@@ -227,7 +208,7 @@ def _slope(lv: pd.Series) -> float:
 def e_a9(df) -> Expectation | None:
     if not _varied(df, SR) or df[N].max() > 20:  # set 2's joint_abs (N 10-20)
         return None
-    c = _Clauses()
+    c = Clauses()
     lv = _levels(df, SR)
     s_min, s_iqr = _slope(lv["min"]), _slope(lv["iqr"])
     c.add("minimum decreases with the radius while the distribution widens",
@@ -260,7 +241,7 @@ def e_a9(df) -> Expectation | None:
 def e_a10(df) -> Expectation | None:
     if not _varied(df, N) or df[N].max() < 100:  # set 3 (N 25-100)
         return None
-    c = _Clauses()
+    c = Clauses()
     c.add("wider and larger errors than set 2", None,
           "compares two sweeps; one sweep's table cannot answer it (the reproduction matrix "
           "compares set 2 and set 3)")
@@ -308,7 +289,7 @@ NO_POSTURE = ("needs the posture test's E_shape (the report's §A8 section; "
 def e_a8(df, gen) -> Expectation | None:
     if "joint_rel" not in set(df["scheme"]):
         return None
-    c = _Clauses()
+    c = Clauses()
     has_task = "task_rel" in set(df["scheme"])
     if has_task:
         med = {s: float(np.median(_log(df[df["scheme"] == s]))) for s in ("joint_rel", "task_rel")}
@@ -348,7 +329,7 @@ def e_a8(df, gen) -> Expectation | None:
 def e_a12(df, gen) -> Expectation | None:
     if "task_rel" not in set(df["scheme"]):
         return None
-    c = _Clauses()
+    c = Clauses()
     best = _posture(gen, "task_rel", "best")
     floor = _posture(gen, "task_rel", "kinematic floor")
     if best is None or floor is None:

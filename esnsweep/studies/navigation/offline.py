@@ -180,38 +180,76 @@ def table(result: pd.DataFrame) -> str:
     return "\n".join(lines) + "\n"
 
 
-def expectations(result: pd.DataFrame) -> list[tuple[str, str, str, bool]]:
-    """SCIENCE.md §C9 E-C3 / E-C4 on the off-line results: (id, text, measured, held)."""
+# Thresholds of the off-line verdicts where the paper gives none [PROP].
+OFFLINE_THRESHOLDS = {
+    "similar_factor": 2.0,  # "ESN ~ ESN-norec": within this factor of each other
+    # "ESN about an order of magnitude below MPL": MPL / ESN within [10^0.5, 10^1.5]
+    "order_low": 10 ** 0.5,
+    "order_high": 10 ** 1.5,
+    # "|ESN - ESN-norec| small relative to the gaps between methods": below this share of the
+    # gap from the better ESN to the nearest other method (MPL-approx)
+    "small_share": 0.25,
+}
+
+
+def expectations(result: pd.DataFrame) -> list[tuple[str, str, str, bool | None]]:
+    """SCIENCE.md §C9 E-C3 / E-C4 on the off-line results, clause by clause: (id, text,
+    measured, reproduced / None = not answerable)."""
+    from esnsweep.report.expectations import Clauses
+
+    t = OFFLINE_THRESHOLDS
     m = result.groupby(["setup", "method"])[["train_mse", "test_mse"]].mean()
     out = []
 
     def get(setup, method, col):
         return float(m.loc[(setup, method), col]) if (setup, method) in m.index else float("nan")
 
+    def close(a, b):
+        return max(a, b) / min(a, b) <= t["similar_factor"]
+
+    methods = ("esn", "esn-norec", "mpl-approx", "perceptron")
     if ("img", "esn") in m.index:
-        tr = {k: get("img", k, "train_mse") for k in ("esn", "esn-norec", "mpl-approx", "perceptron")}
-        te = {k: get("img", k, "test_mse") for k in ("esn", "esn-norec", "mpl-approx", "perceptron")}
-        out.append(("E-C3a", "IMG training MSE: ESN ~ ESN-norec < MPL-approx < perceptron",
-                    ", ".join(f"{k} {v:.2e}" for k, v in tr.items()),
-                    max(tr["esn"], tr["esn-norec"]) < tr["mpl-approx"] < tr["perceptron"]))
-        out.append(("E-C3b", "IMG test MSE: ESN ~ ESN-norec <= MPL-approx < perceptron",
-                    ", ".join(f"{k} {v:.2e}" for k, v in te.items()),
-                    max(te["esn"], te["esn-norec"]) <= te["mpl-approx"] < te["perceptron"]))
+        tr = {k: get("img", k, "train_mse") for k in methods}
+        te = {k: get("img", k, "test_mse") for k in methods}
+        shown = ", ".join(f"{k} {v:.2e}" for k, v in tr.items())
+        c = Clauses()
+        c.add("ESN ~ ESN-norec", close(tr["esn"], tr["esn-norec"]),
+              f"{shown} (within {t['similar_factor']:g}x?)")
+        c.add("ESNs < MPL-approx < perceptron",
+              max(tr["esn"], tr["esn-norec"]) < tr["mpl-approx"] < tr["perceptron"], "as above")
+        ratio = tr["mpl-approx"] / tr["esn"]
+        c.add("ESN about 10x below MPL-approx", t["order_low"] <= ratio <= t["order_high"],
+              f"MPL / ESN = {ratio:.3g} (need {t['order_low']:.2g}-{t['order_high']:.3g})")
+        out.append(c.row("E-C3a", "IMG training MSE: ESN ~ ESN-norec < MPL-approx < perceptron, "
+                         "ESN about an order of magnitude below MPL"))
+        c = Clauses()
+        shown = ", ".join(f"{k} {v:.2e}" for k, v in te.items())
+        c.add("ESN ~ ESN-norec", close(te["esn"], te["esn-norec"]),
+              f"{shown} (within {t['similar_factor']:g}x?)")
+        c.add("ESNs <= MPL-approx < perceptron",
+              max(te["esn"], te["esn-norec"]) <= te["mpl-approx"] < te["perceptron"], "as above")
+        out.append(c.row("E-C3b", "IMG test MSE: ESN ~ ESN-norec <= MPL-approx < perceptron"))
+        c = Clauses()
         gap = abs(te["esn"] - te["esn-norec"])
-        spread = max(te.values()) - min(te.values())
-        out.append(("E-C3c", "|ESN - ESN-norec| small against the gaps between methods",
-                    f"|ESN - ESN-norec| = {gap:.1e}, spread over methods {spread:.1e}",
-                    gap < 0.25 * spread))
+        nearest = te["mpl-approx"] - min(te["esn"], te["esn-norec"])
+        c.add("|ESN - ESN-norec| small against the gap to MPL-approx",
+              nearest > 0 and gap < t["small_share"] * nearest,
+              f"|ESN - ESN-norec| = {gap:.1e}, gap from the better ESN to MPL-approx "
+              f"{nearest:.1e} (need < {t['small_share']:g} of it)")
+        out.append(c.row("E-C3c", "|ESN - ESN-norec| is small relative to the gaps between "
+                         "methods (test MSE)"))
     if ("x", "esn") in m.index:
         a, b = get("x", "esn", "train_mse"), get("x", "perceptron", "train_mse")
-        out.append(("E-C4", "X training MSE: ESN < perceptron", f"ESN {a:.2e}, perceptron {b:.2e}",
-                    a < b))
+        c = Clauses()
+        c.add("ESN < perceptron", a < b, f"ESN {a:.2e}, perceptron {b:.2e}")
+        out.append(c.row("E-C4", "X training MSE: ESN < perceptron"))
     return out
 
 
 def expectation_lines(rows) -> str:
-    return "".join(f"- {i}: {t} -- {m} -- {'reproduced' if ok else 'not reproduced'}\n"
-                   for i, t, m, ok in rows)
+    from esnsweep.report.expectations import RESULT
+
+    return "".join(f"- {i}: {t} -- {m} -- {RESULT[ok]}\n" for i, t, m, ok in rows)
 
 
 def main(argv=None) -> int:

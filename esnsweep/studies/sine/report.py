@@ -14,9 +14,12 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from esnsweep.report.expectations import Expectation, wilson
+from esnsweep.report.expectations import Clauses, Expectation, wilson
 
 PAPER_FEEDBACK, PAPER_NOISE = 0.01, 1e-5  # SCIENCE.md §C1 defaults
+# E-C2: a network "recovers" only if it learned the task first: its test MSE at most this
+# (the 0.5 sin^7 target has variance 0.05; 1e-4 is an NRMSE of about 4 %) [PROP].
+LEARNED_MSE = 1e-4
 
 
 def warmup_table(df: pd.DataFrame) -> pd.DataFrame:
@@ -65,23 +68,34 @@ def expectations(df: pd.DataFrame) -> list[Expectation]:
                 f"best cell feedback {best[0]:g}, noise {best[1]:g}: mean {groups.min():.2e}",
                 bool(groups.min() < 1e-7)))
         return out
-    table = recovery_table(df)
-    with_fb = table[table["feedback_range"] > 0]
-    if len(with_fb):
-        top = with_fb.sort_values("recovered").iloc[-1]
-        lo, hi = wilson(96, 100)
-        overlap = not (top["ci95_high"] < lo or top["ci95_low"] > hi)
-        out.append(Expectation(
-            "E-C2a", "recovery: about 96/100 networks recover (binomial 95 % CIs overlap)",
-            "; ".join(f"feedback {r.feedback_range:g}, noise {r.noise_level:g}: "
-                      f"{r.recovered}/{r.networks} [{r.ci95_low:.2f}, {r.ci95_high:.2f}]"
-                      for r in with_fb.itertuples()), bool(overlap)))
-        faster = with_fb["median_steps_after_jump"] < with_fb["median_steps_after_noise"]
-        out.append(Expectation(
-            "E-C2b", "recovery from the half-phase jump is faster than from the noise burst",
-            "; ".join(f"feedback {r.feedback_range:g}, noise {r.noise_level:g}: median "
-                      f"{r.median_steps_after_jump:.0f} vs {r.median_steps_after_noise:.0f} steps"
-                      for r in with_fb.itertuples()), bool(faster.all())))
+    # E-C2 in the paper's cell; a network counts as recovered only if it learned the task
+    # first (test MSE below LEARNED_MSE) and came back within 10x of its own test error.
+    c = Clauses()
+    if cell is None:
+        c.add("about 96/100 recover", None, f"the paper's cell (feedback {PAPER_FEEDBACK:g}, "
+              f"noise {PAPER_NOISE:g}) is not in this sweep")
+        out.append(c.expectation("E-C2a", "recovery: about 96/100 networks recover"))
+        return out
+    learned = cell["test_mse"] <= LEARNED_MSE
+    ok = cell["recovered"].astype(bool) & learned
+    k, n = int(ok.sum()), len(cell)
+    lo, hi = wilson(k, n)
+    plo, phi = wilson(96, 100)
+    c.add("about 96/100 recover (binomial 95 % CIs overlap)", not (hi < plo or lo > phi),
+          f"{k}/{n} learned (test MSE <= {LEARNED_MSE:g}: {int(learned.sum())}) and recovered "
+          f"[{lo:.2f}, {hi:.2f}] vs the paper's 96/100 [{plo:.2f}, {phi:.2f}]")
+    out.append(c.expectation("E-C2a", "recovery: about 96/100 networks recover (paper's cell)"))
+    c = Clauses()
+    noise = cell["recovery_steps_noise"].where(ok & (cell["recovery_steps_noise"] >= 0))
+    jump = cell["recovery_steps_jump"].where(ok & (cell["recovery_steps_jump"] >= 0))
+    if noise.notna().any() and jump.notna().any():
+        c.add("jump recovery faster", jump.median() < noise.median(),
+              f"median {jump.median():.0f} steps after the jump vs {noise.median():.0f} after "
+              f"the noise burst ({k} recovered networks)")
+    else:
+        c.add("jump recovery faster", None, "no network of the paper's cell recovered")
+    out.append(c.expectation("E-C2b", "recovery from the half-phase jump is faster than from "
+                             "the noise burst (paper's cell)"))
     return out
 
 
