@@ -5,6 +5,7 @@
     python benchmarks/run.py --cold-cache      # ... compiling into an empty cache (a first run)
     python benchmarks/run.py --replicates 3    # 9,261 networks: the linear-scaling check
     python benchmarks/run.py --peers numpy reservoirpy   # a subset of the peers
+    python benchmarks/run.py --ridge           # + the engine with ORC's ridge readout
 
 For each set the engine runs end to end exactly as ``esnsweep sweep=...`` does (grid, weights,
 spectral scaling, simulation, readout, metrics, parquet parts), into a temporary folder. Then,
@@ -73,11 +74,17 @@ def time_weights(cfg) -> float:
     return total
 
 
-def run_engine(name: str, replicates: int, workdir: Path, pairing: str) -> dict:
+# The like-for-like engine run (--ridge): ORC's readout, ridge on beta = peers.ORC_BETA.
+RIDGE = ["esn.readout=ridge", f"grid.ridge=[{peers.ORC_BETA:g}]"]
+
+
+def run_engine(name: str, replicates: int, workdir: Path, pairing: str,
+               extra: list[str] = ()) -> dict:
     """One set through the engine, exactly as ``esnsweep sweep=NAME`` runs it."""
-    overrides = [f"sweep={name}", f"output_dir={workdir / name.replace('/', '_')}",
+    tag = "_ridge" if extra else ""
+    overrides = [f"sweep={name}", f"output_dir={workdir / name.replace('/', '_')}{tag}",
                  "report=false", "progress=false", "overwrite=true",
-                 f"grid.replicates={replicates}", f"grid.pairing={pairing}"]
+                 f"grid.replicates={replicates}", f"grid.pairing={pairing}", *extra]
     cfg = config.validate(config.compose(overrides))
     summary = sweep.run(cfg, log=lambda *_: None)
     return {"name": name, "cfg": cfg, "summary": summary}
@@ -166,6 +173,8 @@ def main(argv=None) -> int:
                          "e.g. 3 for the 9,261-network run of the linear-scaling check")
     ap.add_argument("--pairing", choices=("independent", "common"), default="independent",
                     help="common = common random numbers (grid.pairing=common)")
+    ap.add_argument("--ridge", action="store_true",
+                    help="also run the engine with ORC's ridge readout (like for like)")
     ap.add_argument("--cold-cache", action="store_true",
                     help="compile into an empty persistent cache (a user's first run)")
     args = ap.parse_args(argv)
@@ -182,6 +191,8 @@ def main(argv=None) -> int:
         if args.cold_cache:  # the worker processes read it when they start
             os.environ["ESNSWEEP_CACHE_DIR"] = str(Path(tmp) / "cache")
         runs = [run_engine(name, replicates, Path(tmp), args.pairing) for name in SETS]
+        ridge_runs = [run_engine(name, replicates, Path(tmp), args.pairing, RIDGE)
+                      for name in SETS] if args.ridge else []
         # The engine's peak memory: this process and its (finished) worker processes, before
         # any peer or the weights timing runs here.
         engine_rss = peak_rss_mib()
@@ -250,6 +261,12 @@ def main(argv=None) -> int:
     if fastest:
         lines.append(f"fastest peer: {fastest}, esnsweep {study[fastest] / total_wall:.1f}x "
                      "faster on the whole run")
+    if ridge_runs:
+        ridge_wall = sum(r["summary"]["wall_time_s"] for r in ridge_runs)
+        lines.append(f"like for like (--ridge): esnsweep with {' '.join(RIDGE)} (the readout "
+                     f"ORC solves) {ridge_wall:.1f} s end to end")
+        for p in chosen:
+            lines.append(f"  {p:<12} {study[p] / ridge_wall:.1f}x slower than it")
     lines += ["", f"esnsweep peak RSS {engine_rss:.0f} MiB (largest process of the three "
               f"runs); with the peers {peak_rss_mib():.0f} MiB; benchmark wall {wall_all:.0f} s",
               ""]

@@ -162,32 +162,31 @@ def train_readout(states, targets, n_units, s: Settings, ridge=0.0):
     real, unpadded size). It is computed stably without the (S, S) factor of an SVD of M: a
     Householder QR of the augmented ``[M | T] = Q [[R, z], [0, w]]`` gives ``pinv(M) T =
     pinv(R) z``, and the SVD of the small R has the singular values of M.
-    ridge: ``W_out = T^T M (M^T M + beta I)^-1`` with ``M^T M = R^T R``, ``M^T T = R^T z``
-    and ``beta = ridge`` (the network's own value).
+    ridge: ``W_out = T^T M (M^T M + beta I)^-1`` with ``beta = ridge`` (the network's own
+    value), on the normal equations (two GEMMs and an (N, N) solve; no QR: beta bounds the
+    conditioning, and it is what the NumPy oracle and ORC compute).
     Returns ``(W_out, rank)``.
     """
     m = states.astype(jnp.float64)
     t = targets.astype(jnp.float64)
     if s.output_activation == "tanh":
         t = jnp.arctanh(jnp.clip(t, -0.999, 0.999))
-    r_aug = jnp.linalg.qr(jnp.concatenate([m, t], axis=1), mode="r")
-    r, z = r_aug[: s.n_pad, : s.n_pad], r_aug[: s.n_pad, s.n_pad :]
-    if s.readout == "pinv":
-        u, sv, vt = jnp.linalg.svd(r, full_matrices=False)  # square: same factors, ~30 % faster
-        tol = jnp.maximum(s.sampling, n_units).astype(jnp.float64) * EPS64 * sv[0]
-        keep = sv > tol
-        inv = jnp.where(keep, 1.0 / jnp.where(keep, sv, 1.0), 0.0)
-        w_out_t = vt.T @ (inv[:, None] * (u.T @ z))
-        rank = jnp.sum(keep)
-    else:
+    if s.readout == "ridge":
         active = reservoir.unit_mask(n_units, s.n_pad)
-        gram = r.T @ r + ridge * jnp.diag(active.astype(jnp.float64))
+        gram = m.T @ m + ridge * jnp.diag(active.astype(jnp.float64))
         # Padded units have zero rows/columns; a unit diagonal there keeps the solve regular
         # and their weights exactly 0 (their right-hand side is 0).
         gram = gram + jnp.diag((~active).astype(jnp.float64))
-        w_out_t = jnp.linalg.solve(gram, r.T @ z)
-        rank = jnp.sum(active)
-    return w_out_t.T, rank
+        w_out_t = jnp.linalg.solve(gram, m.T @ t)
+        return w_out_t.T, jnp.sum(active)
+    r_aug = jnp.linalg.qr(jnp.concatenate([m, t], axis=1), mode="r")
+    r, z = r_aug[: s.n_pad, : s.n_pad], r_aug[: s.n_pad, s.n_pad :]
+    u, sv, vt = jnp.linalg.svd(r, full_matrices=False)  # square: same factors, ~30 % faster
+    tol = jnp.maximum(s.sampling, n_units).astype(jnp.float64) * EPS64 * sv[0]
+    keep = sv > tol
+    inv = jnp.where(keep, 1.0 / jnp.where(keep, sv, 1.0), 0.0)
+    w_out_t = vt.T @ (inv[:, None] * (u.T @ z))
+    return w_out_t.T, jnp.sum(keep)
 
 
 def reservoir_step(x, u, y_prev, w, w_in, w_fb, xp=jnp, leak_rate=1.0, w_bias=0.0):
