@@ -150,6 +150,18 @@ def test_e_a10_answers_four_clauses_and_names_the_fifth():
     assert e.reproduced is False and "nearly uniform on the log scale) fails" in e.measured
 
 
+def test_e_a10_compares_with_set_2_when_the_table_holds_both():
+    wide = _set3(100).assign(nrmse=lambda d: 100 * d["nrmse"] ** 3)  # 3x the decades, higher
+    both = pd.concat([_set2_joint_abs(0.8), wide])
+    found = {e.id: e for e in ex.check(both)}
+    assert found["E-A9"].reproduced is True  # judged on the set-2 rows alone
+    e = found["E-A10"]
+    assert "(wider and larger errors than set 2) holds" in e.measured and e.reproduced is True
+    narrow = _set3(100).assign(nrmse=lambda d: d["nrmse"] ** 0.01)  # squeezed, near 1
+    e = {e.id: e for e in ex.check(pd.concat([_set2_joint_abs(0.8), narrow]))}["E-A10"]
+    assert "(wider and larger errors than set 2) fails" in e.measured and e.reproduced is False
+
+
 @pytest.mark.parametrize("eid", ["E-A11", "E-A12", "E-A13"])
 def test_expectations_a_sweep_table_cannot_answer_say_so(eid):
     df = grid("task_rel", {"connectivity": [0.1, 0.9]}, lambda c: -1.0)

@@ -238,14 +238,23 @@ def e_a9(df) -> Expectation | None:
                          "N = 20; r = 1.0 wider yet holds the best; N = 10 usable")
 
 
-def e_a10(df) -> Expectation | None:
+def e_a10(df, set2: pd.DataFrame | None = None) -> Expectation | None:
+    """``set2``: the same scheme's set-2 networks (N <= 20) where the table also holds them
+    (a report of both folders), for the comparison clause."""
     if not _varied(df, N) or df[N].max() < 100:  # set 3 (N 25-100)
         return None
     c = Clauses()
-    c.add("wider and larger errors than set 2", None,
-          "compares two sweeps; one sweep's table cannot answer it (the reproduction matrix "
-          "compares set 2 and set 3)")
     logs = _log(df)
+    if set2 is None or set2.empty:
+        c.add("wider and larger errors than set 2", None,
+              "compares two sweeps; this table holds no set-2 networks (N <= 20) of the "
+              "scheme (esnsweep-report RESULTS_SET2 RESULTS_SET3 renders both)")
+    else:
+        q1, med, q3 = np.quantile(logs, [0.25, 0.5, 0.75])
+        q1b, medb, q3b = np.quantile(_log(set2), [0.25, 0.5, 0.75])
+        c.add("wider and larger errors than set 2", (q3 - q1) > (q3b - q1b) and med > medb,
+              f"IQR {q3 - q1:.2f} vs {q3b - q1b:.2f} decades, median {10 ** med:.3g} vs "
+              f"{10 ** medb:.3g} (set 3 vs set 2)")
     q = THRESHOLDS["extreme_quantile"]
     lo, hi = logs.quantile(q), logs.quantile(1 - q)
     extreme = (logs <= lo) | (logs >= hi)
@@ -376,7 +385,10 @@ def _check_scheme(scheme: str, df: pd.DataFrame) -> list[Expectation]:
         if df[N].max() <= 20:
             found.append(e_a6(df))
     elif scheme == "joint_abs":
-        found = [e_a9(df), e_a10(df)]
+        # Set 2 (N 10-20) and set 3 (N 25-100) may come in one table (a report of both).
+        set2, set3 = df[df[N] <= 20], df[df[N] >= 25]
+        found = [e_a9(set2) if len(set2) else None,
+                 e_a10(set3, set2) if len(set3) else None]
     else:
         found = []
     found.append(e_a7(df, scheme))
