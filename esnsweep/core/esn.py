@@ -63,22 +63,26 @@ class Weights(NamedTuple):
     redraws: jax.Array
 
 
+def _draw_reservoir(params: NetworkParams, s: Settings):
+    """``(W0, rho, redraws)``: the raw reservoir from sub-key 0, redrawn while nilpotent."""
+    k_res = jax.random.fold_in(jax.random.wrap_key_data(params.key), 0)
+    return reservoir.draw_reservoir(k_res, params.n_units, params.connectivity, s.n_pad,
+                                    s.spectral_squarings, s.max_redraws)
+
+
 def make_weights(params: NetworkParams, s: Settings, recorded=None) -> Weights:
     """Draw and scale the weights of one network (SCIENCE.md §1.2).
 
     Sub-keys: 0 -> reservoir (redraw ``t`` uses ``fold_in(k_res, t)``), 1 -> feedback,
     2 -> input, 3 -> state noise, 4 -> bias. ``recorded = (raw_radius, redraws)`` (from a
-    result row)
-    reuses the recorded draw and radius instead of searching and estimating again, so a
-    row rebuilds to exactly its network even if the radius estimator has changed since.
+    result row, or ``raw_radius`` shared by the networks of one raw reservoir) reuses that
+    draw and radius instead of searching and estimating again, so a row rebuilds to exactly
+    its network even if the radius estimator has changed since.
     """
     key = jax.random.wrap_key_data(params.key)
     k_res, k_fb, k_in = (jax.random.fold_in(key, i) for i in range(3))
     if recorded is None:
-        w0, rho, redraws = reservoir.draw_reservoir(
-            k_res, params.n_units, params.connectivity, s.n_pad, s.spectral_squarings,
-            s.max_redraws,
-        )
+        w0, rho, redraws = _draw_reservoir(params, s)
     else:
         rho, redraws = recorded
         w0 = reservoir.draw_raw_reservoir(
@@ -277,10 +281,7 @@ class Result(NamedTuple):
 def raw_radius(params: NetworkParams, s: Settings):
     """``(rho, redraws)`` of a network's raw reservoir (the first non-degenerate draw), the
     part of ``make_weights`` that networks sharing a raw reservoir share."""
-    k_res = jax.random.fold_in(jax.random.wrap_key_data(params.key), 0)
-    _, rho, redraws = reservoir.draw_reservoir(
-        k_res, params.n_units, params.connectivity, s.n_pad, s.spectral_squarings,
-        s.max_redraws)
+    _, rho, redraws = _draw_reservoir(params, s)
     return rho, redraws
 
 
