@@ -83,7 +83,9 @@ class Stages:
         # (a micro-batch runs the spectral radius's Gelfand fallback when one of its networks
         # needs it, so the draw matters).
         table = grid.build(cfg.grid, cfg.seed)
-        table = table[table["n_units"].map(settings.padded_size) == n_pad]
+        mine = table["n_units"].map(settings.padded_size) == n_pad
+        # A size no network of the study pads to: the set's networks at that many units.
+        table = table[mine] if mine.any() else table.assign(n_units=n_pad)
         take = table.sample(n=min(len(table), batches * self.micro), random_state=0)
         eng = engine.Engine(cfg, data)
         self.batches = [eng.params(take.iloc[i : i + self.micro], self.micro)

@@ -72,8 +72,14 @@ class Settings:
 
 
 # Reservoir sizes are padded up to the next rung, so a sweep over many sizes compiles a few
-# programs instead of one per size; above the last rung, to a multiple of 64.
-PAD_LADDER = (4, 8, 12, 16, 20, 24, 32, 40, 48, 64, 80, 100, 128, 160, 200, 256)
+# programs instead of one per size; above the last rung, to a multiple of 64. Rungs are
+# multiples of 4 (whole AVX2 float64 vectors) up to 64 and 8 wide up to 88, where the cost
+# of a network grows fastest with its padded size: the loops go as N_pad^2, the readout's SVD
+# and the spectral radius as N_pad^3. The earlier ladder (..., 24, 32, 40, 48, 64, 80, 100)
+# padded set 3's 25, 50 and 87 units to 32, 64 and 100, 1.3-1.6x the work of 28, 52 and 88;
+# a warm compilation cache makes the two extra programs cost about half a second each.
+PAD_LADDER = (4, 8, 12, 16, 20, 24, 28, 32, 36, 40, 44, 48, 52, 56, 60, 64, 72, 80, 88, 100,
+              112, 128, 160, 192, 224, 256)
 
 # On CPU a micro-batch's reservoir matrices (the per-step working set) should stay well
 # inside the per-core L2 (2 MiB here), leaving room for the states streamed beside them, and
