@@ -26,33 +26,6 @@ _PIN = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
 if "xla_cpu_multi_thread_eigen" not in os.environ.get("XLA_FLAGS", ""):
     os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + _PIN).strip()
 
-
-def _keep_freed_memory() -> None:
-    """glibc returns every block above ``M_MMAP_THRESHOLD`` (at most 32 MiB by default) to
-    the kernel when it is freed; XLA:CPU allocates each execution's temporaries as one such
-    block, so every micro-batch faulted its pages in again (measured on set 1: 1.77 million
-    page faults, 14 % of the CPU time in the kernel). Freed memory is kept for reuse instead:
-    the process's peak stays what its largest execution needs. Only on glibc, and not when
-    the user sets ``GLIBC_TUNABLES`` or ``ESNSWEEP_MALLOC_TUNING=0``."""
-    if os.environ.get("ESNSWEEP_MALLOC_TUNING", "1") == "0" or "GLIBC_TUNABLES" in os.environ:
-        return
-    import ctypes
-    import platform
-
-    if platform.system() != "Linux" or platform.libc_ver()[0] != "glibc":
-        return
-    try:
-        libc = ctypes.CDLL("libc.so.6")
-    except OSError:
-        return
-    libc.mallopt.argtypes = [ctypes.c_int, ctypes.c_int]
-    m_trim_threshold, m_mmap_threshold = -1, -3
-    libc.mallopt(m_mmap_threshold, 1 << 30)
-    libc.mallopt(m_trim_threshold, 1 << 30)
-
-
-_keep_freed_memory()
-
 from esnsweep.runtime.checks import ConfigError as ConfigError  # noqa: E402
 from esnsweep.runtime.store import load_results as load_results  # noqa: E402
 
