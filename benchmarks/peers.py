@@ -14,9 +14,10 @@ XLA pinned), which for matrices this small is faster than threads inside one cal
                  random draw (normal values, sparse), ``train_ESNForecaster``, ``forecast``;
                  every call traced again (its methods are jitted per model)
     orc-jit      the careful user: one model built per reservoir size, our weights put into
-                 it (``eqx.tree_at``; W dense), one ``eqx.filter_jit`` train+forecast
-                 function written once, float fields made arrays so that one compiled
-                 program serves every network of a size
+                 it (``eqx.tree_at``; W dense) after scaling W by its eigvals radius as
+                 ORC's own constructor does below 100 units, one ``eqx.filter_jit``
+                 train+forecast function written once, float fields made arrays so that
+                 one compiled program serves every network of a size
     orc-vmap     the same function under ``eqx.filter_vmap``: one call per grid cell
                  (its 20 replicates share their hyperparameters)
 
@@ -37,8 +38,10 @@ ORC_BETA = 8e-8
 
 
 def _scaled(net):
-    """W rescaled by its eigvals-radius as a NumPy user would (the rebuilt W is scaled
-    already, so the factor is 1 to rounding; computing it is the cost the peer pays)."""
+    """W rescaled by its eigvals-radius as a NumPy user would, and as ORC's constructor
+    does below 100 units (dense ``eigvals``; above, its Arnoldi iteration costs more). The
+    rebuilt W is scaled already, so the factor is 1 to rounding: computing it is the cost
+    of the spectral scaling every peer pays, as the engine does for every network."""
     rho = np.abs(np.linalg.eigvals(net.W)).max()
     return net.W * (net.row["spectral_radius"] / rho) if rho > 0 else net.W
 
@@ -114,7 +117,7 @@ def _orc_model(net, own_draw: bool):
     # W dense: ORC's sparse ops also take a dense matrix, at the study's connectivity
     # (0.1-0.9) dense is the faster choice, and it stacks for vmap.
     return eqx.tree_at(lambda m: (m.driver.wr, m.embedding.win), _TEMPLATES[shape],
-                       (jnp.asarray(net.W)[None], jnp.asarray(net.W_fb)[None]))
+                       (jnp.asarray(_scaled(net))[None], jnp.asarray(net.W_fb)[None]))
 
 
 def _orc_sequences(net):
@@ -193,7 +196,8 @@ def ridge_oracle(net) -> dict:
     """The NumPy oracle with ORC's ridge readout, for the agreement of the ORC runs."""
     import reference
 
-    out = reference.run(net, ridge=ORC_BETA)
+    net_np = type(net)(**{**net.__dict__, "W": _scaled(net)})  # the W the ORC runs get
+    out = reference.run(net_np, ridge=ORC_BETA)
     return {"nrmse": out["nrmse"], "train_nrmse": out["train_nrmse"]}
 
 

@@ -264,9 +264,23 @@ def main(argv=None) -> int:
     if ridge_runs:
         ridge_wall = sum(r["summary"]["wall_time_s"] for r in ridge_runs)
         lines.append(f"like for like (--ridge): esnsweep with {' '.join(RIDGE)} (the readout "
-                     f"ORC solves) {ridge_wall:.1f} s end to end")
+                     f"ORC solves; every peer scales W by its own eigvals) {ridge_wall:.1f} s "
+                     "end to end")
         for p in chosen:
             lines.append(f"  {p:<12} {study[p] / ridge_wall:.1f}x slower than it")
+        lines += ["", "like for like per set and size (esnsweep ridge networks/s, x = how "
+                  "many times a peer's time):"]
+        for r, rr in zip(results, ridge_runs):
+            per_size = rr["summary"]["per_size"]
+            for n_units, sub in r["timing"].groupby("n_units"):
+                n_eng, sec = per_size.get(str(n_units), per_size.get(n_units, (0, 0.0)))
+                rate = n_eng / sec if sec > 0 else float("nan")
+                rates = {row.peer: row.networks / row.wall_s for row in sub.itertuples()}
+                for rec in ratios:
+                    if rec["set"] == r["name"] and rec["n_units"] == int(n_units):
+                        rec["esnsweep_ridge_per_s"] = rate
+                lines.append(f"  {r['name'][-4:]:<6}{n_units:>5}{rate:>10,.0f}" + "".join(
+                    f"   x {p} {rate / rates[p]:.1f}" for p in chosen))
     lines += ["", f"esnsweep peak RSS {engine_rss:.0f} MiB (largest process of the three "
               f"runs); with the peers {peak_rss_mib():.0f} MiB; benchmark wall {wall_all:.0f} s",
               ""]
