@@ -3,6 +3,7 @@ the engine spends per network beside the best this machine does for that operati
 
     python benchmarks/roofline.py              # padded sizes of the study (about 2 min)
     python benchmarks/roofline.py --sizes 20 100 --dtype float32
+    python benchmarks/roofline.py --all-cores  # every other core runs the same meanwhile
 
 Stages of ``esnsweep.core.esn.run_network`` (each jitted alone, vmapped over the engine's
 micro-batch of that size, one core, exactly the engine's code):
@@ -27,6 +28,10 @@ and the bound of each stage, the fastest of the measured micro-benchmarks at tha
 
 The study bound is the sum over its networks (counts per padded size from the grids) of
 the per-stage bounds, divided by the cores; the engine's fraction is bound / engine time.
+Measured on one core while the others idle, the bound overstates what the cores do together:
+the QR and the loops share the L3 cache and memory bandwidth, and the engine runs one worker
+per core. ``--all-cores`` measures engine and bound with every other core running the same
+measurements meanwhile (one process each), the conditions of a sweep.
 """
 
 from __future__ import annotations
@@ -209,15 +214,37 @@ def main(argv=None) -> int:
     ap.add_argument("--sizes", type=int, nargs="*", default=None,
                     help="padded sizes (default: those of the study)")
     ap.add_argument("--dtype", choices=("float64", "float32"), default="float64")
+    ap.add_argument("--all-cores", action="store_true",
+                    help="measure with every other core running the same meanwhile")
+    ap.add_argument("--as-load", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.as_load:  # one of --all-cores' other processes: the same work until stopped
+        while True:
+            for n_pad in args.sizes:
+                cfg = config.validate(config.compose([f"sweep={SETS[2]}"]))
+                st = Stages(cfg, n_pad, args.dtype)
+                print("running", flush=True)
+                st.per_network()
+                bounds(st.s, st.micro, 4 if args.dtype == "float32" else 8)
+    load = []
     counts = study_counts()
     cfg_by_set = {name: config.validate(config.compose([f"sweep={name}"])) for name in SETS}
     pads = sorted({n for _, n in counts}) if not args.sizes else sorted(args.sizes)
     itemsize = 4 if args.dtype == "float32" else 8
     cores = os.cpu_count() or 1
+    if args.all_cores:
+        import subprocess
+
+        load = [subprocess.Popen(
+            [sys.executable, __file__, "--as-load", "--dtype", args.dtype, "--sizes",
+             *map(str, pads)], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+            for _ in range(cores - 1)]
+        for proc in load:  # each has compiled and started its first measurement
+            proc.stdout.readline()
     stages = ("weights", "forcing", "readout", "free run")
+    busy = f"the other {cores - 1} busy with the same" if load else "the others idle"
     print(f"roofline on {os.cpu_count()} cores, backend {jax.default_backend()}, dynamics "
-          f"{args.dtype}; ms per network on one core (engine | bound)\n")
+          f"{args.dtype}; ms per network on one core, {busy} (engine | bound)\n")
     print(f"{'N_pad':>6}{'micro':>6}" + "".join(f"{k:>18}" for k in stages)
           + f"{'sum':>16}{'whole':>8}{'frac':>6}")
     total_eng, total_bound, total_whole = 0.0, 0.0, 0.0
@@ -239,6 +266,8 @@ def main(argv=None) -> int:
         total_eng += nets * e_sum
         total_whole += nets * eng["whole"]
         total_bound += nets * b_sum
+    for proc in load:
+        proc.kill()
     if not args.sizes:
         print(f"\nstudy (61,740 networks over {cores} cores): engine stages {total_eng / cores:.1f} s"
               f", whole run_network {total_whole / cores:.1f} s, bound {total_bound / cores:.1f} s"
