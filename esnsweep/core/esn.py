@@ -125,34 +125,38 @@ def harvest(weights: Weights, params: NetworkParams, teacher, inputs, s: Setting
     Returns ``(x_last, states)``: x(washout+sampling) (n_pad,) and the sampling states
     (sampling, n_pad) in the dynamics dtype.
 
-    The teacher-forced drive ``W_fb d(n-1) + W_in u(n) + W_b`` does not depend on the
-    state, so it is computed for all steps before the loop; each step is then one
-    (n_pad x n_pad) matvec and a tanh.
+    Each step is one (n_pad x n_pad) matvec, the drive ``W_fb d(n-1) + W_in u(n) + W_b`` and
+    a tanh. The drive is formed inside the step from the shared rows d(n-1), u(n), where XLA
+    fuses it with the tanh: precomputed for all steps, it was a (steps, n_pad) array per
+    network, written and copied once more before the loop read it (at N = 20 a tenth of the
+    network's time), for the same values bit for bit.
     """
     dt = jnp.dtype(s.dtype)
     w = weights.w.astype(dt)
     a = params.leak_rate.astype(dt)
     key = noise_key(params)
     forced = s.washout + s.sampling
-    drive = reservoir.shared_matmul(teacher[:forced], weights.w_fb) + reservoir.shared_matmul(
-        inputs[1 : forced + 1], weights.w_in
-    )
-    if s.bias:
-        drive = drive + weights.w_bias[None, :]
-    drive = drive.astype(dt)  # row n-1 drives step n
+
+    def drive(d_prev, u):  # row n-1 of the teacher and row n of the inputs drive step n
+        b = (reservoir.shared_matmul(d_prev[None, :], weights.w_fb)
+             + reservoir.shared_matmul(u[None, :], weights.w_in))[0]
+        if s.bias:
+            b = b + weights.w_bias
+        return b.astype(dt)
 
     def step(x, inp):
-        n, b = inp if s.noise else (None, inp)
-        x = integrate(x, w @ x + b, a, s)
+        n, d_prev, u = inp
+        x = integrate(x, w @ x + drive(d_prev, u), a, s)
         if s.noise:
             x = x + state_noise(key, n, params.n_units, params.noise_level, s).astype(dt)
         return x, x
 
     x0 = jnp.zeros(s.n_pad, dt)
     steps = jnp.arange(1, forced + 1)
+    rows = (steps, teacher[:forced], inputs[1 : forced + 1])
 
     def inputs_of(a, b):
-        return (steps[a:b], drive[a:b]) if s.noise else drive[a:b]
+        return jax.tree_util.tree_map(lambda r: r[a:b], rows)
 
     x, _ = jax.lax.scan(step, x0, inputs_of(0, s.washout))
     x, states = jax.lax.scan(step, x, inputs_of(s.washout, forced))
@@ -197,7 +201,7 @@ def reservoir_step(x, u, y_prev, w, w_in, w_fb, xp=jnp, leak_rate=1.0, w_bias=0.
     """One step of (E1) without noise, ``x(n) = (1 - a) x(n-1) + a tanh(W x(n-1) + W_in u(n)
     + W_fb y(n-1) + W_b)``, on NumPy (``xp=np``) or JAX arrays: the closed loop of a rebuilt
     network's replay and of a controller. The engine's loops compute the same step
-    rearranged for speed (the drive W_in u + W_fb d + W_b precomputed), checked against the
+    rearranged for speed (the drive W_in u + W_fb d + W_b summed apart), checked against the
     NumPy oracle in the tests."""
     h = xp.tanh(w @ x + w_in @ u + w_fb @ y_prev + w_bias)
     return h if leak_rate == 1.0 else (1.0 - leak_rate) * x + leak_rate * h

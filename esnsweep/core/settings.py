@@ -104,7 +104,7 @@ def bytes_per_network(s: Settings) -> int:
     n, L = s.n_pad, max(s.n_outputs, 1)
     item = 8
     states = s.sampling * n * item * 4  # states, float64 copy, [M | T] and its QR
-    drive = s.steps * n * item  # the precomputed feedback/input drive of every step
+    drive = s.steps * n * item  # the free run's (test, n) input drive, with a margin
     free = s.test * (n + L) * item * 2
     weights = n * (n + L + s.n_inputs) * item * 6  # W0, W, Gelfand temporaries
     return states + drive + free + weights + (s.steps + 1) * L * item
