@@ -217,6 +217,14 @@ def output(w_out, x, s: Settings):
     return readout(w_out, x, s.output_activation)
 
 
+def readout_rows(w_out, states, s: Settings):
+    """y(n) for every row of ``states`` (T, n_pad): ``states @ W_out^T`` (T, L), which reads
+    the states in the layout the loop wrote them (``W_out @ states^T`` made XLA transpose a
+    copy of them first)."""
+    y = states @ w_out.T
+    return jnp.tanh(y) if s.output_activation == "tanh" else y
+
+
 def free_run(weights: Weights, params: NetworkParams, w_out, x_start, inputs, s: Settings):
     """Free-running generation over the test window, feeding back y(n-1).
 
@@ -300,7 +308,7 @@ def run_network(params: NetworkParams, teacher, inputs, s: Settings, recorded=No
     x_last, states = harvest(weights, params, teacher, inputs, s)
     targets = teacher[s.washout + 1 : s.washout + s.sampling + 1]
     w_out, rank = train_readout(states, targets, params.n_units, s, params.ridge)
-    train_pred = output(w_out, states.astype(jnp.float64).T, s).T
+    train_pred = readout_rows(w_out, states.astype(jnp.float64), s)
     ys, xs = free_run(weights, params, w_out, x_last, inputs, s)
     start = s.washout + s.sampling
     d_free = teacher[start + 1 : start + s.test + 1]
