@@ -128,8 +128,8 @@ def harvest(weights: Weights, params: NetworkParams, teacher, inputs, s: Setting
     Each step is one (n_pad x n_pad) matvec, the drive ``W_fb d(n-1) + W_in u(n) + W_b`` and
     a tanh. The drive is formed inside the step from the shared rows d(n-1), u(n), where XLA
     fuses it with the tanh: precomputed for all steps, it was a (steps, n_pad) array per
-    network, written and copied once more before the loop read it (at N = 20 a tenth of the
-    network's time), for the same values bit for bit.
+    network, written and copied once more before the loop read it (6-8 % of a network's
+    time), for the same values bit for bit.
     """
     dt = jnp.dtype(s.dtype)
     w = weights.w.astype(dt)

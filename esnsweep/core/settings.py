@@ -82,7 +82,7 @@ PAD_LADDER = (4, 8, 12, 16, 20, 24, 28, 32, 36, 40, 44, 48, 52, 56, 60, 64, 72, 
               112, 128, 160, 192, 224, 256)
 
 # On CPU a micro-batch's reservoir matrices (the per-step working set) should stay well
-# inside the per-core L2 (2 MiB here), leaving room for the states streamed beside them, and
+# inside the per-core L2 (512 KiB here), leaving room for the states streamed beside them, and
 # small reservoirs gain nothing beyond 64 networks. Measured on this machine (networks/s by
 # micro-batch): N=12 16:2,026 32:3,187 64:3,034 128:2,397; N=40 8:464 16:668 32:593;
 # N=64 4:266 8:333 16:273; N=100 4:115 8:161 16:140. On GPU a micro-batch fills the device.
