@@ -83,6 +83,10 @@ def test_memory_budget_bounds_batch_and_refuses_too_small(cfg_factory):
 
 def test_padding_ladder():
     assert [settings.padded_size(n) for n in (1, 10, 20, 21, 100, 257)] == [4, 12, 20, 24, 100, 320]
+    # set 3's sizes: whole AVX2 vectors up to 64, 8 wide to 88, the paper's 100
+    set3 = (25, 37, 50, 62, 75, 87, 100)
+    assert [settings.padded_size(n) for n in set3] == [28, 40, 52, 64, 80, 88, 100]
+    assert all(settings.padded_size(n) >= n for n in range(1, 600))
 
 
 def test_micro_batch_rules_cpu_and_gpu(cfg_factory):
