@@ -101,9 +101,11 @@ hydra:
     name: esnsweep
     chdir: false
   # A run's Hydra record (.hydra/: config.yaml, hydra.yaml, overrides.yaml, esnsweep.log)
-  # lands in its results folder; a multirun's in multirun/<date>/<time>/<job number>/.
+  # lands in its results folder's record, the sibling <results folder>.esnsweep/ (the
+  # results folder holds only parquet parts); a multirun's in
+  # multirun/<date>/<time>/<job number>/. hydra.run.dir moves Hydra's record, not the results.
   run:
-    dir: ${esnsweep_results_dir:}
+    dir: ${esnsweep_record_dir:}
   hydra_logging:
     # Hydra's own messages at INFO; JAX's start-up notes only as warnings.
     loggers:
@@ -123,7 +125,7 @@ hydra:
       console:
         formatter: plain
       file:
-        # Inside .hydra/: a results folder stays a clean parquet dataset.
+        # Inside .hydra/ of the run's record: a results folder stays a clean parquet dataset.
         filename: ${hydra.runtime.output_dir}/.hydra/${hydra.job.name}.log
         delay: true  # opened at the first message, once Hydra has created .hydra/
   callbacks:

@@ -21,6 +21,22 @@ FAST = [
 ]
 
 
+def results_in(root):
+    """The results folders under ``root``, sorted (without their ``.esnsweep`` records)."""
+    from pathlib import Path
+
+    return sorted(p for p in Path(root).iterdir()
+                  if p.is_dir() and not p.name.endswith(".esnsweep"))
+
+
+def overrides_of(folder) -> str:
+    """The overrides a results folder was made with, from its record (a long folder name
+    ends in a digest instead)."""
+    from esnsweep.runtime import store
+
+    return " ".join((store.read_header(folder) or {}).get("overrides") or [])
+
+
 def make_cfg(tmp_path, *overrides):
     from esnsweep.runtime import config
 

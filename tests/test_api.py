@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import FAST
+from conftest import FAST, results_in
 
 import esnsweep
 from esnsweep.cli import best
@@ -23,7 +23,7 @@ def test_run_is_the_command_line_and_resumes(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     df = esnsweep.run("demo", SMALL)
     folder = tmp_path / "results"
-    (made,) = [p for p in folder.iterdir() if p.name.startswith("demo,")]
+    (made,) = [p for p in results_in(folder) if p.name.startswith("demo,")]
     assert "grid.n_units=8_12" in made.name and len(df) == 16
     pd.testing.assert_frame_equal(df, esnsweep.load_results(made))
     assert df["status"].eq("ok").sum() >= 8
@@ -64,7 +64,7 @@ def test_evaluate_scores_a_table_like_the_sweep(tmp_path, monkeypatch):
 def test_best_lines_rerun_exactly_the_network_they_name(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     df = esnsweep.run("demo", SMALL)
-    (made,) = (tmp_path / "results").iterdir()
+    (made,) = results_in(tmp_path / "results")
     r = subprocess.run([sys.executable, "-m", "esnsweep.cli.best", str(made), "--by", "n_units",
                         "--top", "1"], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr

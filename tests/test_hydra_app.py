@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from conftest import FAST
+from conftest import FAST, overrides_of, results_in
 
 import esnsweep
 from esnsweep.runtime import config, store
@@ -80,15 +80,20 @@ def test_config_dir_and_config_name(tmp_path):
     one_line_error(r, "nope")
 
 
-def test_run_records_hydra_files_and_honours_run_dir(tmp_path):
+def test_run_records_hydra_files_beside_the_results_and_honours_run_dir(tmp_path):
+    r = esnsweep_cli(*SMALL, "output_dir=out", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    record = tmp_path / "out.esnsweep"  # Hydra's record of the run is in the results' record
+    for name in ("config.yaml", "hydra.yaml", "overrides.yaml"):
+        assert (record / ".hydra" / name).is_file()
+    assert "grid.n_units=[6,12]" in (record / ".hydra" / "overrides.yaml").read_text()
+    assert sorted(p.suffix for p in (tmp_path / "out").iterdir()) == [".parquet"] * 2
     r = esnsweep_cli(*SMALL, "hydra.verbose=true", "hydra.run.dir=runs/one", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
-    run = tmp_path / "runs" / "one"
-    for name in ("config.yaml", "hydra.yaml", "overrides.yaml"):
-        assert (run / ".hydra" / name).is_file()
-    assert "grid.n_units=[6,12]" in (run / ".hydra" / "overrides.yaml").read_text()
-    assert len(pd.read_parquet(run)) == 16  # the results are there, a clean dataset
-    assert not (tmp_path / "results").exists()
+    run = tmp_path / "runs" / "one"  # hydra.run.dir moves Hydra's record, not the results
+    assert (run / ".hydra" / "overrides.yaml").is_file()
+    (results,) = results_in(tmp_path / "results")
+    assert len(pd.read_parquet(results)) == 16 and not list(run.glob("*.parquet"))
 
 
 # -- the schema ------------------------------------------------------------------------------
@@ -165,7 +170,7 @@ def test_variant_run_does_not_collide_with_plain_run(tmp_path):
     assert esnsweep_cli(*base, cwd=tmp_path).returncode == 0
     r = esnsweep_cli(*base, "grid.replicates=1", "task.scheme=joint_abs", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
-    folders = sorted(p.name for p in (tmp_path / "results").iterdir())
+    folders = [p.name for p in results_in(tmp_path / "results")]
     assert len(folders) == 2 and all(len(pd.read_parquet(tmp_path / "results" / f)) > 0
                                      for f in folders)
 
@@ -192,8 +197,8 @@ def test_multirun_is_one_batched_job_equal_to_the_list_run(tmp_path):
     assert len(multi) == 16
     pd.testing.assert_frame_equal(multi, single, check_exact=True)
     # Without output_dir both spell the same folder: the list run resumes the multirun's.
-    a = config.validate(config.compose([*base, "grid.spectral_radius=[0.5,0.9]"]))
-    assert "grid.spectral_radius=0.5_0.9" in str(a.output_dir)
+    a = config.validate(config.compose(["grid.spectral_radius=[0.5,0.9]"]))
+    assert a.output_dir.name == "demo,grid.spectral_radius=0.5_0.9"
 
 
 def test_multirun_over_static_keys_one_job_each_and_one_report(tmp_path):
@@ -201,11 +206,10 @@ def test_multirun_over_static_keys_one_job_each_and_one_report(tmp_path):
                      "task.scheme=task_rel,joint_abs", "hydra.sweep.dir=mr", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert "2 batched job(s)" in r.stdout + r.stderr
-    results = sorted((tmp_path / "results").iterdir())  # task_rel is the demo's own scheme
-    assert [p.name.count("task.scheme=") for p in results] == [0, 1]
-    assert "task.scheme=joint_abs" in results[1].name
+    results = results_in(tmp_path / "results")  # task_rel is the demo's own scheme
+    assert sorted(overrides_of(p).count("task.scheme=joint_abs") for p in results) == [0, 1]
     reports = list((tmp_path / "reports").iterdir())
-    assert len(reports) == 1 and reports[0].name.endswith("task.scheme=task_rel+joint_abs")
+    assert len(reports) == 1 and len(reports[0].name) < 120  # long: a digest of the suffix
     html = (reports[0] / "index.html").read_text()
     assert "task_rel" in html and "joint_abs" in html
     assert (tmp_path / "mr" / "multirun.yaml").is_file()
@@ -248,8 +252,11 @@ def test_basic_sweeper_gives_one_job_per_point(tmp_path):
     r = esnsweep_cli("-m", *SMALL, "hydra/sweeper=basic", "grid.spectral_radius=0.6,0.9",
                      cwd=tmp_path)
     assert r.returncode == 0, r.stderr
-    folders = sorted(p.name for p in (tmp_path / "results").iterdir())
-    assert len(folders) == 2 and "grid.spectral_radius=0.6," in folders[0]
+    folders = [p.name for p in results_in(tmp_path / "results")]
+    radii = [o for f in folders for o in overrides_of(tmp_path / "results" / f).split()
+             if o.startswith("grid.spectral_radius=")]
+    assert len(folders) == 2 and sorted(radii) == ["grid.spectral_radius=0.6",
+                                                   "grid.spectral_radius=0.9"]
     assert all(len(pd.read_parquet(tmp_path / "results" / f)) == 8 for f in folders)
 
 
@@ -260,15 +267,19 @@ def test_lost_index_and_header_are_rebuilt_from_the_parts(cfg_factory):
     cfg = cfg_factory("grid.n_units=[6,10]", "grid.replicates=3", "chunk_size=4")
     sweep.run(cfg, log=lambda *_: None)
     ref = esnsweep.load_results(cfg.output_dir)
-    # A torn legacy manifest, a lost header and index: nothing is recomputed, nothing lost.
-    (cfg.output_dir / "_manifest.json").write_text('{"identity": "abc", "par')
-    (cfg.output_dir / "_sweep.json").unlink()
-    for p in (cfg.output_dir / "_index").iterdir():
+    # A torn index file, a lost header and index: nothing is recomputed, nothing lost, and
+    # the rebuild is said in one line.
+    record = store.record_dir(cfg.output_dir)
+    (record / "sweep.json").unlink()
+    for p in (record / "index").iterdir():
         p.unlink()
+    (record / "index" / "torn.json").write_text('{"parts": {"part-')
     messages = []
     s = sweep.run(cfg, log=messages.append)
     assert s["computed"] == 0
-    assert any("unreadable; rebuilding the index from the parts" in m for m in messages)
+    assert any("torn.json is unreadable" in m for m in messages)
+    assert any("missing from the index; verified from their metadata and indexed again" in m
+               for m in messages)
     index = store.read_index(cfg.output_dir)
     assert index["complete"] and index["rows"] == len(ref)
     pd.testing.assert_frame_equal(esnsweep.load_results(cfg.output_dir), ref, check_exact=True)
@@ -312,7 +323,7 @@ def test_multirun_jobs_share_one_pool_of_workers(tmp_path):
     r = esnsweep_cli("-m", *[a for a in SMALL if a != "workers=1"], "workers=2", "seed=1,2",
                      cwd=tmp_path)
     assert r.returncode == 0, r.stderr
-    folders = sorted((tmp_path / "results").iterdir())
+    folders = results_in(tmp_path / "results")
     assert len(folders) == 2
     pids = [{run["pid"] for run in store.read_index(f)["runs"] if "pid" in run} for f in folders]
     assert len(pids[0]) == 2 and pids[0] == pids[1]  # the same two worker processes
@@ -363,15 +374,15 @@ def test_multirun_ctrl_c_then_same_command_completes(tmp_path, workers):
     _, err = p.communicate(timeout=300)
     assert p.returncode == 130, err
     assert "Resume with the same command: esnsweep -m" in err and "Traceback" not in err
-    (first,) = (tmp_path / "results").iterdir()  # the second job never started
+    (first,) = results_in(tmp_path / "results")  # the second job never started
     assert len(pd.read_parquet(first)) < 96
     r = esnsweep_cli(*args, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
-    folders = sorted((tmp_path / "results").iterdir())
+    folders = results_in(tmp_path / "results")
     assert [store.read_index(f)["complete"] for f in folders] == [True, True]
     ref = [a for a in args[1:] if not a.startswith("seed=")] + ["seed=1", "output_dir=ref"]
     assert esnsweep_cli(*ref, cwd=tmp_path).returncode == 0
-    seed1 = next(f for f in folders if "seed=1" in f.name)
+    seed1 = next(f for f in folders if "seed=1" in overrides_of(f).split())
     pd.testing.assert_frame_equal(esnsweep.load_results(seed1),
                                   esnsweep.load_results(tmp_path / "ref"), check_exact=True)
 

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from conftest import FAST
+from conftest import FAST, results_in
 
 import esnsweep
 
@@ -73,7 +73,7 @@ def test_submitit_shard_killed_then_same_command_completes(one_process, tmp_path
     assert p.returncode == 1, out + err
     assert "failed" in err and "run the same command again" in err
     assert "_log.err" in err or ".submitit" in err  # the failed shard's log is named
-    (out,) = (tmp_path / "results").iterdir()
+    (out,) = results_in(tmp_path / "results")
     assert "," in out.name and "grid.n_units=8_16" in out.name
     assert len(pd.read_parquet(out)) < len(one_process)  # it was interrupted
     r = _run(args, tmp_path)
@@ -101,5 +101,70 @@ def test_ray_cluster_two_shards_equal_one_process(one_process, tmp_path):
         subprocess.run(["ray", "stop", "--force"], capture_output=True, env=env, timeout=120)
         shutil.rmtree(ray_dir, ignore_errors=True)
     assert "2 shard job(s) (ray launcher)" in r.stdout + r.stderr
+    pd.testing.assert_frame_equal(esnsweep.load_results(tmp_path / "out"), one_process,
+                                  check_exact=True)
+
+
+def _listening(pid: int) -> set[tuple[str, int]]:
+    """(address, port) of every listening TCP socket in the network namespace of ``pid``."""
+    import ipaddress
+
+    out = set()
+    for name, width in (("tcp", 8), ("tcp6", 32)):
+        try:
+            lines = Path(f"/proc/{pid}/net/{name}").read_text().splitlines()[1:]
+        except OSError:
+            continue
+        for line in lines:
+            local, state = line.split()[1], line.split()[3]
+            if state != "0A":  # LISTEN
+                continue
+            addr, port = local.split(":")
+            raw = bytes.fromhex(addr)
+            # /proc prints each 32-bit word in host (little-endian) order
+            raw = b"".join(raw[i:i + 4][::-1] for i in range(0, len(raw), 4))
+            out.add((str(ipaddress.ip_address(raw)), int(port, 16)))
+    return out
+
+
+def _loopback(address: str) -> bool:
+    import ipaddress
+
+    ip = ipaddress.ip_address(address)
+    return ip.is_loopback or (ip.version == 6 and ip.ipv4_mapped is not None
+                              and ip.ipv4_mapped.is_loopback)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="network namespaces: Linux")
+def test_local_ray_cluster_listens_on_loopback_only(one_process, tmp_path):
+    """The README's local Ray run: every socket its cluster listens on is on loopback (the
+    multirun process and its cluster move into a network namespace of their own), no token
+    is written to the home folder, and the rows equal one process's."""
+    pytest.importorskip("hydra_plugins.hydra_ray_launcher")
+    home = tmp_path / "home"
+    home.mkdir()
+    env = {**ENV, "HOME": str(home), "RAY_USAGE_STATS_ENABLED": "0"}
+    env.pop("RAY_AUTH_TOKEN", None)
+    p = subprocess.Popen([sys.executable, "-m", "esnsweep", "-m", *ARGS, "hydra/launcher=ray",
+                          "hydra.sweeper.shards=2", "output_dir=out"], cwd=tmp_path, env=env,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    own = os.readlink("/proc/self/ns/net")
+    seen: set = set()
+    isolated = False
+    while p.poll() is None:
+        try:
+            theirs = os.readlink(f"/proc/{p.pid}/ns/net")
+        except OSError:
+            break
+        if theirs != own:
+            isolated = True
+            seen |= _listening(p.pid)
+        time.sleep(0.1)
+    out, err = p.communicate(timeout=600)
+    assert p.returncode == 0, out + err
+    assert isolated, "the multirun process never left this network namespace"
+    assert len(seen) >= 3, seen  # the GCS, the raylet and workers were seen listening
+    assert all(_loopback(a) for a, _ in seen), sorted(seen)
+    assert not (home / ".ray" / "auth_token").exists()
     pd.testing.assert_frame_equal(esnsweep.load_results(tmp_path / "out"), one_process,
                                   check_exact=True)

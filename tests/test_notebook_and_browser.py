@@ -25,10 +25,28 @@ def small_results(tmp_path_factory):
     return cfg.output_dir
 
 
-def test_notebook_executes(small_results, monkeypatch):
+@pytest.fixture
+def this_kernel(tmp_path, monkeypatch):
+    """A Jupyter kernel of the interpreter running the tests (a user's ``python3`` kernel
+    may be another interpreter, without esnsweep): its spec in a folder of its own, first on
+    ``JUPYTER_PATH``."""
+    import json
+    import sys
+
+    spec = tmp_path / "jupyter" / "kernels" / "esnsweep-tests"
+    spec.mkdir(parents=True)
+    (spec / "kernel.json").write_text(json.dumps({
+        "argv": [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"],
+        "display_name": "esnsweep tests", "language": "python"}))
+    monkeypatch.setenv("JUPYTER_PATH", str(tmp_path / "jupyter"))
+    return "esnsweep-tests"
+
+
+def test_notebook_executes(small_results, monkeypatch, this_kernel):
     nb = nbformat.read(ROOT / "notebooks" / "explore_results.ipynb", as_version=4)
+    assert all(c.get("id") for c in nb.cells)  # nbformat 4.5 cell ids: no warning, no rewrite
     monkeypatch.setenv("ESNSWEEP_RESULTS", str(small_results))
-    NotebookClient(nb, timeout=300, kernel_name="python3",
+    NotebookClient(nb, timeout=300, kernel_name=this_kernel,
                    resources={"metadata": {"path": str(ROOT / "notebooks")}}).execute()
     outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])]
     assert not [o for o in outputs if o.get("output_type") == "error"]
@@ -43,11 +61,21 @@ def _chromium():
     return None
 
 
-@pytest.mark.skipif(_chromium() is None and not os.environ.get("CI"),
-                    reason="headless Chromium is installed by .ci/run (Debian chromium)")
-def test_report_renders_in_headless_chromium(small_results, tmp_path):
+# .ci/run installs Debian's chromium and chromium-driver and sets this: there a missing
+# browser fails the test instead of skipping it.
+REQUIRE_BROWSER = os.environ.get("ESNSWEEP_REQUIRE_BROWSER") == "1"
+
+
+@pytest.mark.skipif((_chromium() is None or shutil.which("chromedriver") is None)
+                    and not REQUIRE_BROWSER,
+                    reason="needs headless Chromium and chromedriver (Debian: apt-get install "
+                           "chromium chromium-driver; .ci/run installs them)")
+def test_report_renders_in_headless_chromium(small_results, tmp_path, monkeypatch):
     from selenium import webdriver
     from selenium.webdriver.chrome.service import Service
+
+    assert _chromium() and shutil.which("chromedriver"), "Chromium or chromedriver missing"
+    monkeypatch.setenv("SE_OFFLINE", "true")  # Selenium Manager never downloads a driver
 
     page = render.render_report(small_results, tmp_path / "report")
     opts = webdriver.ChromeOptions()

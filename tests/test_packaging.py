@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from conftest import results_in
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -26,20 +27,39 @@ def test_every_package_is_listed_in_pyproject():
     assert found - listed == set(), "add these to [tool.setuptools] packages"
 
 
+def _borrowed_site_dirs() -> list[str]:
+    """This interpreter's package folders (a virtual environment's or the system's), for the
+    test environment to borrow the dependencies from. ``venv --system-site-packages`` would
+    see the base interpreter's instead, which inside a venv lack them."""
+    import site
+    import sysconfig
+
+    dirs = [sysconfig.get_paths()[k] for k in ("purelib", "platlib")]
+    dirs += list(site.getsitepackages())
+    if site.ENABLE_USER_SITE:
+        dirs.append(site.getusersitepackages())
+    return list(dict.fromkeys(d for d in dirs if os.path.isdir(d)))
+
+
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory):
     """The wheel built from this checkout, installed into a fresh virtual environment that
-    borrows the dependencies (not esnsweep) from this one."""
+    borrows the dependencies (not esnsweep) from the one running the tests: a ``.pth`` file
+    lists its package folders, whose own ``.pth`` files (an editable esnsweep's finder among
+    them) are not processed, so only the wheel's esnsweep is importable."""
     tmp = tmp_path_factory.mktemp("wheel")
     r = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w",
                         str(tmp / "dist"), str(REPO)], capture_output=True, text=True,
-                       timeout=600)
+                       timeout=600, cwd=tmp)
     assert r.returncode == 0, r.stdout + r.stderr
     (wheel,) = (tmp / "dist").glob("esnsweep-*.whl")
     venv = tmp / "venv"
-    subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)],
-                   check=True, timeout=300)
+    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, timeout=300)
     python = venv / "bin" / "python"
+    purelib = subprocess.run([str(python), "-c", "import sysconfig; "
+                              "print(sysconfig.get_paths()['purelib'])"],
+                             capture_output=True, text=True, check=True).stdout.strip()
+    (Path(purelib) / "borrowed.pth").write_text("\n".join(_borrowed_site_dirs()) + "\n")
     r = subprocess.run([str(python), "-m", "pip", "install", "-q", "--no-deps", str(wheel)],
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr
@@ -76,7 +96,7 @@ def test_installed_app_runs_a_dry_run_and_a_sweep_anywhere(installed, tmp_path):
              "grid.replicates=2", "progress=false", "workers=1"]
     r = _in(installed, exe, "-m", *small, "task.scheme=task_rel,joint_abs", cwd=tmp_path)
     assert r.returncode == 0, r.stdout + r.stderr
-    folders = sorted((tmp_path / "results").iterdir())
+    folders = results_in(tmp_path / "results")
     assert len(folders) == 2 and all(len(pd.read_parquet(f)) == 4 for f in folders)
     (report,) = (tmp_path / "reports").iterdir()
     assert (report / "index.html").is_file()

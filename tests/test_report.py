@@ -58,7 +58,11 @@ def test_all_diverged_still_renders_and_says_so(cfg_factory, tmp_path):
     df["status"] = "diverged"
     df["diverged"] = True
     (tmp_path / "bad").mkdir()
-    pq.write_table(pa.Table.from_pandas(df), tmp_path / "bad" / "part-0000000-0000003.parquet")
+    meta = pq.read_schema(next(cfg.output_dir.glob("part-*.parquet"))).metadata
+    table = pa.Table.from_pandas(df, preserve_index=False)
+    table = table.replace_schema_metadata({**(table.schema.metadata or {}),
+                                           b"esnsweep": meta[b"esnsweep"]})
+    pq.write_table(table, tmp_path / "bad" / "part-0000000-0000003.parquet")
     html = render.render_report(tmp_path / "bad", tmp_path / "rep").read_text()
     assert "Every network diverged or was degenerate" in html
 

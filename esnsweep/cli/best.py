@@ -4,7 +4,10 @@ results folder (per group if asked), each with the command line that reruns exac
 A rerun line names the network's sweep, every task and esn value that differs from that
 sweep's, each axis's value, ``grid.replicates=1`` and ``grid.stream_offset`` = the row's
 random stream (its only network then draws the same weights), and the seed; its one row has
-the same metrics as the row it names, bit for bit (tested).
+the same metrics as the row it names, bit for bit (tested). It carries what the results'
+record says the sweep was found with: the ``--config-dir`` folders (a user's own sweeps and
+tasks) and, for a study no entry point provides, the environment that loads it
+(``ESNSWEEP_STUDIES=module:STUDY``, ``PYTHONPATH``).
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ import argparse
 import json
 import shlex
 import sys
+from pathlib import Path
 
 import pandas as pd
 
@@ -32,22 +36,27 @@ def _text(v) -> str:
     return str(v)
 
 
-def _sweep_values(sweep_name: str):
-    """The composed config of ``sweep=<sweep_name>`` (None if it is not a sweep here)."""
+def _sweep_values(sweep_name: str, config_dirs=()):
+    """The composed config of ``sweep=<sweep_name>`` (None if it is not a sweep here or in
+    ``config_dirs``)."""
+    from pathlib import Path
+
     from esnsweep.runtime import config
 
-    if sweep_name not in config.available_sweeps():
+    own = any((Path(d) / "sweep" / f"{sweep_name}.yaml").is_file() for d in config_dirs)
+    if not own and sweep_name not in config.available_sweeps():
         return None
     try:
-        return config.validate(config.compose([f"sweep={sweep_name}"]))
+        return config.validate(config.compose([f"sweep={sweep_name}"], config_dirs))
     except config.ConfigError:
         return None
 
 
-def rerun_line(row, base=None) -> str:
-    """The ``esnsweep ...`` command that computes exactly the network of ``row``."""
+def rerun_line(row, base=None, config_dirs=(), environment=None) -> str:
+    """The ``esnsweep ...`` command that computes exactly the network of ``row``, with the
+    ``--config-dir`` folders and the environment its sweep was run with."""
     task = json.loads(row["task_config"])
-    args = []
+    args = [token for d in config_dirs for token in ("--config-dir", str(d))]
     if base is not None:
         args.append(f"sweep={row['sweep_name']}")
         if task["name"] != base.task["name"]:
@@ -71,7 +80,8 @@ def rerun_line(row, base=None) -> str:
              f"grid.stream_offset={int(row['rng_stream'])}", f"seed={int(row['seed'])}"]
     if base is not None and base.search["name"] != "none":
         args.append("search=none")
-    return shlex.join(["esnsweep", *args])
+    env = [f"{k}={shlex.quote(str(v))}" for k, v in (environment or {}).items()]
+    return " ".join([*env, shlex.join(["esnsweep", *args])])
 
 
 def best(df: pd.DataFrame, metric: str = "nrmse", by=(), top: int = 5,
@@ -87,7 +97,7 @@ def best(df: pd.DataFrame, metric: str = "nrmse", by=(), top: int = 5,
 
 
 def main(argv=None) -> int:
-    from esnsweep.runtime.store import load_results
+    from esnsweep.runtime.store import StoreError, load_results
 
     p = argparse.ArgumentParser(
         prog="esnsweep-best",
@@ -102,7 +112,7 @@ def main(argv=None) -> int:
     a = p.parse_args(argv)
     try:
         df = load_results(a.results)
-    except FileNotFoundError as e:
+    except (FileNotFoundError, StoreError) as e:
         print(f"esnsweep-best: error: {e}", file=sys.stderr)
         return 2
     for col in [a.metric, *a.by]:
@@ -117,7 +127,13 @@ def main(argv=None) -> int:
     if rows.empty:
         print(f"esnsweep-best: no network of {a.results} ended ok", file=sys.stderr)
         return 1
-    bases = {name: _sweep_values(name) for name in rows["sweep_name"].unique()}
+    from esnsweep.runtime.store import read_header
+
+    header = read_header(a.results if Path(a.results).is_dir() else Path(a.results).parent) or {}
+    config_dirs = list(header.get("config_dirs") or [])
+    environment = header.get("environment") or {}
+    found = [d for d in config_dirs if Path(d).is_dir()]
+    bases = {name: _sweep_values(name, found) for name in rows["sweep_name"].unique()}
     axes = [c for c in grid_mod.AXES if df[c].nunique() > 1]
     shown = list(dict.fromkeys([*a.by, "network_id", "scheme", *axes, "replicate",
                                 a.metric]))
@@ -125,7 +141,7 @@ def main(argv=None) -> int:
         for _, row in rows.iterrows():
             print("  ".join(f"{c}={row[c]:.6g}" if isinstance(row[c], float)
                             else f"{c}={row[c]}" for c in shown))
-            print("  " + rerun_line(row, bases[row["sweep_name"]]))
+            print("  " + rerun_line(row, bases[row["sweep_name"]], config_dirs, environment))
         sys.stdout.flush()
     except BrokenPipeError:  # e.g. esnsweep-best ... | head: the reader has what it wanted
         import os

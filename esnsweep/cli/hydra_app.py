@@ -4,7 +4,7 @@
 job of a multirun, in this process or on a cluster node); :func:`execute` does the work of
 one validated config. :class:`Checks` runs before Hydra creates a run's folder, so that a
 user mistake or a dry run writes nothing. The resolvers named in ``configs/config.yaml``
-(``esnsweep_results_dir``, ``esnsweep_help``) are registered on import. Nothing here imports
+(``esnsweep_record_dir``, ``esnsweep_help``) are registered on import. Nothing here imports
 JAX: a run with worker processes leaves JAX to the workers.
 """
 
@@ -67,8 +67,7 @@ class Checks(Callback):
                         f"suite); allowed: run it as a multirun, esnsweep -m sweep={name}")
         try:
             _no_chdir(config)
-            cfg = config_mod.validate(config, results_dir=OmegaConf.select(config,
-                                                                           "hydra.run.dir"))
+            cfg = config_mod.validate(config)
             sweep_mod.check_budget(cfg, backend=None if sweep_mod.may_have_accelerator()
                                    else "cpu")
             store.check_folder(cfg.output_dir, cfg.identity(), cfg.overwrite)
@@ -113,8 +112,7 @@ def run_task(cfg: DictConfig) -> dict:
     hc = HydraConfig.get()
     single = hc.mode != RunMode.MULTIRUN
     try:
-        sweep_cfg = config_mod.validate(cfg, list(hc.overrides.task),
-                                        results_dir=hc.run.dir if single else None)
+        sweep_cfg = config_mod.validate(cfg, list(hc.overrides.task))
         command = shlex.join(COMMAND) if COMMAND else None
         return execute(sweep_cfg, render=sweep_cfg.report and not _is_batched_multirun(hc),
                        command=command)

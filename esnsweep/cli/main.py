@@ -145,12 +145,21 @@ def report_main(argv: list[str] | None = None) -> int:
                         help="below-median networks per scheme for the posture test (0 skips)")
     args = parser.parse_args(argv)
     from esnsweep.report import render
+    from esnsweep.runtime.store import StoreError
 
+    if args.generalisation_sample < 0:
+        print(f"esnsweep-report: error: --generalisation-sample {args.generalisation_sample}: "
+              f"allowed: an integer >= 0 (0 skips the posture test)", file=sys.stderr)
+        return 2
     try:
         results = args.results[0] if len(args.results) == 1 else args.results
         out = render.render_report(results, args.out, args.generalisation_sample)
-    except (FileNotFoundError, ValueError) as e:
+    except (FileNotFoundError, ValueError, StoreError) as e:
         print(f"esnsweep-report: error: {e}", file=sys.stderr)
+        return 2
+    except OSError as e:
+        print(f"esnsweep-report: error: cannot write the report: {e.strerror or e} "
+              f"({e.filename or args.out})", file=sys.stderr)
         return 2
     print(f"esnsweep-report: report -> {out}")
     return 0
@@ -185,13 +194,36 @@ def matrix_main(argv: list[str] | None = None) -> int:
     parser.add_argument("--render-only", action="store_true",
                         help="render index.html again from --out's matrix.parquet (no verdicts)")
     args = parser.parse_args(argv)
+    if Path(args.out).exists() and not Path(args.out).is_dir():
+        print(f"esnsweep-matrix: error: --out {args.out} is a file; give a folder (default "
+              f"{matrix.DEFAULT_OUT})", file=sys.stderr)
+        return 2
+
+    def previous_matrix(path: Path):
+        """An existing matrix.parquet, or a one-line refusal of one esnsweep-matrix did not
+        write (another tool's parquet, a truncated file)."""
+        try:
+            table = pd.read_parquet(path)
+        except Exception as e:  # pyarrow's errors have no common base beyond Exception
+            raise ConfigError(f"{path} is not a readable parquet file ({type(e).__name__}); "
+                              f"remove it, or give another --out") from None
+        missing = [c for c in ("study", "row", "reading", "result") if c not in table.columns]
+        if missing:
+            raise ConfigError(f"{path} is not a reproduction matrix (no column "
+                              f"{missing[0]!r}); remove it, or give another --out")
+        return table
+
     if args.render_only:
         previous = Path(args.out) / "matrix.parquet"
         if not previous.is_file():
             print(f"esnsweep-matrix: error: --render-only needs {previous}, which does not "
                   f"exist; run esnsweep-matrix first", file=sys.stderr)
             return 2
-        table = pd.read_parquet(previous)
+        try:
+            table = previous_matrix(previous)
+        except ConfigError as e:
+            print(f"esnsweep-matrix: error: {e}", file=sys.stderr)
+            return 2
         page = matrix.render(table, Path(args.out),
                              notes=matrix.notes(list(table["study"].unique())))
         print(f"esnsweep-matrix: {len(table):,} cells -> {page}")
@@ -206,15 +238,21 @@ def matrix_main(argv: list[str] | None = None) -> int:
         print(f"esnsweep-matrix: error: --resamples {args.resamples} must be >= 0",
               file=sys.stderr)
         return 2
+    from esnsweep.runtime.store import StoreError
+
+    previous = Path(args.out) / "matrix.parquet"
+    try:  # the other studies' rows stay: one page for every study
+        kept = previous_matrix(previous) if previous.is_file() else None
+    except ConfigError as e:
+        print(f"esnsweep-matrix: error: {e}", file=sys.stderr)
+        return 2
     try:
         frames = [matrix.build(name, args.resamples, Path(args.out)) for name in chosen]
-    except (ConfigError, OSError) as e:
+    except (ConfigError, OSError, StoreError) as e:
         print(f"esnsweep-matrix: error: {e}", file=sys.stderr)
         return 2
     table = pd.concat(frames, ignore_index=True)
-    previous = Path(args.out) / "matrix.parquet"
-    if previous.is_file():  # the other studies' rows stay: one page for every study
-        kept = pd.read_parquet(previous)
+    if kept is not None:
         kept = kept[~kept["study"].isin(chosen)]
         table = pd.concat([kept, table], ignore_index=True)
     matrix.write(table, Path(args.out))

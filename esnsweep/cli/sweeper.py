@@ -265,9 +265,8 @@ def sweep(sweeper, arguments: list[str], suite: list[str] | None = None) -> list
     incomplete = _report_missing(jobs, shards, failures)
     for job in jobs if kind != "basic" else []:  # the basic launcher's jobs said it already
         if job not in incomplete:
-            index = store.read_index(job.cfg.output_dir)
-            print(f"esnsweep: {index['rows']:,} networks in {time.perf_counter() - t0:.1f} s "
-                  f"({shards} shard jobs) -> {job.cfg.output_dir}", flush=True)
+            print(f"esnsweep: {_computed_line(job, shards, time.perf_counter() - t0)}",
+                  flush=True)
     for folder, members in groups:
         if any(m in incomplete for m in members) or not members[0].cfg.report:
             continue
@@ -280,6 +279,35 @@ def sweep(sweeper, arguments: list[str], suite: list[str] | None = None) -> list
         raise ShardsFailed(f"{missing:,} networks are missing; completed parts are intact, "
                            f"run the same command again to compute only those")
     return [[r for job in jobs for r in job.returns]]
+
+
+def _computed_line(job: Job, shards: int, wall: float) -> str:
+    """What a job's shard jobs did, from their own summaries: networks computed now (per
+    shard job when they differ) and those found done."""
+    from esnsweep.runtime import store, sweep as sweep_mod
+
+    computed = [int((_summary(r) or {}).get("computed", 0)) for r in job.returns]
+    total = sweep_mod.total_networks(job.cfg)
+    have = store.read_index(job.cfg.output_dir)["rows"]
+    now = sum(computed)
+    jobs = f"{len(job.returns)} shard job{'s' if len(job.returns) != 1 else ''}"
+    if now == 0:
+        return (f"{job.cfg.output_dir} is complete ({have:,} networks); nothing to compute "
+                f"({jobs})")
+    each = "" if len(set(computed)) == 1 else f": {' + '.join(f'{c:,}' for c in computed)}"
+    found = f", {total - now:,} found done" if total > now else ""
+    return (f"{now:,} networks computed in {wall:.1f} s by {jobs}{each}{found} -> "
+            f"{job.cfg.output_dir}")
+
+
+def _summary(ret) -> dict | None:
+    """A shard job's summary (what the task function returned), if it completed."""
+    from hydra.core.utils import JobStatus
+
+    if ret is None or ret.status != JobStatus.COMPLETED:
+        return None
+    value = ret.return_value
+    return value if isinstance(value, dict) else None
 
 
 def _quoted(path) -> str:
@@ -345,11 +373,21 @@ def _start_ray(launcher) -> None:
     """Start a local Ray cluster, or connect to ``hydra.launcher.ray.init.address``."""
     from hydra_plugins.hydra_ray_launcher._launcher_util import start_ray
 
+    from omegaconf import open_dict
+
     init = launcher.ray_cfg.init
     if init.get("address") is None:
-        # As the plugin does for a local cluster (its small default object store); Ray
-        # refuses this key when it connects to an existing cluster.
-        init.setdefault("object_store_memory", 78643200)
+        import ray
+
+        if not ray.is_initialized():  # a cluster of its own, kept local (esnsweep.cli.ray_local)
+            from esnsweep.cli import ray_local
+
+            with open_dict(init):
+                # As the plugin does for a local cluster (its small default object store);
+                # Ray refuses this key when it connects to an existing cluster.
+                init.setdefault("object_store_memory", 78643200)
+                for line in ray_local.prepare(init):
+                    print(line, file=sys.stderr, flush=True)
     try:
         start_ray(init)
     except Exception as e:

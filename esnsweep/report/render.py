@@ -26,8 +26,6 @@ PARAM_COLUMNS = ("network_id", "scheme", *SWEPT_AXES, "replicate", "design_point
                  "pairing", "rng_stream")
 # The keys that determine a sweep's results (esnsweep.runtime.config.SweepConfig.identity).
 IDENTITY_KEYS = ("sweep_name", "seed", "task", "grid", "esn", "search")
-# Expensive report sections cached beside the results (hidden from dataset readers).
-CACHE_DIR = ".esnsweep-cache"  # esnsweep.runtime.store.REPORT_CACHE
 METRIC_COLUMNS = ("nrmse", "nrmse_aligned", "nrmse_pooled", "train_nrmse", "test_mse",
                   "max_abs_w_out", "saturation_fraction", "fb_stable", "recovered", "status")
 
@@ -87,6 +85,9 @@ def _commands(runs: list[dict]) -> dict:
         command = r.get("command")
         command = (shlex.join(["esnsweep", *command]) if isinstance(command, list)
                    else str(command or "?"))
+        env = r.get("environment") or {}
+        if env and isinstance(env, dict):
+            command = " ".join(f"{k}={shlex.quote(str(v))}" for k, v in env.items()) + " " + command
         slot = out.setdefault(command, {"computed": 0, "wall_time_s": 0.0, "jobs": 0})
         slot["computed"] += int(r.get("computed", 0))
         slot["wall_time_s"] = max(slot["wall_time_s"], float(r.get("wall_time_s", 0.0)))
@@ -237,14 +238,20 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
         parts.append(f"<h2>Best cells (lowest median {html.escape(study.metric_title)})</h2>"
                      + html_table(_cell_table(df, axes, value)))
     if study.sections is not None:
-        parts += study.sections(df, out, first / CACHE_DIR,
+        from esnsweep.runtime.store import cache_dir_of
+
+        parts += study.sections(df, out, cache_dir_of(first),
                                 {"generalisation_sample": generalisation_sample, "key": key})
-    # The papers' claims are about grid cells: a design's or search's values are no levels.
-    checks = (study.expectations(df, out) if study.expectations is not None and not sampled
-              else [])
+    # The papers' claims are about grid cells: a design's or search's values are no levels;
+    # and about the papers' own sweeps: the study says which rows those are.
+    judged, why_not = (study.applies(df) if study.expectations is not None and not sampled
+                       else (df.iloc[:0], None))
+    checks = study.expectations(judged, out) if len(judged) else []
     if sampled and study.expectations is not None:
         parts.append("<p>The papers' expectations are judged on full grids only (their claims "
                      "compare grid cells); this is a sampled design or a search.</p>")
+    if why_not:
+        parts.append(f"<h2>Expectations from the papers</h2><p>{html.escape(why_not)}</p>")
     if checks:
         parts.append("<h2>Expectations from the papers (SCIENCE.md)</h2>"
                      + html_table(expectation_table(checks)) + _matrix_link(study, out))

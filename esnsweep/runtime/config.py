@@ -64,8 +64,27 @@ def available_tasks() -> list[str]:
     return sorted(p.stem for p in (CONFIG_DIR / "task").glob("*.yaml"))
 
 
-def compose(overrides: list[str]):
-    """Compose ``configs/config.yaml`` with command-line overrides (Hydra's compose API).
+def user_config_dirs() -> list[str]:
+    """The folders the running Hydra app searches beyond esnsweep's own configs
+    (``--config-dir``, ``hydra.searchpath`` on the command line), as absolute paths; none
+    outside an app. Results record them, so their rerun lines find the same sweeps."""
+    from hydra.core.hydra_config import HydraConfig
+
+    if not HydraConfig.initialized():
+        return []
+    out = []
+    for src in HydraConfig.get().runtime.config_sources:
+        if src.schema == "file" and src.provider in ("command-line",
+                                                     "hydra.searchpath in command-line"):
+            path = str(Path(src.path).resolve())
+            if path not in out:
+                out.append(path)
+    return out
+
+
+def compose(overrides: list[str], config_dirs=()):
+    """Compose ``configs/config.yaml`` with command-line overrides (Hydra's compose API),
+    searching ``config_dirs`` too (as ``--config-dir`` does).
 
     Returns a DictConfig that includes the ``hydra`` node (its ``overrides.task`` name the
     default folders); Hydra's errors become a one-line :class:`ConfigError`."""
@@ -76,9 +95,12 @@ def compose(overrides: list[str]):
     from esnsweep.runtime import hydra_setup  # noqa: F401  (what the config refers to)
 
     GlobalHydra.instance().clear()
+    extra = [f"hydra.searchpath=[{','.join('file://' + str(d) for d in config_dirs)}]"] \
+        if config_dirs else []
     try:
         with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
-            return hydra_compose("config", overrides=list(overrides), return_hydra_config=True)
+            return hydra_compose("config", overrides=[*extra, *overrides],
+                                 return_hydra_config=True)
     except Exception as e:
         raise ConfigError(hydra_error_line(e)) from None
     finally:
@@ -282,10 +304,7 @@ def variant(overrides: list[str], raw: dict, base: dict | None = None) -> str:
         elif key.startswith("grid.") and not isinstance(value, list):
             value = [value]
         items[key] = f"{key}={_value_text(value)}"
-    text = ",".join(items[k] for k in sorted(items))
-    if len(text) > 200:  # file names are limited (255 bytes); keep it readable and unique
-        text = f"{text[:180]}~{hashlib.sha256(text.encode()).hexdigest()[:10]}"
-    return text
+    return ",".join(items[k] for k in sorted(items))
 
 
 def _canonical(key: str, value):
@@ -343,15 +362,31 @@ def _suffix(cfg, overrides: list[str], raw: dict) -> str:
     return variant(identity, raw, sweep_base(overrides, _config_name(cfg)))
 
 
+# A default folder's name (its last component) is at most this long: the overrides beyond
+# it become a digest (the folder's record keeps the whole list).
+FOLDER_NAME_MAX = 119
+
+
 def default_folder(root: str, sweep_name: str, suffix: str) -> Path:
     """``root/<sweep_name>`` or ``root/<sweep_name>,<suffix>`` (a sibling, never inside the
-    plain sweep's folder: a dataset reader would read a nested folder's parts too)."""
-    return Path(root) / (f"{sweep_name},{suffix}" if suffix else sweep_name)
+    plain sweep's folder: a dataset reader would read a nested folder's parts too). A name
+    longer than ``FOLDER_NAME_MAX`` characters keeps its start and ends in ``~`` and a
+    10-digit digest of the whole suffix, so it stays unique and readable."""
+    if not suffix:
+        return Path(root) / sweep_name
+    name = f"{sweep_name},{suffix}"
+    last = name.rsplit("/", 1)[-1]
+    if len(last) > FOLDER_NAME_MAX:
+        digest = hashlib.sha256(suffix.encode()).hexdigest()[:10]
+        name = name[: len(name) - len(last) + FOLDER_NAME_MAX - 11] + "~" + digest
+    return Path(root) / name
 
 
 def results_dir_of(cfg) -> str:
     """The results folder of a composed config (with its ``hydra`` node): ``output_dir`` or
-    the default; the default of ``hydra.run.dir`` (resolver ``esnsweep_results_dir``)."""
+    the default ``results/<sweep_name>[,<overrides>]``. Its record (the sibling
+    ``<folder>.esnsweep``) is the default ``hydra.run.dir`` (resolver ``esnsweep_record_dir``),
+    so Hydra's record of a run never lands among the parquet parts."""
     from omegaconf import OmegaConf
 
     out = OmegaConf.select(cfg, "output_dir")
@@ -415,15 +450,13 @@ class SweepConfig:
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
-def validate(cfg, overrides: list[str] | None = None,
-             results_dir: str | Path | None = None) -> SweepConfig:
+def validate(cfg, overrides: list[str] | None = None) -> SweepConfig:
     """Check every key of a composed config (a DictConfig, with or without its ``hydra``
     node, or a plain dict).
 
     ``overrides``: the run's overrides (default: the config's ``hydra.overrides.task``);
-    they name the default folders. ``results_dir``: the results folder when ``output_dir``
-    is null (a single run's Hydra run directory), else the default
-    ``results/<sweep_name>[,<variant>]``.
+    they name the default folders: ``output_dir``, else ``results/<sweep_name>[,<variant>]``
+    (a single run's ``hydra.run.dir`` is where Hydra keeps its record, never the results).
     """
     from omegaconf import OmegaConf
 
@@ -494,8 +527,6 @@ def validate(cfg, overrides: list[str] | None = None,
         raise ConfigError(f"output_dir={out!r} must be a path or null")
     if out:
         output_dir = Path(out)
-    elif results_dir is not None:
-        output_dir = Path(results_dir)
     else:
         output_dir = default_folder("results", name, suffix)
     writable_dir("output_dir", output_dir)

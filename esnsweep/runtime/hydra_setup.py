@@ -1,6 +1,6 @@
 """Everything esnsweep's Hydra config refers to, registered on import: the schema
 (:mod:`esnsweep.runtime.schema`, with every study's task schema), the resolvers
-``esnsweep_results_dir`` (the default ``hydra.run.dir``) and ``esnsweep_help`` (the
+``esnsweep_record_dir`` (the default ``hydra.run.dir``: the results folder's record) and ``esnsweep_help`` (the
 application's ``--help``), and the batched sweeper plugin (``hydra/sweeper=esnsweep``)."""
 
 from __future__ import annotations
@@ -12,8 +12,11 @@ from omegaconf import OmegaConf
 from esnsweep.runtime import config, schema
 
 
-def _results_dir_resolver(*, _root_) -> str:
-    return config.results_dir_of(_root_)
+def _record_dir_resolver(*, _root_) -> str:
+    from esnsweep.runtime.store import record_dir
+
+    results = config.results_dir_of(_root_)
+    return results if results.startswith("results/<") else str(record_dir(results))
 
 
 HELP = """esnsweep: JAX-batched hyperparameter sweeps of echo state networks (a Hydra app).
@@ -60,7 +63,7 @@ def _help_resolver() -> str:
                        keys=wrapped("Keys (KEY=VALUE; configs/config.yaml explains each):", keys))
 
 
-OmegaConf.register_new_resolver("esnsweep_results_dir", _results_dir_resolver, replace=True)
+OmegaConf.register_new_resolver("esnsweep_record_dir", _record_dir_resolver, replace=True)
 OmegaConf.register_new_resolver("esnsweep_help", _help_resolver, replace=True)
 
 

@@ -5,9 +5,9 @@ writes their rows and tells the values back.
 The space is the grid's axes: an axis given as a range ``{low, high, log}`` is a float
 distribution (integers for ``n_units``), a list of several values a categorical one; a
 one-value axis stays fixed. The study lives in an Optuna storage: ``search.storage`` (any
-database URL Optuna accepts) or, by default, the SQLite file ``_optuna.sqlite3`` in the
-results folder (``optuna-dashboard sqlite:///results/.../_optuna.sqlite3`` opens it; the
-leading ``_`` hides it from the parquet readers). Every trial is ``replicates`` rows of the
+database URL Optuna accepts) or, by default, the SQLite file ``optuna.sqlite3`` in the
+results folder's record (``optuna-dashboard sqlite:///results/<folder>.esnsweep/optuna.sqlite3``
+opens it; the results folder itself holds only parquet parts). Every trial is ``replicates`` rows of the
 results' parquet dataset: ``trial_number`` (= ``design_point``), network ids ``trial *
 replicates + replicate``, random streams as a design's (``network_id``, or the replicate
 under ``pairing=common``).
@@ -44,11 +44,17 @@ from esnsweep.runtime.checks import ConfigError
 
 SAMPLERS = ("tpe", "cmaes", "random", "qmc")
 DIRECTIONS = ("minimize", "maximize")
-STORAGE_FILE = "_optuna.sqlite3"  # esnsweep.runtime.store.SEARCH_STORAGE
+
+
+def storage_path(cfg) -> Path:
+    """The default SQLite storage of a search: ``optuna.sqlite3`` in the results' record."""
+    from esnsweep.runtime import store
+
+    return store.record_dir(Path(cfg.output_dir).resolve()) / store.SEARCH_STORAGE
 
 
 def storage_url(cfg) -> str:
-    return cfg.search["storage"] or f"sqlite:///{Path(cfg.output_dir).resolve() / STORAGE_FILE}"
+    return cfg.search["storage"] or f"sqlite:///{storage_path(cfg)}"
 
 
 def study_name(cfg) -> str:
@@ -139,8 +145,10 @@ def _delete_study(cfg) -> None:
     import optuna
 
     if cfg.search["storage"] is None:
-        with contextlib.suppress(FileNotFoundError):
-            (Path(cfg.output_dir) / STORAGE_FILE).unlink()
+        for path in (storage_path(cfg), Path(cfg.output_dir) / "_optuna.sqlite3"):
+            for suffix in ("", "-wal", "-shm"):
+                with contextlib.suppress(FileNotFoundError):
+                    Path(f"{path}{suffix}").unlink()
         return
     with contextlib.suppress(KeyError):
         optuna.delete_study(study_name=study_name(cfg), storage=storage_url(cfg))
@@ -159,7 +167,7 @@ def open_storage(cfg):
 
     from sqlalchemy import event
 
-    path = Path(cfg.output_dir).resolve() / STORAGE_FILE
+    path = storage_path(cfg)
     with contextlib.closing(sqlite3.connect(path)) as con:
         con.execute("pragma journal_mode=WAL")  # persists in the file
     storage = optuna.storages.RDBStorage(storage_url(cfg))
@@ -192,7 +200,7 @@ def run(cfg, argv: list[str] | None = None, log=print, progress=None) -> dict:
     settings_mod.check_budget(cfg, data)
     if cfg.overwrite:
         _delete_study(cfg)
-    store = sweep_mod.open_store(cfg)
+    store = sweep_mod.open_store(cfg, log)
     done_parts = store.scan(log=log)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     storage = open_storage(cfg)

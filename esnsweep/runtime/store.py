@@ -1,25 +1,34 @@
 """Crash-safe, resumable parquet results: one folder per sweep, one part file per chunk,
 any number of writers (shard processes on one machine or on several sharing a file system).
 
-Layout of a results folder::
+A results folder holds its parts and nothing else, so every dataset reader given the folder
+(``pandas.read_parquet(folder)``, ``pyarrow.parquet.read_table``, ``polars.read_parquet``,
+DuckDB's ``read_parquet('folder/**/*.parquet')``) returns exactly one row per network, at
+every instant. Everything else lives in the folder's *record*, the sibling folder of the
+same name with ``.esnsweep`` appended::
 
-    _sweep.json                      sweep identity and header; created once, never updated
-    _index/<host>-<pid>-<token>.json one per writing process: its parts (rows, sha256) and runs
-    part-0000000-0002047.parquet     rows of network ids 0..2047 (first-last id of the chunk)
-    .hydra/                          Hydra's record of a single run (config, overrides, log)
+    results/demo/
+        part-0000000-0002047.parquet   rows of network ids 0..2047 (first-last id of the chunk)
+    results/demo.esnsweep/
+        sweep.json                     sweep identity and header; created once, never updated
+        index/<host>-<pid>-<token>.json  one per writing process: its parts (rows, sha256), runs
+        tmp/                           parts being written (renamed into the folder when done)
+        cache/                         the report's expensive sections (posture replays, ...)
+        optuna.sqlite3                 a search's default Optuna storage
+        .hydra/                        Hydra's record of a single run (config, overrides, log)
 
-Every file is written by one process only, atomically (temporary file in the same folder,
-fsync, rename; ``_sweep.json`` by an exclusive hard link), so no lock is needed -- network
-file systems may not honour ``fcntl`` locks. The index is the union of the ``_index`` files,
-merged on read. Names starting with ``_`` or ``.`` are ignored by dataset readers, so
-``pandas.read_parquet(folder)`` sees exactly the completed parts at every instant.
+Every file is written by one process only, atomically (temporary file, fsync, rename;
+``sweep.json`` by an exclusive hard link), so no lock is needed -- network file systems may
+not honour ``fcntl`` locks. The index is the union of the ``index`` files, merged on read.
 
 The parts are the truth: each part carries the sweep identity and its provenance in its
 parquet metadata, so a part missing from the index (a crash between rename and index
-update, a deleted ``_index``) is verified by reading it and recorded again, and a folder
-whose ``_sweep.json`` is gone is recognised from its parts. On resume each indexed part is
-checked against its checksum; a corrupt or truncated part is reported, removed and
-recomputed. Folders of the previous layout (one ``_manifest.json``) are read as they are.
+update, a deleted record) is verified by reading it and recorded again (with a line saying
+so), and a folder whose record is gone is recognised from its parts. On resume each indexed
+part is checked against its checksum; a corrupt or truncated part is reported, removed and
+recomputed. Folders of the earlier layouts (``_sweep.json``, ``_index/``, ``.hydra/``,
+``.esnsweep-cache/``, ``_optuna.sqlite3`` or one ``_manifest.json`` inside the folder) are
+read as they are and migrated into the record when a sweep next writes to them.
 """
 
 from __future__ import annotations
@@ -38,13 +47,37 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-SWEEP_FILE = "_sweep.json"
-INDEX_DIR = "_index"
+RECORD_SUFFIX = ".esnsweep"
+# Inside the record (record_dir):
+SWEEP_FILE = "sweep.json"
+INDEX_DIR = "index"
+TMP_DIR = "tmp"
+REPORT_CACHE = "cache"  # the report's cached sections (esnsweep.report.render)
+SEARCH_STORAGE = "optuna.sqlite3"  # a search's default Optuna storage (esnsweep.runtime.search)
+HYDRA_RECORD = ".hydra"
+# The earlier layouts' names inside the results folder -> their place in the record.
+LEGACY_SWEEP_FILE = "_sweep.json"
+LEGACY_INDEX_DIR = "_index"
 LEGACY_MANIFEST = "_manifest.json"
 LEGACY_LOCK = "_lock"
-FORMAT_VERSION = 2
-# The report's cached sections (esnsweep.report.render.CACHE_DIR).
-REPORT_CACHE = ".esnsweep-cache"
+LEGACY_NAMES = {LEGACY_SWEEP_FILE: SWEEP_FILE, LEGACY_INDEX_DIR: INDEX_DIR,
+                LEGACY_MANIFEST: "manifest.json", ".esnsweep-cache": REPORT_CACHE,
+                "_optuna.sqlite3": SEARCH_STORAGE, "_optuna.sqlite3-wal": SEARCH_STORAGE + "-wal",
+                "_optuna.sqlite3-shm": SEARCH_STORAGE + "-shm", HYDRA_RECORD: HYDRA_RECORD}
+FORMAT_VERSION = 3
+
+
+def record_dir(folder) -> Path:
+    """The record of results folder ``folder``: its sibling ``<name>.esnsweep``."""
+    folder = Path(folder)
+    if folder.name in ("", ".", ".."):
+        folder = folder.resolve()
+    return folder.parent / (folder.name + RECORD_SUFFIX)
+
+
+def cache_dir_of(folder) -> Path:
+    """Where the report keeps its expensive sections of results folder ``folder``."""
+    return record_dir(folder) / REPORT_CACHE
 
 
 class StoreError(RuntimeError):
@@ -70,16 +103,16 @@ def _sha256(path: Path) -> str:
 HOST = socket.gethostname().replace("-", "_") or "host"
 
 
-def _tmp_path(path: Path) -> Path:
+def _tmp_path(path: Path, tmp_dir: Path | None = None) -> Path:
     # Host and pid name the writer: only a dead writer's leftovers on this host are removed.
-    return path.parent / f".tmp-{HOST}-{os.getpid()}-{path.name}"
+    return (tmp_dir or path.parent) / f".tmp-{HOST}-{os.getpid()}-{path.name}"
 
 
-def atomic_write(path: Path, write) -> None:
-    """Create ``path`` atomically: ``write(file)`` into a temporary in the same folder, flush,
-    fsync, rename, fsync the folder. On any error the temporary is removed and nothing of
-    ``path`` changes."""
-    tmp = _tmp_path(path)
+def atomic_write(path: Path, write, tmp_dir: Path | None = None) -> None:
+    """Create ``path`` atomically: ``write(file)`` into a temporary (in ``tmp_dir``, on the
+    same file system, else beside ``path``), flush, fsync, rename, fsync the folder. On any
+    error the temporary is removed and nothing of ``path`` changes."""
+    tmp = _tmp_path(path, tmp_dir)
     try:
         with open(tmp, "wb") as f:
             write(f)
@@ -93,8 +126,8 @@ def atomic_write(path: Path, write) -> None:
     _fsync_dir(path.parent)
 
 
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    atomic_write(path, lambda f: f.write(data))
+def atomic_write_bytes(path: Path, data: bytes, tmp_dir: Path | None = None) -> None:
+    atomic_write(path, lambda f: f.write(data), tmp_dir)
 
 
 def _create_once(path: Path, data: bytes) -> bool:
@@ -146,60 +179,146 @@ def part_metadata(path: Path) -> dict | None:
 
 
 def _parts(folder: Path) -> list[Path]:
-    return sorted(p for p in folder.glob("*.parquet") if not p.name.startswith((".", "_")))
+    return sorted(p for p in Path(folder).glob("*.parquet")
+                  if not p.name.startswith((".", "_")))
+
+
+def read_header(folder: Path) -> dict | None:
+    """The sweep header of a results folder: its record's ``sweep.json``, or the earlier
+    layouts' ``_sweep.json`` / ``_manifest.json`` inside the folder."""
+    folder = Path(folder)
+    for path in (record_dir(folder) / SWEEP_FILE, folder / LEGACY_SWEEP_FILE,
+                 record_dir(folder) / LEGACY_NAMES[LEGACY_MANIFEST]):
+        header = _read_json(path)
+        if header and header.get("identity"):
+            return header
+    legacy = _read_json(folder / LEGACY_MANIFEST)
+    if legacy and legacy.get("identity"):
+        return {k: v for k, v in legacy.items() if k not in ("parts", "runs")}
+    return None
+
+
+def _index_sources(folder: Path) -> list[tuple[Path, dict | None]]:
+    """Every index file of a folder (the record's, and an earlier layout's inside the
+    folder), oldest first, with its content (None: unreadable)."""
+    folder = Path(folder)
+    paths = []
+    for d in (record_dir(folder) / INDEX_DIR, folder / LEGACY_INDEX_DIR):
+        if d.is_dir():
+            paths += list(d.glob("*.json"))
+    for manifest in (folder / LEGACY_MANIFEST, record_dir(folder) / LEGACY_NAMES[LEGACY_MANIFEST]):
+        if manifest.is_file():
+            paths.append(manifest)
+
+    def mtime(p):
+        try:
+            return p.stat().st_mtime
+        except OSError:
+            return 0.0
+
+    return [(p, _read_json(p)) for p in sorted(paths, key=mtime)]
 
 
 def folder_identity(folder: Path) -> tuple[str | None, str]:
-    """The sweep identity a results folder holds and where it was read from: ``_sweep.json``,
-    the previous layout's manifest, or the first readable part. ``(None, "empty")`` for a
+    """The sweep identity a results folder holds and where it was read from: its header
+    (record or earlier layout), or the first readable part. ``(None, "empty")`` for a
     folder without esnsweep results; ``(None, "foreign")`` for parquet files that are not
     esnsweep parts."""
     folder = Path(folder)
-    header = _read_json(folder / SWEEP_FILE)
-    if header and header.get("identity"):
+    parts = _parts(folder) if folder.is_dir() else []
+    header = read_header(folder)
+    if header and (parts or not folder.is_dir()):
         return header["identity"], SWEEP_FILE
-    legacy = _read_json(folder / LEGACY_MANIFEST)
-    if legacy and legacy.get("identity"):
-        return legacy["identity"], LEGACY_MANIFEST
     foreign = False
-    for p in _parts(folder):
+    for p in parts:
         meta = part_metadata(p)
         if meta and meta.get("identity"):
             return meta["identity"], p.name
         foreign = foreign or meta == {}
+    if header and not foreign:
+        return header["identity"], SWEEP_FILE
     return None, "foreign" if foreign else "empty"
 
 
 def check_folder(folder: Path, identity: str, overwrite: bool) -> None:
-    """Refuse (StoreError, one line) a results folder that cannot take this sweep; reads only."""
+    """Refuse (StoreError, one line) a results folder that cannot take this sweep; reads only.
+
+    A record whose folder holds no part (the folder deleted by hand, a run killed before
+    its first part) binds nothing: the sweep starts afresh there."""
     folder = Path(folder)
     if folder.exists() and not folder.is_dir():
         raise StoreError(f"output_dir={str(folder)!r} is a file; give a folder")
     if overwrite or not folder.is_dir():
         return
+    others = sorted(p.name for p in folder.iterdir()
+                    if not p.name.endswith(".parquet") and p.name not in LEGACY_NAMES
+                    and p.name != LEGACY_LOCK and not p.name.startswith(".tmp-"))
     held, source = folder_identity(folder)
     if held is None and source == "foreign":
         raise StoreError(f"output_dir={str(folder)!r} holds parquet files that are not esnsweep "
                          f"results; use another output_dir or overwrite=true to replace them")
-    if held is not None and held != identity:
-        header = _read_json(folder / SWEEP_FILE) or _read_json(folder / LEGACY_MANIFEST) or {}
+    if held is None and others:
+        raise StoreError(f"output_dir={str(folder)!r} holds files that are not esnsweep results "
+                         f"({', '.join(others[:3])}{', ...' if len(others) > 3 else ''}); a "
+                         f"results folder holds only its parts: use another output_dir")
+    if held is not None and held != identity and _parts(folder):
+        header = read_header(folder) or {}
         name = header.get("sweep_name")
         raise StoreError(
             f"output_dir={str(folder)!r} holds another sweep ({name!r}, identity {held}); "
             f"use another output_dir or overwrite=true to replace it")
 
 
-def clear_folder(folder: Path) -> None:
-    """Remove a folder's esnsweep results (parts, index, header, temporaries); other files
-    (Hydra's ``.hydra/`` record, a user's notes) stay."""
+def migrate(folder: Path, log=print) -> bool:
+    """Move an earlier layout's files (header, index, Hydra record, report cache, search
+    storage) from inside the results folder into its record, so the folder holds only its
+    parts; says so in one line. Returns whether anything moved."""
     folder = Path(folder)
-    for p in folder.iterdir():
-        if p.name.endswith(".parquet") or p.name in (SWEEP_FILE, LEGACY_MANIFEST, LEGACY_LOCK) \
-                or p.name.startswith(".tmp-"):
-            with contextlib.suppress(FileNotFoundError):
-                p.unlink()
-        elif p.name in (INDEX_DIR, REPORT_CACHE) and p.is_dir():
-            shutil.rmtree(p, ignore_errors=True)
+    if not folder.is_dir():
+        return False
+    found = [name for name in LEGACY_NAMES if (folder / name).exists()]
+    if not found:
+        return False
+    record = record_dir(folder)
+    record.mkdir(parents=True, exist_ok=True)
+    for name in found:
+        src, dst = folder / name, record / LEGACY_NAMES[name]
+        if dst.exists() and name == LEGACY_INDEX_DIR:
+            dst.mkdir(exist_ok=True)
+            for p in src.iterdir():
+                os.replace(p, dst / p.name)
+            shutil.rmtree(src, ignore_errors=True)
+            continue
+        if dst.exists():  # a record of this run (Hydra's) is there already: keep both
+            dst = record / f"{dst.name}-before-migration"
+            if dst.exists():
+                shutil.rmtree(dst, ignore_errors=True) if dst.is_dir() else dst.unlink()
+        os.replace(src, dst)
+    with contextlib.suppress(FileNotFoundError):
+        (folder / LEGACY_LOCK).unlink()
+    log(f"esnsweep: {folder}: moved {', '.join(found)} into {record} (a results folder now "
+        f"holds only its parts)")
+    return True
+
+
+def clear_folder(folder: Path) -> None:
+    """Remove a folder's esnsweep results (parts, header, index, temporaries, caches, the
+    default search storage); other files (Hydra's record, a user's notes) stay."""
+    folder = Path(folder)
+    record = record_dir(folder)
+    for d in (folder, record):
+        if not d.is_dir():
+            continue
+        for p in d.iterdir():
+            if p.name.endswith(".parquet") or p.name.startswith(".tmp-") \
+                    or p.name in (SWEEP_FILE, LEGACY_LOCK) \
+                    or p.name.startswith((SEARCH_STORAGE, "_optuna.sqlite3")) \
+                    or (p.name in LEGACY_NAMES and p.name != HYDRA_RECORD and p.is_file()):
+                with contextlib.suppress(FileNotFoundError):
+                    p.unlink()
+            elif p.name in (INDEX_DIR, TMP_DIR, REPORT_CACHE, LEGACY_INDEX_DIR,
+                            ".esnsweep-cache") and p.is_dir():
+                shutil.rmtree(p, ignore_errors=True)
 
 
 def read_index(folder: Path) -> dict:
@@ -207,26 +326,15 @@ def read_index(folder: Path) -> dict:
     "runs": [...], "rows": N, "total_networks": T, "complete": bool, ...header}``. Only parts
     that exist are listed, each once; ``rows`` counts their rows."""
     folder = Path(folder)
-    header = _read_json(folder / SWEEP_FILE) or {}
-    sources = []
-    legacy = _read_json(folder / LEGACY_MANIFEST)
-    if legacy:
-        header = header or {k: v for k, v in legacy.items() if k not in ("parts", "runs")}
-        sources.append(legacy)
-    index_dir = folder / INDEX_DIR
-    if index_dir.is_dir():
-        for p in sorted(index_dir.glob("*.json"), key=lambda q: q.stat().st_mtime):
-            data = _read_json(p)
-            if data:
-                sources.append(data)
-    on_disk = {p.name for p in _parts(folder)}
+    header = read_header(folder) or {}
+    on_disk = {p.name for p in _parts(folder)} if folder.is_dir() else set()
     parts: dict = {}
     runs: list = []
-    for src in sources:
-        for name, entry in (src.get("parts") or {}).items():
+    for _, src in _index_sources(folder):
+        for name, entry in ((src or {}).get("parts") or {}).items():
             if name in on_disk:
                 parts[name] = entry  # a later writer's entry (a recomputed part) wins
-        runs += list(src.get("runs") or [])
+        runs += list((src or {}).get("runs") or [])
     runs.sort(key=lambda r: r.get("finished_unix", 0))
     rows = sum(int(e.get("rows", 0)) for e in parts.values())
     total = header.get("total_networks")
@@ -239,44 +347,64 @@ class ResultStore:
 
     def __init__(self, folder: Path, identity: str, header: dict):
         self.folder = Path(folder)
+        self.record = record_dir(self.folder)
         self.identity = identity
         self.header = header
         self.writer = f"{HOST}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
         self._own = {"writer": self.writer, "parts": {}, "runs": []}
+        self.reindexed: list[str] = []  # parts this writer found unindexed and recorded
 
     # -- opening ---------------------------------------------------------------------------
     @classmethod
-    def open(cls, folder: Path, identity: str, header: dict, overwrite: bool = False):
-        """Create or reopen a results folder; refuse one that holds another sweep (unless
-        ``overwrite``: then its results are removed first)."""
+    def open(cls, folder: Path, identity: str, header: dict, overwrite: bool = False,
+             log=print):
+        """Create or reopen a results folder and its record (migrating an earlier layout);
+        refuse one that holds another sweep (unless ``overwrite``: then its results are
+        removed first)."""
         folder = Path(folder)
         check_folder(folder, identity, overwrite)
+        record = record_dir(folder)
         try:
             folder.mkdir(parents=True, exist_ok=True)
+            migrate(folder, log)
+            for d in (record, record / INDEX_DIR, record / TMP_DIR):
+                d.mkdir(parents=True, exist_ok=True)
         except OSError as e:
             raise StoreError(
                 f"output_dir={str(folder)!r} cannot be created: {e.strerror}") from None
         if overwrite:
             clear_folder(folder)
+            (record / INDEX_DIR).mkdir(exist_ok=True)
+            (record / TMP_DIR).mkdir(exist_ok=True)
         store = cls(folder, identity, header)
         data = json.dumps({"format": FORMAT_VERSION, "identity": identity, **header},
                           indent=1, sort_keys=True, default=str).encode()
         try:
-            if not _create_once(folder / SWEEP_FILE, data):
-                check_folder(folder, identity, False)  # another sweep won a race to create it
+            if not _create_once(record / SWEEP_FILE, data):
+                held = (_read_json(record / SWEEP_FILE) or {}).get("identity")
+                if held != identity and not _parts(folder):
+                    # a stale record (its folder emptied): this sweep's header replaces it
+                    atomic_write_bytes(record / SWEEP_FILE, data, record / TMP_DIR)
+                else:
+                    check_folder(folder, identity, False)  # another sweep won a race
         except OSError as e:
             raise _io_error(e, "the sweep header") from None
         return store
 
     # -- this writer's index -----------------------------------------------------------------
     def _write_own(self) -> None:
-        index_dir = self.folder / INDEX_DIR
+        index_dir = self.record / INDEX_DIR
         data = json.dumps(self._own, indent=1, sort_keys=True, default=str).encode()
         try:
-            index_dir.mkdir(exist_ok=True)
-            atomic_write_bytes(index_dir / f"{self.writer}.json", data)
+            index_dir.mkdir(parents=True, exist_ok=True)
+            atomic_write_bytes(index_dir / f"{self.writer}.json", data, self._tmp_dir())
         except OSError as e:
             raise _io_error(e, "the part index") from None
+
+    def _tmp_dir(self) -> Path:
+        d = self.record / TMP_DIR
+        d.mkdir(parents=True, exist_ok=True)
+        return d
 
     def _record(self, path: Path, rows: int, sha: str | None = None) -> None:
         self._own["parts"][path.name] = {"rows": rows, "sha256": sha or _sha256(path)}
@@ -293,32 +421,38 @@ class ResultStore:
     # -- parts -----------------------------------------------------------------------------
     def scan(self, log=print) -> dict[str, set[int]]:
         """Valid parts on disk -> their network ids. Removes stale temporaries and corrupt
-        parts; records valid parts that no index lists (the parts are the truth)."""
+        parts; records valid parts that no index lists (the parts are the truth), saying
+        in one line how many."""
         known: dict[str, list[dict]] = {}
-        legacy = _read_json(self.folder / LEGACY_MANIFEST)
-        if legacy is None and (self.folder / LEGACY_MANIFEST).exists():
-            log(f"esnsweep: {LEGACY_MANIFEST} is unreadable; rebuilding the index from the parts")
-        sources = [legacy or {}]
-        index_dir = self.folder / INDEX_DIR
-        if index_dir.is_dir():
-            sources += [_read_json(p) or {} for p in index_dir.glob("*.json")]
-        for src in sources:
-            for name, entry in (src.get("parts") or {}).items():
+        for path, src in _index_sources(self.folder):
+            if src is None:
+                log(f"esnsweep: {path} is unreadable; its parts are verified from their "
+                    f"metadata and indexed again")
+            for name, entry in ((src or {}).get("parts") or {}).items():
                 known.setdefault(name, []).append(entry)
+        for d in (self.record / TMP_DIR, self.folder):
+            if d.is_dir():
+                for p in d.iterdir():
+                    if p.name.startswith(".tmp-"):
+                        self._remove_if_stale(p)
         valid: dict[str, set[int]] = {}
-        for p in sorted(self.folder.iterdir()):
-            if p.name.startswith(".tmp-"):
-                self._remove_if_stale(p)
-                continue
-            if not p.name.endswith(".parquet") or p.name.startswith("_"):
-                continue
+        reindexed = []
+        for p in _parts(self.folder):
             ids = self._check_part(p, known.get(p.name, []))
             if ids is None:
                 log(f"esnsweep: part {p.name} is corrupt or truncated; recomputing it")
                 with contextlib.suppress(FileNotFoundError):
                     p.unlink()
                 continue
+            if not known.get(p.name):
+                reindexed.append(p.name)
             valid[p.name] = ids
+        if reindexed:
+            self._write_own()
+            self.reindexed += reindexed
+            rows = sum(len(valid[n]) for n in reindexed)
+            log(f"esnsweep: {self.folder}: {len(reindexed)} part(s) ({rows:,} networks) were "
+                f"missing from the index; verified from their metadata and indexed again")
         return valid
 
     @staticmethod
@@ -347,13 +481,14 @@ class ResultStore:
             if entries and len(ids) != entry.get("rows"):
                 return None
             if not entries:
-                self._record(path, len(ids))
+                self._own["parts"][path.name] = {"rows": len(ids), "sha256": _sha256(path)}
             return ids
         except (OSError, pa.ArrowException, ValueError):
             return None
 
     def write_part(self, df: pd.DataFrame, metadata: dict) -> Path:
-        """Write one chunk's rows atomically and record it in this writer's index."""
+        """Write one chunk's rows atomically (a temporary in the record, renamed into the
+        folder) and record it in this writer's index."""
         ids = df["network_id"]
         name = part_name(int(ids.min()), int(ids.max()))
         path = self.folder / name
@@ -363,7 +498,8 @@ class ResultStore:
                                        default=str).encode()
         table = table.replace_schema_metadata(meta)
         try:
-            atomic_write(path, lambda f: pq.write_table(table, f, compression="zstd"))
+            atomic_write(path, lambda f: pq.write_table(table, f, compression="zstd"),
+                         self._tmp_dir())
         except OSError as e:
             raise _io_error(e, f"part {name}") from None
         self._record(path, len(df))
@@ -382,15 +518,52 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
-def load_results(path) -> pd.DataFrame:
-    """All result rows of a results folder (or one part file), sorted by ``network_id``."""
+def result_files(path) -> list[Path]:
+    """The esnsweep part files of a results folder (or the one part file ``path``), each
+    checked to be a readable esnsweep part: FileNotFoundError for a missing path or a folder
+    without parts, StoreError (one line, naming the file) for a file that is not parquet,
+    is truncated, or holds another tool's rows."""
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"results path {str(path)!r} does not exist")
-    files = [path] if path.is_file() else sorted(path.glob("part-*.parquet"))
-    if not files:
-        raise FileNotFoundError(f"results path {str(path)!r} holds no esnsweep parquet parts")
-    df = pd.concat([pq.read_table(f).to_pandas() for f in files], ignore_index=True)
+    if path.is_file():
+        files = [path]
+    else:
+        files = sorted(path.glob("part-*.parquet"))
+        if not files:
+            other = sorted(p.name for p in path.glob("*.parquet"))
+            what = (f"its parquet files ({', '.join(other[:3])}) are not esnsweep parts"
+                    if other else "it holds no esnsweep parquet parts")
+            record = record_dir(path)
+            hint = (f"; {record} is its record, the results are in {path}"
+                    if path.name.endswith(RECORD_SUFFIX) else "")
+            raise FileNotFoundError(f"results path {str(path)!r}: {what}{hint}")
+    for f in files:
+        meta = part_metadata(f)
+        if meta is None:
+            raise StoreError(f"{f} is not a readable parquet file (truncated, or another "
+                             f"format); a results folder holds esnsweep parts: rerun the "
+                             f"sweep's command to recompute a damaged part")
+        if not meta.get("identity"):
+            raise StoreError(f"{f} is a parquet file but not esnsweep results (no esnsweep "
+                             f"metadata); give a results folder that esnsweep wrote")
+    return files
+
+
+def load_results(path, columns=None) -> pd.DataFrame:
+    """All result rows of a results folder (or one part file), sorted by ``network_id``
+    (``columns``: only these). Errors as :func:`result_files`."""
+    frames = []
+    for f in result_files(path):
+        try:
+            frames.append(pq.read_table(f, columns=columns).to_pandas())
+        except (OSError, pa.ArrowException, ValueError) as e:
+            reason = str(e).splitlines()[0] if str(e) else type(e).__name__
+            raise StoreError(f"{f} cannot be read ({reason}); rerun the sweep's command to "
+                             f"recompute a damaged part") from None
+    df = pd.concat(frames, ignore_index=True)
+    if "network_id" not in df.columns:
+        return df.reset_index(drop=True)
     return df.sort_values("network_id", kind="stable").reset_index(drop=True)
 
 

@@ -9,14 +9,23 @@ one line in ``pyproject.toml``::
     my_task = "my_package.my_study:STUDY"
 
 and its config values (``configs/task/my_task.yaml`` starting with ``defaults: [base_my_task,
-_self_]``, sweep files in ``sweeps/``). :func:`load` imports every registered study once;
+_self_]``, sweep files in ``sweeps/``, or both in a folder given with ``--config-dir``).
+:func:`load` imports every registered study once: the entry points, then the modules named in
+``$ESNSWEEP_STUDIES`` (``module:ATTRIBUTE`` items separated by commas, for a study that is no
+installed package: ``ESNSWEEP_STUDIES=my_study:STUDY PYTHONPATH=~/code esnsweep ...``);
 :func:`register` adds one by hand (tests, notebooks). A study module must import quickly and
 never import JAX at module level: the parent of the worker processes loads every study.
+
+Rerun lines (``esnsweep-best``, the report's provenance, "resume with") carry what a study
+found by neither entry point nor package needs: :func:`rerun_environment`.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import importlib
+import os
+import sys
 from importlib import metadata
 from pathlib import Path
 from typing import Callable
@@ -24,8 +33,10 @@ from typing import Callable
 import pandas as pd
 
 from esnsweep.core.taskdata import TaskData
+from esnsweep.runtime.checks import ConfigError
 
 ENTRY_POINTS = "esnsweep.studies"
+STUDIES_ENV = "ESNSWEEP_STUDIES"
 
 
 def _nothing(*args) -> None:
@@ -82,25 +93,68 @@ class Study:
     # results folder's identity); keys a setting leaves unread drop out, so changing them
     # does not make a finished folder refuse to resume.
     identity_task: Callable[[dict], dict] = lambda task: task
+    # ``applies(rows) -> (rows, note)``: the rows a paper's expectations are about (its own
+    # sweeps, or readings of them), and why the others are not judged (None: all are).
+    applies: Callable[[pd.DataFrame], tuple] = lambda rows: (rows, None)
 
 
 _STUDIES: dict[str, Study] = {}
+# name -> "module:ATTRIBUTE" of a study no entry point provides (what a rerun must load).
+_SOURCES: dict[str, str] = {}
 _LOADED = False
 
 
-def register(study: Study) -> Study:
+class StudyImportError(ConfigError):
+    """``$ESNSWEEP_STUDIES`` names a module or object that cannot be loaded (one line)."""
+
+
+_LOAD_ERROR: list[StudyImportError] = []
+
+
+def _locate(study: Study) -> str | None:
+    """``module:ATTRIBUTE`` under which ``study`` is importable, if one of its functions'
+    modules holds it (a study registered by hand from a module of its own)."""
+    for fn in (study.build, study.schema):
+        module = sys.modules.get(getattr(fn, "__module__", ""))
+        for attr, value in vars(module or object()).items():
+            if value is study:
+                return f"{module.__name__}:{attr}"
+    return None
+
+
+def register(study: Study, source: str | None = None) -> Study:
     """Add ``study`` (and its config schema, as ``task/base_<name>`` in Hydra's
-    ConfigStore)."""
+    ConfigStore). ``source``: its ``module:ATTRIBUTE`` (found by itself when the study is
+    a module's attribute), which rerun lines name in ``$ESNSWEEP_STUDIES``."""
     from hydra.core.config_store import ConfigStore
 
     _STUDIES[study.name] = study
+    located = source or _locate(study)
+    if located and not located.startswith("esnsweep."):
+        _SOURCES[study.name] = located
     ConfigStore.instance().store(group="task", name=f"base_{study.name}", node=study.schema,
                                  provider="esnsweep")
     return study
 
 
+def _load_named(item: str) -> Study:
+    module_name, _, attr = item.strip().partition(":")
+    try:
+        obj = getattr(importlib.import_module(module_name), attr or "STUDY")
+    except (ImportError, AttributeError) as e:
+        raise StudyImportError(
+            f"{STUDIES_ENV}={os.environ.get(STUDIES_ENV)!r}: cannot load {item.strip()!r} "
+            f"({type(e).__name__}: {e}); allowed: module:ATTRIBUTE items (comma-separated) "
+            f"of importable modules (PYTHONPATH)") from None
+    if not isinstance(obj, Study):
+        raise StudyImportError(f"{STUDIES_ENV}: {item.strip()!r} is a {type(obj).__name__}, "
+                               f"not an esnsweep Study")
+    return obj
+
+
 def load() -> dict[str, Study]:
-    """Every study registered under the ``esnsweep.studies`` entry points (once)."""
+    """Every study registered under the ``esnsweep.studies`` entry points, then those named
+    in ``$ESNSWEEP_STUDIES`` (once)."""
     global _LOADED
     if not _LOADED:
         _LOADED = True
@@ -108,16 +162,63 @@ def load() -> dict[str, Study]:
             study = ep.load()
             if study.name not in _STUDIES:
                 register(study)
+                _SOURCES.pop(study.name, None)  # any esnsweep finds it by its entry point
+        for item in filter(str.strip, os.environ.get(STUDIES_ENV, "").split(",")):
+            try:
+                study = _load_named(item)
+            except StudyImportError as e:  # raised where a study is asked for, as one line
+                _LOAD_ERROR.append(e)
+                continue
+            register(study, source=item.strip() if ":" in item else f"{item.strip()}:STUDY")
     return _STUDIES
 
 
+def _checked() -> dict[str, Study]:
+    studies = load()
+    if _LOAD_ERROR:
+        raise _LOAD_ERROR[0]
+    return studies
+
+
+def rerun_environment(name: str) -> dict[str, str]:
+    """The environment a command line needs to find study ``name`` when no entry point
+    provides it: ``ESNSWEEP_STUDIES`` (its ``module:ATTRIBUTE``) and, if its module's
+    folder is not on the default module path, ``PYTHONPATH``. Empty for the others."""
+    load()
+    source = _SOURCES.get(name)
+    if source is None:
+        return {}
+    env = {STUDIES_ENV: source}
+    module = sys.modules.get(source.split(":")[0])
+    top = sys.modules.get(source.split(":")[0].split(".")[0])
+    where = getattr(top, "__file__", None) or getattr(module, "__file__", None)
+    if where:
+        root = Path(where).resolve().parent
+        if top is not None and Path(where).name == "__init__.py":
+            root = root.parent
+        default = {str(Path(p).resolve()) for p in _default_path()}
+        if str(root) not in default:
+            env["PYTHONPATH"] = str(root)
+    return env
+
+
+def _default_path() -> list[str]:
+    """The module path a fresh interpreter of this environment has (site-packages, stdlib)."""
+    import site
+    import sysconfig
+
+    paths = [sysconfig.get_paths()[k] for k in ("stdlib", "platstdlib", "purelib", "platlib")]
+    with_user = paths + [site.getusersitepackages()] + list(site.getsitepackages())
+    return [p for p in with_user if p]
+
+
 def names() -> list[str]:
-    return sorted(load())
+    return sorted(_checked())
 
 
 def get(name: str) -> Study:
     """The study of ``task.name`` ``name`` (KeyError naming the registered ones)."""
-    studies = load()
+    studies = _checked()
     if name not in studies:
         raise KeyError(f"task.name={name!r} is not a registered study; registered: "
                        f"{', '.join(sorted(studies))}")

@@ -191,10 +191,39 @@ def run(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=print) -
         # The parent only checks, opens the folder and supervises: it never imports JAX
         # (a second before the workers can start) unless an accelerator may be present.
         check_budget(cfg, backend=None if may_have_accelerator() else "cpu")
-        store = open_store(cfg)
-        store.scan(log=log)
-        return workers_mod.run_sharded(cfg, store, workers, t_start, argv, log)
+        store = open_store(cfg, log)
+        done = store.scan(log=log)
+        costly = studies.get(cfg.task["name"]).derived_note(cfg.task) is not None
+        if cfg.workers == "auto" and not visible_gpus() and not costly:
+            workers = workers_for(cfg, set().union(*done.values()) if done else set(), workers)
+        if workers > 1:
+            return workers_mod.run_sharded(cfg, store, workers, t_start, argv, log)
     return run_local(cfg, argv, log)
+
+
+# A worker process costs about this many seconds before it computes (Python, JAX, the
+# programs from the compilation cache); ``workers=auto`` starts another one only for at
+# least this much estimated compute per worker.
+WORKER_START_S = 2.0
+
+
+def network_seconds(n_pad: int) -> float:
+    """A rough CPU time of one network at padded size ``n_pad`` (this project's roofline:
+    0.57 ms at 20 units, 2.1 ms at 52, 6.4 ms at 100, for the papers' phases)."""
+    return 0.6e-6 * n_pad * n_pad + 0.3e-3
+
+
+def workers_for(cfg, done_ids: set, most: int) -> int:
+    """Workers worth starting for the networks still to compute: one more per
+    ``WORKER_START_S`` of estimated compute, at least 1, at most ``most`` (a study whose
+    rows take long beyond the engine, the closed loop of the navigation study, keeps
+    ``most``)."""
+    table = grid_mod.shard(grid_mod.build(cfg.grid, cfg.seed), cfg.shard_index, cfg.shard_count)
+    pending = table[~table["network_id"].isin(done_ids)]
+    steps = (cfg.esn["washout"] + cfg.esn["sampling"] + cfg.esn["test"]) / 1400
+    pads = pending["n_units"].map(settings_mod.padded_size)
+    seconds = float(sum(network_seconds(int(p)) for p in pads)) * max(steps, 0.1)
+    return max(1, min(most, int(seconds // WORKER_START_S)))
 
 
 def run_local(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=print,
@@ -208,7 +237,7 @@ def run_local(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=pr
     data = study.build(cfg.task, cfg.esn, cfg.seed)
     eng = engine_mod.Engine(cfg, data)
     settings_mod.check_budget(cfg, data)  # too small a budget fails before anything is written
-    store = open_store(cfg)
+    store = open_store(cfg, log)
     done_parts = store.scan(log=log)
     done_ids = set().union(*done_parts.values()) if done_parts else set()
     pending = table[~table["network_id"].isin(done_ids)]
@@ -261,6 +290,7 @@ def run_local(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=pr
     if computed:
         store.record_run({**summary, "shard": f"{cfg.shard_index}/{cfg.shard_count}",
                           "device": prov["device"], "command": argv, "pid": os.getpid(),
+                          "environment": prov["environment"],
                           "in_worker": bool(os.environ.get("ESNSWEEP_PARENT_PID")),
                           "finished_unix": time.time()})
     return summary
@@ -269,7 +299,8 @@ def run_local(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=pr
 def provenance(cfg, argv) -> dict:
     """What every part of ``cfg``'s results records of how it was made."""
     return {"identity": cfg.identity(), "config": cfg.raw, "versions": versions(),
-            "device": device_info(), "git_revision": git_revision(), "command": argv}
+            "device": device_info(), "git_revision": git_revision(), "command": argv,
+            "environment": studies.rerun_environment(cfg.task["name"])}
 
 
 def study_rows(rows: pd.DataFrame, study, cfg, data) -> pd.DataFrame:
@@ -312,15 +343,21 @@ def total_networks(cfg) -> int:
     return grid_mod.n_networks(cfg.grid)
 
 
-def open_store(cfg) -> store_mod.ResultStore:
+def open_store(cfg, log=print) -> store_mod.ResultStore:
     """The results folder of ``cfg``: checked, created or resumed (nothing computed yet)."""
     header = {
         "sweep_name": cfg.sweep_name,
         "total_networks": total_networks(cfg),
         "config": cfg.raw,
         "created_with": versions(),
+        # What a rerun line needs beyond the config: the user's config folders
+        # (--config-dir) and a study found by no entry point (esnsweep-best reads them).
+        "config_dirs": config_mod.user_config_dirs(),
+        "overrides": list(cfg.overrides),
+        "environment": studies.rerun_environment(cfg.task["name"]),
     }
-    return store_mod.ResultStore.open(cfg.output_dir, cfg.identity(), header, cfg.overwrite)
+    return store_mod.ResultStore.open(cfg.output_dir, cfg.identity(), header, cfg.overwrite,
+                                      log=log)
 
 
 @functools.lru_cache(maxsize=None)

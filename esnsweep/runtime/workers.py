@@ -244,7 +244,8 @@ def run_sharded(cfg, store, n_workers: int, t_start: float, argv=None, log=print
     if computed and not summary["interrupted"]:
         store.record_run({**summary, "shard": f"{cfg.shard_index}/{cfg.shard_count} "
                                               f"({n_workers} workers)",
-                          "command": argv, "finished_unix": time.time()})
+                          "command": argv, "finished_unix": time.time(),
+                          "environment": sweep_mod.studies.rerun_environment(cfg.task["name"])})
     return summary
 
 

@@ -97,6 +97,54 @@ def expectations(df, report_dir=None):
     return motor_checks(df, gen)
 
 
+# The paper's three sets (SCIENCE.md §A9; sweeps/motor_primitives/set*.yaml) and the axes
+# their figures sweep: a sweep is judged against the paper when its values of these axes are
+# a set's (other readings: noise, readout, normalisation, samples per loop, replicates).
+PAPER_SETS = ("motor_primitives/set1", "motor_primitives/set2", "motor_primitives/set3")
+PAPER_AXES = ("spectral_radius", "connectivity", "feedback_range", "n_units")
+
+
+def _paper_grid(name: str) -> dict | None:
+    from omegaconf import OmegaConf
+
+    from esnsweep.runtime.config import SWEEP_DIR
+
+    try:
+        return OmegaConf.to_container(OmegaConf.load(SWEEP_DIR / f"{name}.yaml"))["grid"]
+    except (OSError, KeyError, TypeError):
+        return None
+
+
+def applies(df):
+    """The rows of the paper's sets (``sweep_name`` a set, or its regularised variant, with
+    the set's values of every swept axis) and a note naming the sweeps that are none."""
+    keep, others = [], []
+    for name, sub in df.groupby("sweep_name", sort=True):
+        paper = str(name).replace("/regularised/", "/")
+        grid = _paper_grid(paper) if paper in PAPER_SETS else None
+        if grid is None:
+            others.append(f"{name} is none of the paper's three sets")
+            continue
+        off = [a for a in PAPER_AXES
+               if sorted(set(sub[a].tolist())) != sorted(set(map(float, grid[a])))]
+        if off:
+            others.append(f"{name} sweeps other values of {', '.join(off)} than the paper's "
+                          f"{paper.rsplit('/', 1)[1]}")
+            continue
+        keep.append(sub)
+    note = None
+    if others:
+        note = ("The motor paper's expectations (E-A1 to E-A13) are about its three sets: "
+                "sweep=motor_primitives/set1, set2 and set3 (or a reading of one, with other "
+                "state noise, readout, normalisation, samples per loop or replicates); "
+                + "; ".join(others) + ", so " + ("its rows are" if len(others) == 1 and
+                                                 not keep else "those rows are")
+                + " not judged here.")
+    import pandas as pd
+
+    return (pd.concat(keep) if keep else df.iloc[:0]), note
+
+
 def _reproduction():
     from esnsweep.studies.motor.matrix import REPRODUCTION
 
@@ -110,6 +158,7 @@ STUDY = Study(
     check=check,
     label=lambda task, esn: task["scheme"],
     label_key="task.scheme",
+    applies=applies,
     columns=columns,
     metric="nrmse",
     metric_title="NRMSE (eq. 4)",

@@ -16,7 +16,6 @@ from pathlib import Path
 import pandas as pd
 
 from esnsweep.report.matrix import Reproduction, cached, resample_units
-from esnsweep.report.render import CACHE_DIR
 
 OFFLINE, ONLINE = "navigation/offline", "navigation/online"
 
@@ -47,8 +46,10 @@ def _online_baselines(rows: pd.DataFrame, cache: Path, folders) -> pd.DataFrame:
     seed = int(rows["seed"].iloc[0])
     count = int(rows.groupby("scheme", observed=True).size().max())
     name = baselines_file(count, task, seed)
+    from esnsweep.runtime.store import cache_dir_of
+
     for folder in folders:
-        found = Path(folder) / CACHE_DIR / name
+        found = cache_dir_of(folder) / name
         if found.is_file():
             return pd.read_parquet(found)
     return cached(cache / name, lambda: online.baselines(
