@@ -86,3 +86,107 @@ def test_parent_of_workers_does_not_import_jax(tmp_path):
                        text=True, timeout=300)
     assert r.stdout.strip().splitlines()[-1] == "0 False", r.stdout + r.stderr
     assert len(pd.read_parquet(tmp_path / "out")) > 0
+
+
+@pytest.fixture(scope="module")
+def bad_inputs(tmp_path_factory):
+    """A file, an empty folder, a folder of another tool's parquet (named as a Spark job
+    names its parts) and a results folder with a truncated part."""
+    root = tmp_path_factory.mktemp("bad")
+    (root / "file.txt").write_text("not a results folder\n")
+    (root / "empty").mkdir()
+    (root / "foreign").mkdir()
+    pd.DataFrame({"x": [1, 2]}).to_parquet(root / "foreign" / "part-00000-1a2b.parquet")
+    r = esnsweep(*FAST, "grid.spectral_radius=[0.8]", "grid.feedback_range=[0.01]",
+                 "grid.n_units=[8]", "grid.replicates=2", "output_dir=truncated", cwd=root)
+    assert r.returncode == 0, r.stderr
+    (part,) = (root / "truncated").glob("part-*.parquet")
+    part.write_bytes(part.read_bytes()[:300])
+    return root
+
+
+def _one_line(r, prog):
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1, r.stdout + r.stderr
+    assert lines[0].startswith(f"{prog}: error: ") and "Traceback" not in r.stderr
+    return lines[0]
+
+
+@pytest.mark.parametrize("prog", ["esnsweep-best", "esnsweep-report"])
+@pytest.mark.parametrize("what,fragment", [
+    ("file.txt", "is not a readable parquet file"),
+    ("empty", "holds no esnsweep parquet parts"),
+    ("foreign", "is a parquet file but not esnsweep results"),
+    ("truncated", "is not a readable parquet file (truncated"),
+    ("missing", "does not exist"),
+])
+def test_result_readers_refuse_bad_input_in_one_line(bad_inputs, tmp_path, prog, what,
+                                                     fragment):
+    module = {"esnsweep-best": "esnsweep.cli.best", "esnsweep-report": "esnsweep.cli.main"}[prog]
+    call = ([sys.executable, "-m", module, str(bad_inputs / what)] if prog == "esnsweep-best"
+            else [sys.executable, "-c", "import sys, esnsweep.cli.main as m; "
+                  "sys.exit(m.report_main(sys.argv[1:]))", str(bad_inputs / what),
+                  "--out", str(tmp_path / "rep")])
+    r = subprocess.run(call, cwd=tmp_path, env=ENV, capture_output=True, text=True, timeout=300)
+    assert fragment in _one_line(r, prog)
+    assert not (tmp_path / "rep").exists()
+
+
+@pytest.mark.parametrize("what,outcome", [
+    ("file.txt", "is a file"),
+    ("empty", None),  # an empty folder takes the sweep
+    ("foreign", "holds parquet files that are not esnsweep results"),
+    ("truncated", None),  # the damaged part is recomputed
+])
+def test_the_sweep_command_on_the_same_inputs(bad_inputs, tmp_path, what, outcome):
+    import shutil
+
+    target = tmp_path / what
+    src = bad_inputs / what
+    shutil.copytree(src, target) if src.is_dir() else shutil.copy(src, target)
+    r = esnsweep(*FAST, "grid.spectral_radius=[0.8]", "grid.feedback_range=[0.01]",
+                 "grid.n_units=[8]", "grid.replicates=2", f"output_dir={target}", cwd=tmp_path)
+    if outcome is None:
+        assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr
+        assert len(pd.read_parquet(target)) == 2
+    else:
+        assert outcome in _one_line(r, "esnsweep")
+
+
+@pytest.mark.parametrize("what,fragment", [
+    ("file.txt", "is a file; give a folder"),
+    ("empty", "--render-only needs"),
+    ("foreign", "is not a reproduction matrix"),
+    ("truncated", "is not a readable parquet file"),
+])
+def test_the_matrix_command_refuses_bad_input_in_one_line(bad_inputs, tmp_path, what, fragment):
+    import shutil
+
+    out = tmp_path / "out"
+    src = bad_inputs / what
+    if src.is_dir():
+        out.mkdir()
+        for p in src.glob("*.parquet"):  # the folder's parquet as a matrix.parquet
+            shutil.copy(p, out / "matrix.parquet")
+    else:
+        shutil.copy(src, out)
+    r = subprocess.run([sys.executable, "-c", "import sys, esnsweep.cli.main as m; "
+                        "sys.exit(m.matrix_main(sys.argv[1:]))", "--render-only", "--out",
+                        str(out)], cwd=tmp_path, env=ENV, capture_output=True, text=True,
+                       timeout=300)
+    assert fragment in _one_line(r, "esnsweep-matrix")
+
+
+def test_a_small_job_starts_no_worker_and_a_large_one_uses_the_cores(tmp_path):
+    from esnsweep.runtime import config, store
+    from esnsweep.runtime import sweep as sweep_mod
+
+    auto = [a for a in FAST if not a.startswith("workers=")]
+    r = esnsweep(*auto, "grid.spectral_radius=[0.8]", "grid.n_units=[8]", "grid.replicates=2",
+                 "output_dir=small", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    (run,) = store.read_index(tmp_path / "small")["runs"]
+    assert run["in_worker"] is False and run["computed"] == 10  # this process, no worker
+    large = config.validate(config.compose(["sweep=motor_primitives/set1"]))
+    assert sweep_mod.workers_for(large, set(), 2) == 2
+    assert sweep_mod.workers_for(large, set(range(11_300)), 2) == 1  # 40 left to compute

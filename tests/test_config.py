@@ -1,3 +1,5 @@
+from pathlib import Path
+
 import pytest
 
 from esnsweep.runtime import config
@@ -24,6 +26,24 @@ def test_default_output_dir_is_results_sweep_name(tmp_path, monkeypatch):
     cfg = config.validate(config.compose(["sweep=motor_primitives/set1"]))
     assert str(cfg.output_dir) == "results/motor_primitives/set1"
     assert str(cfg.report_dir) == "reports/motor_primitives/set1"
+
+
+def test_long_folder_names_end_in_a_digest(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    search = ["sweep=motor_primitives/set2", "search=optuna", "search.trials=4096",
+              "search.batch=512", "search.objective=nrmse", "search.sampler=cmaes",
+              "grid.replicates=1", "grid.spectral_radius={low: 0.4, high: 1.0}",
+              "grid.n_units={low: 10, high: 20}",
+              "grid.feedback_range={low: 1e-15, high: 1, log: true}", "task.scheme=joint_abs"]
+    cfg = config.validate(config.compose(search))
+    names = [cfg.output_dir.name, cfg.report_dir.name]
+    assert all(len(n) <= 119 and n.startswith("set2,grid.feedback_range=") for n in names)
+    digest = cfg.output_dir.name.rsplit("~", 1)[1]
+    assert len(digest) == 10 and cfg.output_dir.parent == Path("results/motor_primitives")
+    other = config.validate(config.compose([*search[:-1], "task.scheme=joint_rel"]))
+    assert other.output_dir != cfg.output_dir  # the digest covers the whole suffix
+    short = config.validate(config.compose(["grid.n_units=[12]"]))
+    assert short.output_dir.name == "demo,grid.n_units=12"  # short names stay as they were
 
 
 @pytest.mark.parametrize("override,fragment", [

@@ -47,6 +47,14 @@ def test_submitit_local_three_shards_equal_one_process(one_process, tmp_path):
     assert len(list((tmp_path / "mr" / ".submitit").iterdir())) >= 3  # one job each
     runs = esnsweep.runtime.store.read_index(tmp_path / "out")["runs"]
     assert sorted(r["shard"] for r in runs) == ["0/3", "1/3", "2/3"]
+    total = len(one_process)
+    assert f"{total:,} networks computed in" in r.stdout and "by 3 shard jobs" in r.stdout
+    # The same command on the finished folder: the shard jobs computed nothing, and say so.
+    r = _run(["-m", *ARGS, "hydra/launcher=submitit_local", "hydra.sweeper.shards=3",
+              "output_dir=out", "hydra.sweep.dir=mr2"], tmp_path)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert f"is complete ({total:,} networks); nothing to compute (3 shard jobs)" in r.stdout
+    assert "networks computed" not in r.stdout
 
 
 def _job_pids() -> list[int]:

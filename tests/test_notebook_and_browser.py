@@ -42,6 +42,20 @@ def this_kernel(tmp_path, monkeypatch):
     return "esnsweep-tests"
 
 
+def test_the_notebook_extra_installs_what_runs_it():
+    """``pip install -e '.[notebook]'`` brings a way to run the notebook without a front end
+    (jupyter nbconvert --to notebook --execute) and its kernel."""
+    import sys
+    import tomllib
+
+    extra = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"][
+        "optional-dependencies"]["notebook"]
+    assert any(d.startswith("nbconvert") for d in extra) and any(
+        d.startswith("ipykernel") for d in extra)
+    bin_dir = Path(sys.executable).parent
+    assert (bin_dir / "jupyter-nbconvert").exists() or shutil.which("jupyter-nbconvert")
+
+
 def test_notebook_executes(small_results, monkeypatch, this_kernel):
     nb = nbformat.read(ROOT / "notebooks" / "explore_results.ipynb", as_version=4)
     assert all(c.get("id") for c in nb.cells)  # nbformat 4.5 cell ids: no warning, no rewrite

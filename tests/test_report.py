@@ -42,6 +42,29 @@ def test_report_renders_from_parquet(cfg_factory, tmp_path):
     assert (tmp_path / "rep" / "boxplots_task_rel.png").stat().st_size > 1000
     with pytest.raises(FileNotFoundError, match="does not exist"):
         render.render_report(tmp_path / "nothing", tmp_path / "rep2")
+    # The demo's grid is none of the paper's sets: its expectations are not judged here.
+    assert "Expectations from the papers (SCIENCE.md)" not in html
+    assert "demo is none of the paper&#x27;s three sets" in html and "not judged here" in html
+    assert "not reproduced" not in html
+
+
+def test_the_papers_verdicts_only_on_the_papers_sets():
+    from esnsweep.studies.motor import applies
+
+    rows = pd.DataFrame({"sweep_name": "motor_primitives/set1", "n_units": 20,
+                         "spectral_radius": np.repeat([0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0], 81),
+                         "connectivity": np.tile(np.repeat(np.arange(1, 10) / 10, 9), 7),
+                         "feedback_range": np.tile(np.arange(1, 10) / 100, 63)})
+    judged, note = applies(rows)  # set 1's grid (one replicate: a reading of it)
+    assert len(judged) == len(rows) and note is None
+    regularised = rows.assign(sweep_name="motor_primitives/regularised/set1")
+    assert applies(regularised)[1] is None
+    partial = rows[rows["spectral_radius"] < 0.9]  # set 1's name, not its radii
+    judged, note = applies(partial)
+    assert judged.empty and "other values of spectral_radius than the paper's set1" in note
+    both = pd.concat([rows, partial.assign(sweep_name="demo")])
+    judged, note = applies(both)
+    assert len(judged) == len(rows) and "demo is none of the paper's three sets" in note
 
 
 def test_all_diverged_still_renders_and_says_so(cfg_factory, tmp_path):

@@ -183,3 +183,76 @@ def test_workers_give_identical_rows_and_die_with_parent(uninterrupted, tmp_path
     _, err = r.communicate(timeout=300)
     assert r.returncode == 0, err
     assert_same(esnsweep.load_results(tmp_path / "out"), uninterrupted)
+
+
+def _every_reader(folder) -> dict[str, tuple[int, int]]:
+    """(rows, distinct network ids) of a folder as each dataset reader reads it, with its
+    plain call on the folder itself."""
+    pl = pytest.importorskip("polars")
+    duckdb = pytest.importorskip("duckdb")
+    f = str(folder)
+
+    def duck(source):
+        return tuple(duckdb.sql(f"select count(*), count(distinct network_id) from {source}")
+                     .fetchall()[0])
+
+    pdf, pat, pol = pd.read_parquet(folder), pq.read_table(folder), pl.read_parquet(folder)
+    return {
+        "pandas": (len(pdf), pdf["network_id"].nunique()),
+        "pyarrow": (pat.num_rows, len(set(pat.column("network_id").to_pylist()))),
+        "polars": (pol.height, pol["network_id"].n_unique()),
+        "duckdb **": duck(f"read_parquet('{f}/**/*.parquet')"),
+        "duckdb ** union_by_name": duck(f"read_parquet('{f}/**/*.parquet', union_by_name=true)"),
+        "duckdb *": duck(f"read_parquet('{f}/*.parquet')"),
+    }
+
+
+def test_every_reader_sees_one_row_per_network(tmp_path):
+    """A folder that was resumed and reported on, and a search's folder: each holds only
+    its parts, so every reader's plain call gives one row per network."""
+    grid = [*KILL_ARGS[:-2], "grid.replicates=2", "chunk_size=8", "output_dir=grid",
+            "report=true", "report_dir=rep"]
+    r = _cli(grid, tmp_path)
+    assert r.wait(300) == 0, r.stderr.read()
+    sorted((tmp_path / "grid").glob("part-*.parquet"))[1].unlink()  # a run that died
+    r = _cli(grid, tmp_path)
+    assert r.wait(300) == 0, r.stderr.read()
+    search = [*FAST, "search=optuna", "search.trials=8", "search.batch=4",
+              "grid.replicates=2", "grid.spectral_radius={low: 0.5, high: 1.0}",
+              "output_dir=search", "report=true", "report_dir=srep"]
+    r = _cli(search, tmp_path)
+    assert r.wait(300) == 0, r.stderr.read()
+    for folder, total in (("grid", 36), ("search", 16)):
+        names = [p.name for p in (tmp_path / folder).iterdir()]
+        assert all(n.startswith("part-") and n.endswith(".parquet") for n in names), names
+        seen = _every_reader(tmp_path / folder)
+        assert set(seen.values()) == {(total, total)}, seen
+    record = store.record_dir(tmp_path / "search")
+    assert (record / "optuna.sqlite3").is_file() and (record / "sweep.json").is_file()
+    assert list((store.record_dir(tmp_path / "grid") / "cache").glob("*.parquet"))
+
+
+def test_a_folder_of_the_earlier_layout_is_read_then_migrated(tmp_path):
+    args = [*KILL_ARGS[:-2], "grid.replicates=2", "chunk_size=8", "output_dir=old"]
+    r = _cli(args, tmp_path)
+    assert r.wait(300) == 0, r.stderr.read()
+    ref = esnsweep.load_results(tmp_path / "old")
+    folder, record = tmp_path / "old", store.record_dir(tmp_path / "old")
+    # The layout before: header, index and Hydra's record inside the results folder.
+    os.replace(record / "sweep.json", folder / "_sweep.json")
+    os.replace(record / "index", folder / "_index")
+    os.replace(record / ".hydra", folder / ".hydra")
+    import shutil
+
+    shutil.rmtree(record)
+    assert store.read_index(folder)["complete"]  # read as it is
+    assert_same(esnsweep.load_results(folder), ref)
+    r = _cli(args, tmp_path)
+    out, err = r.communicate(timeout=300)
+    assert r.returncode == 0, err
+    assert "moved _sweep.json, _index, .hydra into" in out + err
+    assert "nothing to compute" in out + err
+    assert [p.suffix for p in folder.iterdir()] == [".parquet"] * len(list(folder.iterdir()))
+    assert (record / "sweep.json").is_file() and (record / ".hydra-before-migration").is_dir()
+    assert set(_every_reader(folder).values()) == {(36, 36)}
+    assert_same(esnsweep.load_results(folder), ref)

@@ -69,3 +69,43 @@ def test_a_registered_study_sweeps_reports_and_rebuilds(delay_study, tmp_path, m
     net = esnsweep.rebuild(df.iloc[0])
     assert net.W.shape == (20, 20) and net.W_in.shape == (20, 1)
     pd.testing.assert_series_equal(df["network_id"], pd.Series(range(6)), check_names=False)
+
+
+def test_a_rerun_line_of_a_study_outside_the_package_reruns_it(delay_study, tmp_path):
+    """A study loaded from a module of the user's (ESNSWEEP_STUDIES, PYTHONPATH) with its
+    task and sweep in --config-dir: esnsweep-best's line carries all three and, run in a
+    clean environment elsewhere, gives its row bit for bit."""
+    import os
+    import shlex
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    here = Path(__file__).resolve().parent
+    clean = {k: v for k, v in os.environ.items()
+             if k not in ("PYTHONPATH", studies.STUDIES_ENV)}
+    mine = {**clean, studies.STUDIES_ENV: "test_studies:DELAY", "PYTHONPATH": str(here)}
+    work = tmp_path / "work"
+    work.mkdir()
+    r = subprocess.run([sys.executable, "-m", "esnsweep", "--config-dir", str(delay_study),
+                        "sweep=delay", "workers=1", "progress=false", "report=false"],
+                       cwd=work, env=mine, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    df = esnsweep.load_results(work / "results" / "delay")
+    r = subprocess.run([sys.executable, "-m", "esnsweep.cli.best", str(work / "results" / "delay"),
+                        "--top", "1"], cwd=work, env=clean, capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr
+    (line,) = [ln.strip() for ln in r.stdout.splitlines() if ln.startswith("  ")]
+    assert line.startswith(f"{studies.STUDIES_ENV}=test_studies:DELAY PYTHONPATH=")
+    assert f"--config-dir {delay_study}" in line
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    done = subprocess.run(f"{line} output_dir=again workers=1 progress=false report=false",
+                          shell=True, cwd=elsewhere, env={**clean, "PATH": os.environ["PATH"]},
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr
+    (again,) = esnsweep.load_results(elsewhere / "again").itertuples()
+    row = df.loc[df["nrmse"].idxmin()]
+    assert again.nrmse == row.nrmse and again.train_nrmse == row.train_nrmse
+    assert again.rng_stream == row.rng_stream and again.delay == row.delay

@@ -61,8 +61,8 @@ def rerun_line(row, base=None, config_dirs=(), environment=None) -> str:
         args.append(f"sweep={row['sweep_name']}")
         if task["name"] != base.task["name"]:
             args.append(f"task={task['name']}")
-    else:
-        args += [f"task={task['name']}", f"sweep_name={row['sweep_name']}"]
+    else:  # no sweep file to start from: every value spelled out, on no sweep's defaults
+        args += ["~sweep", f"task={task['name']}", f"sweep_name={row['sweep_name']}"]
     for k, v in task.items():
         if k != "name" and (base is None or base.task.get(k) != v
                             or task["name"] != base.task["name"]):
@@ -133,6 +133,9 @@ def main(argv=None) -> int:
     config_dirs = list(header.get("config_dirs") or [])
     environment = header.get("environment") or {}
     found = [d for d in config_dirs if Path(d).is_dir()]
+    from esnsweep.runtime import studies
+
+    studies.load_from(environment)  # the study the sweep was run with, to compose its sweep
     bases = {name: _sweep_values(name, found) for name in rows["sweep_name"].unique()}
     axes = [c for c in grid_mod.AXES if df[c].nunique() > 1]
     shown = list(dict.fromkeys([*a.by, "network_id", "scheme", *axes, "replicate",

@@ -180,6 +180,23 @@ def _checked() -> dict[str, Study]:
     return studies
 
 
+def load_from(environment: dict) -> None:
+    """Register the studies an environment of :func:`rerun_environment` names (its
+    ``PYTHONPATH`` put on the module path first), where they can be loaded; quietly
+    nothing where they cannot."""
+    load()
+    path = environment.get("PYTHONPATH")
+    if path and path not in sys.path and Path(path).is_dir():
+        sys.path.append(path)
+    for item in filter(str.strip, str(environment.get(STUDIES_ENV, "")).split(",")):
+        try:
+            study = _load_named(item)
+        except StudyImportError:
+            continue
+        if study.name not in _STUDIES:
+            register(study, source=item.strip())
+
+
 def rerun_environment(name: str) -> dict[str, str]:
     """The environment a command line needs to find study ``name`` when no entry point
     provides it: ``ESNSWEEP_STUDIES`` (its ``module:ATTRIBUTE``) and, if its module's
