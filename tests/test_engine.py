@@ -43,7 +43,7 @@ def test_batched_row_equals_unbatched_network(cfg_factory):
     rows = eng.run(table)
     s = eng.settings(settings.padded_size(10))
     keys = engine.network_keys(cfg.seed, "independent", table["rng_stream"])
-    single = jax.jit(lambda p: esn.run_network(p, eng.teacher_seq, eng.inputs, s))
+    single = jax.jit(lambda p: esn.run_network(p, *eng.shared, s))
     for i in range(len(table)):
         r = table.iloc[i]
         p = esn.NetworkParams(keys[i], jnp.int32(r.n_units), jnp.float64(r.connectivity),

@@ -25,9 +25,9 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
-from esnsweep.core import esn, grid, rows
+from esnsweep.core import esn, grid, rows, sequences
 from esnsweep.core.settings import batch_shape, cache_dir, padded_size, settings_for
-from esnsweep.core.taskdata import TaskData
+from esnsweep.core.taskdata import SequenceData, TaskData
 
 jax.config.update("jax_enable_x64", True)
 # Pinned: the per-row 1-D draws of reservoir.uniform_rows rely on partitionable threefry.
@@ -72,22 +72,78 @@ def network_keys(seed: int, pairing: str, streams) -> np.ndarray:
     return np.concatenate(blocks)[:n]
 
 
+def network_function(s: esn.Settings):
+    """``f(params, shared, recorded)`` of one network for a bucket's layout: the papers'
+    loop (:func:`esnsweep.core.esn.run_network`, ``shared = (teacher, inputs)``) or an
+    input-driven task over sequences (:func:`esnsweep.core.sequences.run_network`)."""
+    if s.layout == "sequences":
+        return lambda p, sh, r=None: sequences.run_network(p, sh, s, r)
+    return lambda p, sh, r=None: esn.run_network(p, sh[0], sh[1], s, r)
+
+
+def shared_arrays(data):
+    """The task's device arrays that every network of a sweep reads (a pytree)."""
+    if isinstance(data, SequenceData):
+        return sequences_shared(data)
+    return (jnp.asarray(data.teacher), jnp.asarray(data.inputs))
+
+
+def sequences_shared(data: SequenceData) -> sequences.Shared:
+    """:class:`esnsweep.core.sequences.Shared` of a sequence task (host-side indexing)."""
+    from esnsweep.core.taskdata import TEST, TRAIN, WASHOUT
+
+    role = data.role[:, 1:].T  # (T, S)
+    s = data.n_sequences
+    k = data.free_run
+    free_start = np.int32(0)
+    free_truth = np.zeros((k, data.n_outputs))
+    if data.objective == "classify":
+        seq_roles = data.sequence_roles()
+        train, test = np.flatnonzero(seq_roles == TRAIN), np.flatnonzero(seq_roles == TEST)
+        onehot = np.eye(data.n_classes)[data.labels[train]]
+        targets = (onehot, data.labels[test].astype(np.int32))
+        after = (role != WASHOUT).astype(np.float64)
+        weights = after / np.maximum(after.sum(axis=0, keepdims=True), 1)
+        rows, feature_rows = (train.astype(np.int32), test.astype(np.int32)), data.last_rows()
+        teacher = np.zeros(data.inputs.shape[:2] + (data.n_classes,))
+    else:
+        train, test = data.rows(TRAIN), data.rows(TEST)
+        flat_targets = np.swapaxes(data.targets[:, 1:], 0, 1).reshape(-1, data.n_outputs)
+        targets = (flat_targets[train], flat_targets[test])
+        rows, feature_rows = (train, test), np.zeros(s, np.int32)
+        weights = np.zeros((1, 1))
+        teacher = data.targets
+        if k:
+            free_start = np.int32(train[-1])
+            free_truth = flat_targets[test[:k]]
+    scale = (data.target_scale if data.target_scale is not None
+             else np.ones(data.n_outputs))
+    return sequences.Shared(
+        inputs=jnp.asarray(data.inputs, jnp.float64), teacher=jnp.asarray(teacher, jnp.float64),
+        noisy=jnp.asarray(role != TEST), test_mask=jnp.asarray(role == TEST),
+        train_rows=jnp.asarray(rows[0]), test_rows=jnp.asarray(rows[1]),
+        train_targets=jnp.asarray(targets[0]), test_targets=jnp.asarray(targets[1]),
+        free_start=jnp.asarray(free_start), free_truth=jnp.asarray(free_truth, jnp.float64),
+        feature_rows=jnp.asarray(feature_rows), feature_weights=jnp.asarray(weights),
+        scale=jnp.asarray(scale, jnp.float64))
+
+
 @functools.lru_cache(maxsize=None)
 def batched_runner(s: esn.Settings, micro: int, calls: int, recorded: bool = False):
-    """jit of ``lax.map`` over ``calls`` micro-batches of ``vmap(run_network)`` (cached:
-    compiled once per bucket). Takes and returns ``calls * micro`` networks; with
-    ``recorded`` it also takes their raw radii ``(rho, redraws)`` (``shared_radii``)."""
+    """jit of ``lax.map`` over ``calls`` micro-batches of ``vmap`` of the bucket's network
+    function (cached: compiled once per bucket). Takes and returns ``calls * micro``
+    networks and the shared arrays; with ``recorded`` it also takes their raw radii
+    ``(rho, redraws)`` (``shared_radii``)."""
+    fn = network_function(s)
     if recorded:
-        per_batch = jax.vmap(lambda p, r, d, u: esn.run_network(p, d, u, s, r),
-                             in_axes=(0, 0, None, None))
+        per_batch = jax.vmap(lambda p, r, sh: fn(p, sh, r), in_axes=(0, 0, None))
     else:
-        per_batch = jax.vmap(lambda p, d, u: esn.run_network(p, d, u, s),
-                             in_axes=(0, None, None))
+        per_batch = jax.vmap(lambda p, sh: fn(p, sh), in_axes=(0, None))
 
     def run(*args):
-        *own, teacher, inputs = args
+        *own, shared = args
         split = jax.tree_util.tree_map(lambda a: a.reshape((calls, micro) + a.shape[1:]), own)
-        out = jax.lax.map(lambda o: per_batch(*o, teacher, inputs), split)
+        out = jax.lax.map(lambda o: per_batch(*o, shared), split)
         return jax.tree_util.tree_map(lambda a: a.reshape((calls * micro,) + a.shape[2:]), out)
 
     return jax.jit(run)
@@ -113,8 +169,7 @@ class Engine:
         self.esn = cfg.esn
         self.data = data
         self.features = grid.features(cfg.grid)
-        self.teacher_seq = jnp.asarray(self.data.teacher)
-        self.inputs = jnp.asarray(self.data.inputs)
+        self.shared = shared_arrays(data)
         self.memory_budget = (memory_budget_mb or cfg.memory_budget_mb) * 2**20
         self.fixed_batch = batch_size if batch_size is not None else cfg.batch_size
         self.timings = Timings()
@@ -133,8 +188,8 @@ class Engine:
             **{a.name: jax.ShapeDtypeStruct((b,), a.dtype) for a in grid.GRID_AXES})
         if self.shares_radii:
             radii = (jax.ShapeDtypeStruct((b,), jnp.float64), jax.ShapeDtypeStruct((b,), jnp.int32))
-            return params, radii, self.teacher_seq, self.inputs
-        return params, self.teacher_seq, self.inputs
+            return params, radii, self.shared
+        return params, self.shared
 
     def precompile(self, n_pads) -> None:
         """Compile the programs of the given buckets, in order, on a background thread.
@@ -218,7 +273,7 @@ class Engine:
             own = (batch_params,)
             if radii is not None:
                 own += (tuple(r[k * b : (k + 1) * b] for r in radii),)
-            pending.append(runner(*own, self.teacher_seq, self.inputs))
+            pending.append(runner(*own, self.shared))
             if compiles and k == 0:  # the first call of a bucket compiles: timed apart
                 jax.block_until_ready(pending[0])
                 self._compiled.add(s)

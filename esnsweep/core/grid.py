@@ -86,10 +86,12 @@ def extent(grid: dict, axis: str) -> tuple[float, float]:
 
 def features(grid: dict) -> dict:
     """The dynamics' static switches a sweep needs (compiled in only when used, so the
-    default network runs the code it always ran): state noise, leaky integration, bias."""
+    default network runs the code it always ran): state noise, leaky integration, bias,
+    output feedback (read by input-driven sequence tasks only)."""
     return {"noise": extent(grid, "noise_level")[1] > 0,
             "leaky": extent(grid, "leak_rate")[0] < 1,
-            "bias": extent(grid, "input_bias")[1] > 0}
+            "bias": extent(grid, "input_bias")[1] > 0,
+            "feedback": extent(grid, "feedback_range")[1] > 0}
 
 
 def n_networks(grid: dict) -> int:

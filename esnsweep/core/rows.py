@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 
 from esnsweep.core import esn, grid, metrics, reservoir
-from esnsweep.core.taskdata import TaskData
+from esnsweep.core.taskdata import TEST, TRAIN, WASHOUT, SequenceData, TaskData
 
 
 # The numeric per-network metrics of every row (a search's objective is one of these or a
@@ -34,9 +34,16 @@ SCALAR_METRICS = ("nrmse", "nrmse_mean", "nrmse_pooled", "nrmse_aligned", "train
                   "readout_rank")
 
 
-def result_rows(batch: pd.DataFrame, r: esn.Result, cfg, data: TaskData,
-                n_pad: int) -> pd.DataFrame:
-    """The rows of ``batch`` (network table rows) computed with result ``r``."""
+# The per-network metrics of an input-driven task's rows (SequenceData): regression and
+# forecasting, the free run, classification.
+SEQUENCE_METRICS = ("nrmse", "mse", "r2", "train_nrmse", "free_run_nrmse", "valid_steps",
+                    "valid_lyapunov_times", "memory_capacity", "accuracy", "train_accuracy",
+                    "max_abs_w_out", "saturation_fraction", "readout_rank")
+
+
+def _network_columns(batch: pd.DataFrame, cfg, n_pad: int, phases: dict) -> pd.DataFrame:
+    """What identifies a network and rebuilds it: its id, axes, stream, the whole task
+    config (so that rebuild() needs nothing but the row), phases, readout, padded size."""
     t, e = cfg.task, cfg.esn
     df = batch[["network_id", *grid.AXES, "replicate", "design_point",
                 "rng_stream"]].reset_index(drop=True)
@@ -44,14 +51,75 @@ def result_rows(batch: pd.DataFrame, r: esn.Result, cfg, data: TaskData,
     df.insert(2, "task", t["name"])
     df["seed"] = np.int64(cfg.seed)
     df["pairing"] = cfg.grid["pairing"]
-    # The whole task config, so that rebuild() needs nothing but the row.
     df["task_config"] = json.dumps(t, sort_keys=True)
-    for key in ("washout", "sampling", "test", "spectral_squarings", "max_redraws"):
+    for key in ("washout", "sampling", "test"):
+        df[key] = np.int64(phases[key])
+    for key in ("spectral_squarings", "max_redraws"):
         df[key] = np.int64(e[key])
     df["readout"] = e["readout"]
     df["recurrent"] = bool(e.get("recurrent", True))
     df["dtype"] = e["dtype"]
     df["padded_units"] = np.int64(n_pad)
+    return df
+
+
+def sequence_rows(batch: pd.DataFrame, r, cfg, data: SequenceData,
+                  n_pad: int) -> pd.DataFrame:
+    """The rows of an input-driven task (:mod:`esnsweep.core.sequences`): ``washout``,
+    ``sampling`` and ``test`` are the task's washout, training and test steps (sequences,
+    to classify); the metrics of its objective, NaN for the others; ``nmse_per_output`` and,
+    for the memory task, ``memory_curve`` (r^2 per delay) as list columns;
+    ``class_recall`` to classify."""
+    classify = data.objective == "classify"
+    roles = data.sequence_roles() if classify else None
+    counts = ((int((roles == TRAIN).sum()), int((roles == TEST).sum())) if classify
+              else (len(data.rows(TRAIN)), len(data.rows(TEST))))
+    washout = int(((data.role[0] == WASHOUT).cumprod()[1:]).sum())
+    df = _network_columns(batch, cfg, n_pad, {"washout": washout, "sampling": counts[0],
+                                              "test": counts[1]})
+    df["objective"] = data.objective
+    df["raw_spectral_radius"] = r.raw_radius
+    df["reservoir_redraws"] = r.redraws.astype(np.int64)
+    df["readout_rank"] = r.readout_rank.astype(np.int64)
+    df["max_abs_w_out"] = r.max_abs_w_out
+    df["saturation_fraction"] = r.saturation_fraction
+    memory = (data.extra or {}).get("memory", False) if isinstance(data.extra, dict) else False
+    if classify:
+        df["accuracy"] = r.accuracy
+        df["train_accuracy"] = r.train_accuracy
+        df["class_recall"] = list(r.recall)
+        bad = ~np.isfinite(r.accuracy)
+    else:
+        df["train_nrmse"] = r.train_nrmse
+        df["nrmse"] = r.nrmse
+        df["mse"] = r.mse
+        df["r2"] = r.r2
+        df["nmse_per_output"] = list(r.nmse_per_output)
+        if memory:
+            df["memory_capacity"] = np.where(np.isfinite(r.r2_per_output).all(axis=1),
+                                             r.r2_per_output.sum(axis=1), np.nan)
+            df["memory_curve"] = list(r.r2_per_output)
+        if data.free_run:
+            df["free_run_nrmse"] = r.free_run_nrmse
+            df["valid_steps"] = r.valid_steps.astype(np.int64)
+            steps = data.lyapunov_time
+            df["valid_lyapunov_times"] = (r.valid_steps / steps if steps > 0
+                                          else np.full(len(df), np.nan))
+        bad = metrics.is_diverged(r.nrmse) | np.any(metrics.is_diverged(r.nmse_per_output),
+                                                    axis=1)
+    degenerate = r.raw_radius < reservoir.DEGENERATE_RADIUS
+    df["diverged"] = bad & ~degenerate
+    df["status"] = np.where(degenerate, "degenerate", np.where(bad, "diverged", "ok"))
+    return df
+
+
+def result_rows(batch: pd.DataFrame, r: esn.Result, cfg, data: TaskData,
+                n_pad: int) -> pd.DataFrame:
+    """The rows of ``batch`` (network table rows) computed with result ``r``."""
+    if isinstance(data, SequenceData):
+        return sequence_rows(batch, r, cfg, data, n_pad)
+    e = cfg.esn
+    df = _network_columns(batch, cfg, n_pad, e)
     df["raw_spectral_radius"] = r.raw_radius
     df["reservoir_redraws"] = r.redraws.astype(np.int64)
     df["readout_rank"] = r.readout_rank.astype(np.int64)

@@ -14,7 +14,7 @@ import os
 from pathlib import Path
 
 from esnsweep.core import grid
-from esnsweep.core.taskdata import TaskData
+from esnsweep.core.taskdata import TEST, TRAIN, SequenceData, TaskData
 
 
 def cache_dir() -> Path:
@@ -61,6 +61,23 @@ class Settings:
     reset_before_test: bool = False
     # False: no recurrent weights (W = 0), the "ESN without recurrences" of the navigation paper.
     recurrent: bool = True
+    # "loop": the papers' teacher-forced training and free run (esn.run_network); "sequences":
+    # an input-driven task over sequences (sequences.run_network; SequenceData), whose shapes
+    # follow: S sequences of T steps, the train / test rows, the objective's.
+    layout: str = "loop"
+    objective: str = "regress"  # sequences: "regress" or "classify"
+    n_sequences: int = 1
+    seq_steps: int = 0
+    n_train: int = 0  # train rows (classify: train sequences)
+    n_test: int = 0
+    n_classes: int = 0
+    state_mode: str = "last"  # classify: the "last" or the "mean" state after the washout
+    free_run: int = 0  # closed-loop steps from the end of training (one series), 0 = none
+    valid_threshold: float = 0.4
+    readout_bias: bool = False  # an unregularised intercept (centred regression)
+    # Whether any network of the sweep has output feedback (W_fb != 0): the test part then
+    # runs in closed loop on the trained readout.
+    feedback: bool = True
 
     @property
     def steps(self) -> int:
@@ -103,6 +120,12 @@ def bytes_per_network(s: Settings) -> int:
     weights)."""
     n, L = s.n_pad, max(s.n_outputs, 1)
     item = 8
+    if s.layout == "sequences":
+        rows = s.seq_steps * s.n_sequences
+        states = rows * n * item * (2 if s.feedback else 1)  # the harvest (and closed loop)
+        readout = (s.n_train + 1) * (n + 1 + L) * item * 3  # [1 | M | T], its QR, centred
+        weights = n * (n + L + s.n_inputs) * item * 6
+        return states + readout + weights + s.n_test * L * item * 2
     states = s.sampling * n * item * 4  # states, float64 copy, [M | T] and its QR
     drive = s.steps * n * item  # the free run's (test, n) input drive, with a margin
     free = s.test * (n + L) * item * 2
@@ -110,10 +133,12 @@ def bytes_per_network(s: Settings) -> int:
     return states + drive + free + weights + (s.steps + 1) * L * item
 
 
-def settings_for(esn_cfg: dict, task: TaskData, n_pad: int, noise: bool = False,
-                 leaky: bool = False, bias: bool = False) -> Settings:
+def settings_for(esn_cfg: dict, task, n_pad: int, noise: bool = False,
+                 leaky: bool = False, bias: bool = False, feedback: bool = True) -> Settings:
     """Static settings of one bucket: phases, readout, scoring windows of the task, and the
     dynamics' switches of the sweep (``esnsweep.core.grid.features``)."""
+    if isinstance(task, SequenceData):
+        return _sequence_settings(esn_cfg, task, n_pad, noise, leaky, bias, feedback)
     washout, sampling, score = task.phases or (esn_cfg["washout"], esn_cfg["sampling"],
                                                esn_cfg["test"])
     return Settings(
@@ -140,15 +165,38 @@ def settings_for(esn_cfg: dict, task: TaskData, n_pad: int, noise: bool = False,
     )
 
 
+def _sequence_settings(esn_cfg: dict, task: SequenceData, n_pad: int, noise: bool,
+                       leaky: bool, bias: bool, feedback: bool) -> Settings:
+    classify = task.objective == "classify"
+    roles = task.sequence_roles() if classify else None
+    n_train = int((roles == TRAIN).sum()) if classify else len(task.rows(TRAIN))
+    n_test = int((roles == TEST).sum()) if classify else len(task.rows(TEST))
+    return Settings(
+        n_pad=n_pad, n_outputs=task.n_classes if classify else task.n_outputs,
+        n_inputs=task.n_inputs, washout=0, sampling=n_train, test=n_test,
+        readout=esn_cfg["readout"], noise=bool(noise), leaky=bool(leaky), bias=bool(bias),
+        dtype=esn_cfg["dtype"], spectral_squarings=esn_cfg["spectral_squarings"],
+        max_redraws=esn_cfg["max_redraws"], period=0,
+        recurrent=bool(esn_cfg.get("recurrent", True)), layout="sequences",
+        objective=task.objective, n_sequences=task.n_sequences, seq_steps=task.steps,
+        n_train=n_train, n_test=n_test, n_classes=task.n_classes, state_mode=task.state,
+        free_run=task.free_run, valid_threshold=float(task.valid_threshold),
+        readout_bias=bool(task.readout_bias), feedback=bool(feedback) and not classify,
+    )
+
+
 def micro_batch(n_pad: int, backend: str | None = None, fit: int | None = None) -> int:
     """Networks per micro-batch.
 
-    CPU: a function of the padded size only (cache-sized). GPU: up to ``GPU_MICRO_BATCH``
-    networks, as many as fit the memory budget (``fit``), so on a GPU the last bits are
+    CPU: a function of the padded size only (cache-sized), fewer where the memory budget
+    holds fewer (``fit``: large reservoirs over long series). GPU: up to ``GPU_MICRO_BATCH``
+    networks, as many as fit the memory budget, so where the budget binds the last bits are
     reproducible for the same ``memory_budget_mb``. Always a power of two.
     """
     if (backend or default_backend()) == "cpu":
         want = min(max(CPU_CACHE_BYTES // (n_pad * n_pad * 8), 8), CPU_MICRO_BATCH_MAX)
+        if fit is not None:
+            want = max(1, min(want, fit))
     else:
         want = GPU_MICRO_BATCH if fit is None else max(1, min(fit, GPU_MICRO_BATCH))
     # A power of two: the default chunk size (2048) is then whole micro-batches.

@@ -296,6 +296,12 @@ def variant(overrides: list[str], raw: dict, base: dict | None = None) -> str:
         value = _lookup(raw, key)
         if base is not None and _canonical(key, value) == _canonical(key, _lookup(base, key)):
             continue  # set to the sweep's own value: the same results, the same folder
+        study = studies.load().get(str((raw.get("task") or {}).get("name")))
+        shown = study.folder_text(key, value) if study is not None and study.folder_text \
+            else None
+        if shown is not None:
+            items[key] = f"{key}={_value_text(shown)}"
+            continue
         if key.startswith("grid.") and isinstance(value, dict):  # a range: low-0.1_high-1.5
             value = "_".join(f"{k}-{_value_text(x)}" for k, x in value.items()
                              if k != "log" or x)
