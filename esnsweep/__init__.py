@@ -1,7 +1,8 @@
 """esnsweep: JAX-batched hyperparameter sweeps of echo state networks.
 
 Public API: ``run(sweep, overrides)`` -> run or resume a sweep as the command line does and
-return its rows; ``evaluate(table, task=...)`` -> score a table of hyperparameter rows in one
+return its rows; ``sweep(inputs=X, targets=Y, grid={...})`` -> sweep your own arrays (or a
+file, or a benchmark source) and return the rows; ``evaluate(table, task=...)`` -> score a table of hyperparameter rows in one
 batched job; ``load_results(path)`` -> pandas DataFrame of a results folder,
 ``rebuild(row)`` -> the exact network of a result row as NumPy arrays, ``free_run(net)`` ->
 its free-run outputs; ``ConfigError``, what a user mistake raises.
@@ -51,6 +52,13 @@ def run(sweep=None, overrides=(), *, report=None):
     from esnsweep.api import run as _run
 
     return _run(sweep, overrides, report=report)
+
+
+def sweep(inputs=None, targets=None, **options):
+    """Sweep your own arrays (or a file, a benchmark source); see :func:`esnsweep.api.sweep`."""
+    from esnsweep.api import sweep as _sweep
+
+    return _sweep(inputs, targets, **options)
 
 
 def evaluate(table, task="motor_primitives", esn=None, overrides=(), seed=0,

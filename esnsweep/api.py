@@ -97,8 +97,6 @@ def evaluate(table: pd.DataFrame, task="motor_primitives", esn: dict | None = No
     ``overrides``: any further config overrides. Returns the result rows (the sweep's
     columns), in the table's order.
     """
-    from esnsweep.core import engine as engine_mod
-
     if not isinstance(table, pd.DataFrame) or len(table) == 0:
         raise ConfigError("evaluate(table): table must be a non-empty pandas DataFrame")
     task = {"name": task} if isinstance(task, str) else dict(task)
@@ -146,13 +144,117 @@ def evaluate(table: pd.DataFrame, task="motor_primitives", esn: dict | None = No
     for col in ("network_id", "replicate", "design_point", "rng_stream"):
         t[col] = t[col].astype(np.int64)
     cfg = dataclasses.replace(cfg, grid=g)
+    return _evaluate_table(cfg, t)
+
+
+def _as_sequences(name: str, value):
+    """An array-like of one series (T,) / (T, F), several of one length (S, T, F), or a list
+    of (T_s, F) arrays of different lengths, as ``(array, lengths or None)`` for a .npz."""
+    if isinstance(value, (list, tuple)) and value and all(
+            hasattr(v, "__len__") and np.ndim(v) >= 1 for v in value) and np.ndim(value[0]) >= 1 \
+            and len({np.shape(v) for v in value}) > 1:
+        seqs = [np.asarray(v, dtype=np.float64) for v in value]
+        seqs = [s[:, None] if s.ndim == 1 else s for s in seqs]
+        if len({s.shape[1:] for s in seqs}) != 1 or seqs[0].ndim != 2:
+            raise ConfigError(f"sweep({name}=...): the sequences must all be (T_s, F) arrays "
+                              f"with the same F; got shapes {[s.shape for s in seqs][:4]}")
+        return np.concatenate(seqs), np.array([len(s) for s in seqs])
+    try:
+        a = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ConfigError(f"sweep({name}=...): not an array of numbers") from None
+    return a, None
+
+
+def data_file(inputs=None, targets=None, labels=None, test_inputs=None, test_targets=None,
+              test_labels=None) -> str:
+    """Arrays saved as a content-addressed ``.npz`` in esnsweep's cache (``data/<sha>.npz``
+    under ``$ESNSWEEP_CACHE_DIR`` or ``~/.cache/esnsweep``), its path: what ``task.data``
+    then names, so the rows rebuild from it and carry its SHA-256."""
+    import hashlib
+    import io
+
+    from esnsweep.runtime import store
+
+    arrays = {}
+    for prefix, x, y, lab in (("", inputs, targets, labels),
+                              ("test_", test_inputs, test_targets, test_labels)):
+        if x is None:
+            if y is not None or lab is not None:
+                raise ConfigError(f"sweep({prefix}targets/{prefix}labels=...) needs "
+                                  f"{prefix}inputs=...")
+            continue
+        a, lengths = _as_sequences(f"{prefix}inputs", x)
+        arrays[f"{prefix}inputs"] = a
+        if lengths is not None:
+            arrays[f"{prefix}lengths"] = lengths
+        if y is not None:
+            arrays[f"{prefix}targets"] = _as_sequences(f"{prefix}targets", y)[0]
+        if lab is not None:
+            arrays[f"{prefix}labels"] = np.asarray(lab)
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    blob = buf.getvalue()
+    folder = settings_mod.cache_dir() / "data"
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{hashlib.sha256(blob).hexdigest()[:24]}.npz"
+    if not path.is_file():
+        store.atomic_write_bytes(path, blob)
+    return str(path)
+
+
+def sweep(inputs=None, targets=None, *, labels=None, test_inputs=None, test_targets=None,
+          test_labels=None, data: str | None = None, source: str | None = None,
+          grid: dict | None = None, task: dict | None = None, esn: dict | None = None,
+          overrides=(), seed: int = 0, output_dir=None, report: bool = False):
+    """Sweep the data task over arrays (or a file, ``data=``, or a benchmark ``source=``)
+    and return one row per network as a DataFrame.
+
+    ``inputs`` (T,), (T, F), (S, T, F) or a list of (T_s, F) arrays; ``targets`` likewise
+    (regress), ``labels`` one integer per sequence (classify), ``test_*`` a test part of
+    your own; none of targets and labels: forecast. ``grid``: ``{axis: values}`` and
+    ``replicates``, ``pairing``, ``design``, ``samples``; ``task`` / ``esn``: ``task.*`` /
+    ``esn.*`` values; ``overrides``: further config overrides, as on the command line. The
+    sweep starts from ``sweep=series`` (its axes and ridge readout). With ``output_dir`` it
+    is a sweep like the command line's (resumable parquet there, a report with
+    ``report=True``); without, it runs in this process and writes nothing but the arrays'
+    cache file. Mistakes raise :class:`esnsweep.ConfigError` (one line).
+    """
+    if sum(x is not None for x in (inputs, data, source)) != 1:
+        raise ConfigError("sweep(): give exactly one of inputs=ARRAYS, data=PATH and "
+                          "source=NAME")
+    if inputs is not None:
+        data = data_file(inputs, targets, labels, test_inputs, test_targets, test_labels)
+    elif any(x is not None for x in (targets, labels, test_inputs, test_targets, test_labels)):
+        raise ConfigError("sweep(): targets, labels and test arrays go with inputs=...")
+    args = ["sweep=series", f"seed={seed}"]
+    args.append(f"task.data={data}" if data is not None else f"task.source={source}")
+    args += [_override(f"task.{k}", v) for k, v in (task or {}).items()]
+    args += [_override(f"esn.{k}", v) for k, v in (esn or {}).items()]
+    args += [_override(f"grid.{k}", v) for k, v in (grid or {}).items()]
+    args += [str(o) for o in overrides]
+    if output_dir is not None:
+        return run(None, [*args, f"output_dir={output_dir}"], report=report)
+    cfg = _config([*args, "report=false"])
+    if cfg.search["name"] != "none":
+        raise ConfigError("sweep() without output_dir runs a grid or a design; a search "
+                          "keeps its study in a results folder: give output_dir=...")
+    table = grid_mod.build(cfg.grid, cfg.seed)
+    return _evaluate_table(cfg, table)
+
+
+def _evaluate_table(cfg, table: pd.DataFrame) -> pd.DataFrame:
+    """The rows of ``table``'s networks, computed in this process in one engine job."""
+    from esnsweep.core import engine as engine_mod
+
     study = studies.get(cfg.task["name"])
     data = study.build(cfg.task, cfg.esn, cfg.seed)
+    sweep_mod.check_task_values(cfg, data)
     settings_mod.check_budget(cfg, data)
     eng = engine_mod.Engine(cfg, data)
     try:
-        rows = eng.run(t[["network_id", *grid_mod.AXES, "replicate", "design_point",
-                          "rng_stream"]])
+        rows = eng.run(table[["network_id", *grid_mod.AXES, "replicate", "design_point",
+                              "rng_stream"]])
     finally:
         eng.close()
     return sweep_mod.study_rows(rows, study, cfg, data)

@@ -6,12 +6,15 @@ name: optuna
 # Trials in all (each grid.replicates networks), and trials per round.
 trials: 2048
 batch: 256
-# Any numeric metric column of the rows (nrmse, test_mse, train_nrmse, mse_<window>, ...);
-# a trial's value is its replicates' median, a network that is not ok counting as the worst.
+# Any numeric metric column of the rows (nrmse, test_mse, train_nrmse, mse_<window>, the data
+# task's accuracy, memory_capacity, r2, valid_steps, ...); a trial's value is its replicates'
+# median, a network that is not ok counting as the worst.
 objective: nrmse
-direction: minimize   # minimize | maximize
+# minimize | maximize | auto (maximize the metrics where higher is better: accuracy,
+# memory_capacity, r2, valid_steps, valid_lyapunov_times; else minimize)
+direction: auto
 sampler: tpe          # tpe (constant liar) | cmaes (one generation per round) | random | qmc
-# Optuna storage URL; null = sqlite:///<results folder>/_optuna.sqlite3 (optuna-dashboard opens it).
+# Optuna storage URL; null = sqlite:///<results folder>.esnsweep/optuna.sqlite3 (optuna-dashboard opens it).
 storage: null
 # null = esnsweep-<sweep_name>-<identity of the config>
 study_name: null

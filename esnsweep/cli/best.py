@@ -107,14 +107,34 @@ def main(argv=None) -> int:
     p.add_argument("--by", nargs="*", default=[], metavar="AXIS",
                    help="group by these columns (e.g. n_units scheme): the best of each group")
     p.add_argument("--top", type=int, default=5, help="networks per group (default 5)")
-    p.add_argument("--metric", default="nrmse", help="column to minimise (default nrmse)")
-    p.add_argument("--maximize", action="store_true", help="the highest --metric is best")
+    p.add_argument("--metric", default=None,
+                   help="column to rank by (default: the task's headline metric, e.g. nrmse; "
+                        "accuracy to classify, memory_capacity for the memory task)")
+    p.add_argument("--maximize", action="store_true",
+                   help="the highest --metric is best (the default for accuracy, "
+                        "memory_capacity, r2, valid_steps and the task's own such metric)")
+    p.add_argument("--minimize", action="store_true", help="the lowest --metric is best")
     a = p.parse_args(argv)
     try:
         df = load_results(a.results)
     except (FileNotFoundError, StoreError) as e:
         print(f"esnsweep-best: error: {e}", file=sys.stderr)
         return 2
+    from esnsweep.runtime import studies
+    from esnsweep.runtime.search import HIGHER_IS_BETTER
+
+    if a.metric is None:
+        try:
+            task = json.loads(str(df["task_config"].iloc[0]))
+            a.metric, _, higher = studies.get(task["name"]).headline_of(task)
+        except (KeyError, ValueError):
+            a.metric, higher = "nrmse", False
+    else:
+        higher = a.metric in HIGHER_IS_BETTER
+    if a.maximize and a.minimize:
+        print("esnsweep-best: error: --maximize and --minimize: give one", file=sys.stderr)
+        return 2
+    a.maximize = a.maximize or (higher and not a.minimize)
     for col in [a.metric, *a.by]:
         if col not in df.columns:
             print(f"esnsweep-best: error: {col!r} is not a column of {a.results}; columns: "

@@ -1,6 +1,7 @@
 """Box plots in the style of the motor-primitive paper (SCIENCE.md §B), from any DataFrame.
 
-Anatomy of one box (values on a log10 y-axis; statistics on the linear values):
+Anatomy of one box (values on a log10 y-axis, or a linear one for a metric where higher is
+better, e.g. accuracy or memory capacity: ``log=False``; statistics on the linear values):
 
 - light-grey box from Q1 to Q3 with a black median line;
 - whiskers with end caps at the 5 % and 95 % quantiles (linear interpolation);
@@ -9,8 +10,9 @@ Anatomy of one box (values on a log10 y-axis; statistics on the linear values):
   otherwise an arrow at the axis edge pointing off-scale;
 - the arithmetic mean: a black dot (a black arrow at the edge when off-scale);
 - the minimum: a grey square;
-- the number of diverged networks (non-finite or > 1e30; counted in the quantiles and the
-  mean at the 1e30 sentinel) written above the box.
+- the number of diverged networks (non-finite or > 1e30; on a log axis counted in the
+  quantiles and the mean at the 1e30 sentinel, on a linear one left out of them) written
+  above the box.
 
 Pure matplotlib + NumPy + pandas: no JAX here, so a notebook can call it on any table.
 """
@@ -61,17 +63,36 @@ class BoxStats:
         return v[(v < lo) | (v > hi)]
 
 
-def box_stats(values) -> BoxStats:
-    """Statistics of one group; non-finite or > 1e30 values count as diverged (1e30)."""
+def box_stats(values, drop_diverged: bool = False) -> BoxStats:
+    """Statistics of one group; non-finite or > 1e30 values count as diverged (1e30, or left
+    out of the statistics with ``drop_diverged``)."""
     v = np.asarray(values, dtype=np.float64)
     diverged = ~(np.abs(v) <= SENTINEL)
+    if drop_diverged:
+        kept = v[~diverged]
+        v = kept if kept.size else np.array([np.nan])
+        q05, q25, q50, q75, q95 = np.quantile(v, [0.05, 0.25, 0.5, 0.75, 0.95])
+        return BoxStats(v, q05, q25, q50, q75, q95, float(np.mean(v)), float(np.min(v)),
+                        int(diverged.sum()))
     v = np.where(diverged, SENTINEL, v)
     q05, q25, q50, q75, q95 = np.quantile(v, [0.05, 0.25, 0.5, 0.75, 0.95])
     return BoxStats(v, q05, q25, q50, q75, q95, float(np.mean(v)), float(np.min(v)),
                     int(diverged.sum()))
 
 
-def _auto_limits(stats: list[BoxStats], decades: float | None) -> tuple[float, float]:
+def _linear_limits(stats: list[BoxStats]) -> tuple[float, float]:
+    finite = np.concatenate([s.values[np.isfinite(s.values)] for s in stats] or [np.array([])])
+    if finite.size == 0:
+        return 0.0, 1.0
+    lo, hi = float(finite.min()), float(finite.max())
+    pad = 0.06 * (hi - lo) if hi > lo else max(abs(hi) * 0.1, 0.1)
+    return lo - pad, hi + pad
+
+
+def _auto_limits(stats: list[BoxStats], decades: float | None,
+                 log: bool = True) -> tuple[float, float]:
+    if not log:
+        return _linear_limits(stats)
     finite = np.concatenate([s.values[s.values < SENTINEL] for s in stats] or [np.array([])])
     finite = finite[finite > 0]
     if finite.size == 0:
@@ -86,12 +107,18 @@ def _auto_limits(stats: list[BoxStats], decades: float | None) -> tuple[float, f
 
 
 def draw_boxes(ax, stats: list[BoxStats], labels: list[str], *, decades: float | None = None,
-               ylim: tuple[float, float] | None = None, width: float = 0.6) -> tuple[float, float]:
-    """Draw one box per entry of ``stats`` at x = 0..n-1 on ``ax`` (log y); returns ylim."""
-    lo, hi = ylim if ylim is not None else _auto_limits(stats, decades)
-    ax.set_yscale("log")
+               ylim: tuple[float, float] | None = None, width: float = 0.6,
+               log: bool = True) -> tuple[float, float]:
+    """Draw one box per entry of ``stats`` at x = 0..n-1 on ``ax`` (log y, or linear);
+    returns ylim."""
+    lo, hi = ylim if ylim is not None else _auto_limits(stats, decades, log)
+    if log:
+        ax.set_yscale("log")
+        edge_hi = hi / 10 ** (0.04 * np.log10(hi / lo))
+        edge_lo = lo * 10 ** (0.04 * np.log10(hi / lo))
+    else:
+        edge_hi, edge_lo = hi - 0.04 * (hi - lo), lo + 0.04 * (hi - lo)
     ax.set_ylim(lo, hi)
-    edge_hi, edge_lo = hi / 10 ** (0.04 * np.log10(hi / lo)), lo * 10 ** (0.04 * np.log10(hi / lo))
 
     def clip(v):
         return float(np.clip(v, lo, hi))
@@ -107,13 +134,13 @@ def draw_boxes(ax, stats: list[BoxStats], labels: list[str], *, decades: float |
             if lo <= b <= hi:
                 ax.plot([x - width / 4, x + width / 4], [b, b], color="black", lw=0.8, zorder=1)
         out = s.outliers
-        out = out[(out >= lo) & (out <= hi) & (out > 0)]
+        out = out[(out >= lo) & (out <= hi) & ((out > 0) | (not log))]
         ax.scatter(np.full(out.size, x), out, marker="o", facecolors="none", edgecolors="black",
                    s=14, linewidths=0.6, zorder=4)
         ext = s.extremes
         lo_fence, hi_fence = s.fences
         up_in = ext[(ext > hi_fence) & (ext <= hi)]
-        down_in = ext[(ext < lo_fence) & (ext >= lo) & (ext > 0)]
+        down_in = ext[(ext < lo_fence) & (ext >= lo) & ((ext > 0) | (not log))]
         ax.scatter(np.full(up_in.size, x), up_in, marker="^", facecolors="none",
                    edgecolors="black", s=18, linewidths=0.6, zorder=4)
         ax.scatter(np.full(down_in.size, x), down_in, marker="v", facecolors="none",
@@ -164,8 +191,10 @@ def format_levels(levels) -> list[str]:
 
 
 def boxplot(df: pd.DataFrame, by: str, value: str = "nrmse", *, ax=None,
-            decades: float | None = None, ylim=None, title: str | None = None):
-    """Box plot of ``df[value]`` for each level of ``df[by]`` (sorted), paper style.
+            decades: float | None = None, ylim=None, title: str | None = None,
+            log: bool = True):
+    """Box plot of ``df[value]`` for each level of ``df[by]`` (sorted), paper style, on a
+    log y-axis (``log=False``: linear, for accuracies, capacities).
 
     Works on any DataFrame: ``value`` may hold non-finite numbers (counted as diverged).
     Returns the matplotlib Axes.
@@ -177,8 +206,9 @@ def boxplot(df: pd.DataFrame, by: str, value: str = "nrmse", *, ax=None,
         _, ax = plt.subplots(figsize=(max(3.0, 0.35 * df[by].nunique() + 1.2), 3.2))
     levels = sorted(df[by].unique())
     groups = df.groupby(by)[value]
-    stats = [box_stats(groups.get_group(level).to_numpy()) for level in levels]
-    draw_boxes(ax, stats, format_levels(levels), decades=decades, ylim=ylim)
+    stats = [box_stats(groups.get_group(level).to_numpy(), drop_diverged=not log)
+             for level in levels]
+    draw_boxes(ax, stats, format_levels(levels), decades=decades, ylim=ylim, log=log)
     ax.set_xlabel(by, fontsize=10)
     ax.set_ylabel(value, fontsize=10)
     if title:
@@ -187,7 +217,8 @@ def boxplot(df: pd.DataFrame, by: str, value: str = "nrmse", *, ax=None,
 
 
 def boxplot_panels(df: pd.DataFrame, axes: list[str], value: str = "nrmse", *,
-                   decades: float | None = None, title: str | None = None):
+                   decades: float | None = None, title: str | None = None,
+                   log: bool = True):
     """One panel per axis with more than one value (pooled over the others), shared y range.
 
     Returns the Figure, or None when no axis has more than one value.
@@ -195,13 +226,13 @@ def boxplot_panels(df: pd.DataFrame, axes: list[str], value: str = "nrmse", *,
     axes = [a for a in axes if a in df.columns and df[a].nunique() > 1]
     if not axes:
         return None
-    all_stats = [box_stats(df[value].to_numpy())]
-    ylim = _auto_limits(all_stats, decades)
+    all_stats = [box_stats(df[value].to_numpy(), drop_diverged=not log)]
+    ylim = _auto_limits(all_stats, decades, log)
     widths = [max(2.2, 0.32 * df[a].nunique() + 0.9) for a in axes]
     fig, axs = plt.subplots(1, len(axes), figsize=(sum(widths) + 0.6, 3.6),
                             gridspec_kw={"width_ratios": widths}, squeeze=False)
     for ax, a in zip(axs[0], axes):
-        boxplot(df, a, value, ax=ax, ylim=ylim)
+        boxplot(df, a, value, ax=ax, ylim=ylim, log=log)
     for ax in axs[0][1:]:
         ax.set_ylabel("")
     if title:

@@ -20,7 +20,7 @@ import itertools
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
-from matplotlib.colors import LogNorm
+from matplotlib.colors import LogNorm, Normalize
 
 from esnsweep.report.boxplot import SENTINEL, format_levels
 
@@ -72,8 +72,10 @@ def median_table(df: pd.DataFrame, a: str, b: str, metric: str) -> tuple[np.ndar
     return grid, la, lb
 
 
-def heatmaps(df: pd.DataFrame, axes: list[str], metric: str = "nrmse", *, title: str = ""):
-    """One heat map per pair of ``axes`` (a figure), or None for fewer than two axes."""
+def heatmaps(df: pd.DataFrame, axes: list[str], metric: str = "nrmse", *, title: str = "",
+             log: bool = True):
+    """One heat map per pair of ``axes`` (a figure), or None for fewer than two axes; on a
+    log colour scale, or (``log=False``, a metric where higher is better) a linear one."""
     pairs = list(itertools.combinations(axes, 2))
     if not pairs:
         return None
@@ -84,13 +86,20 @@ def heatmaps(df: pd.DataFrame, axes: list[str], metric: str = "nrmse", *, title:
     tables = [median_table(df, a, b, metric) for a, b in pairs]
     finite = np.concatenate([t[0][np.isfinite(t[0])].ravel() for t in tables])
     positive = finite[(finite > 0) & (finite < SENTINEL)]
-    lo = positive.min() if len(positive) else 1e-3
-    hi = max(positive.max() if len(positive) else 1.0, lo * 10)
-    norm = LogNorm(vmin=lo, vmax=hi)
+    if log:
+        lo = positive.min() if len(positive) else 1e-3
+        hi = max(positive.max() if len(positive) else 1.0, lo * 10)
+        norm = LogNorm(vmin=lo, vmax=hi)
+    else:
+        real = finite[finite < SENTINEL]
+        lo, hi = (float(real.min()), float(real.max())) if len(real) else (0.0, 1.0)
+        hi = hi if hi > lo else lo + 1.0
+        norm = Normalize(vmin=lo, vmax=hi)
     for k, ((a, b), (grid, la, lb)) in enumerate(zip(pairs, tables)):
         ax = axs[k // cols][k % cols]
         shown = np.where(np.isfinite(grid), np.clip(grid, lo, hi), np.nan)
-        im = ax.imshow(shown, origin="lower", aspect="auto", cmap="viridis_r", norm=norm)
+        im = ax.imshow(shown, origin="lower", aspect="auto", norm=norm,
+                       cmap="viridis_r" if log else "viridis")
         ax.set_xticks(range(len(la)), la, rotation=45, ha="right", fontsize=9)
         ax.set_yticks(range(len(lb)), lb, fontsize=9)
         ax.set_xlabel(a, fontsize=11)
@@ -99,8 +108,9 @@ def heatmaps(df: pd.DataFrame, axes: list[str], metric: str = "nrmse", *, title:
             for (j, i), v in np.ndenumerate(grid):
                 if np.isfinite(v):
                     text = "div" if v >= SENTINEL else f"{v:.2g}"
+                    dark = v > np.sqrt(lo * hi) if log else v < (lo + hi) / 2
                     ax.text(i, j, text, ha="center", va="center", fontsize=7,
-                            color="white" if v > np.sqrt(lo * hi) else "black")
+                            color="white" if dark else "black")
     for k in range(len(pairs), rows * cols):
         axs[k // cols][k % cols].axis("off")
     fig.colorbar(im, ax=axs, shrink=0.8, label=f"median {metric}")
@@ -110,9 +120,10 @@ def heatmaps(df: pd.DataFrame, axes: list[str], metric: str = "nrmse", *, title:
 
 
 def scatter_panels(df: pd.DataFrame, axes: list[str], metric: str = "nrmse", *,
-                   title: str = ""):
-    """``metric`` (log y) of every network against each of ``axes`` (log x for a log
-    axis); diverged networks in red at the top edge. None without axes."""
+                   title: str = "", log: bool = True):
+    """``metric`` (log y, or linear with ``log=False``) of every network against each of
+    ``axes`` (log x for a log axis); diverged networks in red at the top edge. None
+    without axes."""
     if not axes:
         return None
     cols = min(3, len(axes))
@@ -120,9 +131,13 @@ def scatter_panels(df: pd.DataFrame, axes: list[str], metric: str = "nrmse", *,
     fig, axs = plt.subplots(rows, cols, figsize=(5.0 * cols, 3.8 * rows), squeeze=False)
     y = _clean(df[metric])
     ok = y < SENTINEL
-    positive = y[ok & (y > 0)]
+    positive = y[ok & (y > 0)] if log else y[ok]
     lo = positive.min() / 2 if len(positive) else 1e-3
     hi = positive.max() * 2 if len(positive) else 1.0
+    if not log:
+        lo, hi = (float(positive.min()), float(positive.max())) if len(positive) else (0, 1)
+        pad = 0.06 * (hi - lo) if hi > lo else 0.1
+        lo, hi = lo - pad, hi + pad
     for k, a in enumerate(axes):
         ax = axs[k // cols][k % cols]
         x = df[a].to_numpy(dtype=float)
@@ -131,8 +146,11 @@ def scatter_panels(df: pd.DataFrame, axes: list[str], metric: str = "nrmse", *,
             ax.scatter(x[~ok], np.full((~ok).sum(), hi), s=8, marker="^", color="firebrick",
                        label=f"diverged ({int((~ok).sum())})")
             ax.legend(fontsize=8, loc="lower right")
-        ax.set_yscale("log")
-        ax.set_ylim(lo, hi * 1.5)
+        if log:
+            ax.set_yscale("log")
+            ax.set_ylim(lo, hi * 1.5)
+        else:
+            ax.set_ylim(lo, hi + 0.05 * (hi - lo))
         if is_log_axis(x):
             ax.set_xscale("log")
         ax.set_xlabel(a, fontsize=11)

@@ -26,7 +26,9 @@ PARAM_COLUMNS = ("network_id", "scheme", *SWEPT_AXES, "replicate", "design_point
                  "pairing", "rng_stream")
 # The keys that determine a sweep's results (esnsweep.runtime.config.SweepConfig.identity).
 IDENTITY_KEYS = ("sweep_name", "seed", "task", "grid", "esn", "search")
-METRIC_COLUMNS = ("nrmse", "nrmse_aligned", "nrmse_pooled", "train_nrmse", "test_mse",
+METRIC_COLUMNS = ("nrmse", "nrmse_aligned", "nrmse_pooled", "train_nrmse", "test_mse", "mse",
+                  "r2", "free_run_nrmse", "valid_steps", "valid_lyapunov_times",
+                  "memory_capacity", "accuracy", "train_accuracy",
                   "max_abs_w_out", "saturation_fraction", "fb_stable", "recovered", "status")
 
 
@@ -95,15 +97,17 @@ def _commands(runs: list[dict]) -> dict:
     return out
 
 
-def _cell_table(df: pd.DataFrame, axes: list[str], metric: str) -> pd.DataFrame:
+def _cell_table(df: pd.DataFrame, axes: list[str], metric: str,
+                higher: bool = False) -> pd.DataFrame:
     g = df.groupby(axes)[metric]
+    best = "max" if higher else "min"
     cells = pd.DataFrame({
         "networks": g.size(),
-        f"min_{metric}": g.min(),
+        f"{best}_{metric}": g.max() if higher else g.min(),
         f"median_{metric}": g.median(),
         "diverged": df.groupby(axes)["diverged"].sum(),
     }).reset_index()
-    return cells.sort_values(f"median_{metric}").head(10)
+    return cells.sort_values(f"median_{metric}", ascending=not higher).head(10)
 
 
 def inputs_key(results, generalisation_sample: int) -> str:
@@ -164,7 +168,9 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
     status_counts = df["status"].value_counts().rename_axis("status").reset_index(name="networks")
     n_ok = int((df["status"] == "ok").sum())
 
-    value = study.metric
+    value, metric_title, higher = study.headline_of(json.loads(str(df["task_config"].iloc[0])))
+    log = not higher  # an error on a log scale; accuracies and capacities on a linear one
+    word = "highest" if higher else "lowest"
     identity = (prov.get("manifest", {}).get("config") or prov.get("config") or {})
     # A sampled design's or a search's axes are continuous: scatter plots and binned heat
     # maps instead of a box per value.
@@ -174,14 +180,14 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
         stem = f"{name_of_sweep.replace('/', '_')}_" if len(names) > 1 else ""
         label = f"{name_of_sweep} — {scheme}"
         if sampled:
-            title = f"{label}: {study.metric_title} of {len(sub):,} networks against each axis"
-            fig = interactions.scatter_panels(sub, axes, value, title=title)
+            title = f"{label}: {metric_title} of {len(sub):,} networks against each axis"
+            fig = interactions.scatter_panels(sub, axes, value, title=title, log=log)
             if fig is not None:
                 name = f"{stem}scatter_{scheme}.png"
                 figures.append((name, title, png(fig, out / name), "scatter"))
-        title = (f"{label}: median {study.metric_title} over every pair of axes "
+        title = (f"{label}: median {metric_title} over every pair of axes "
                  f"(the other axes pooled)")
-        fig = interactions.heatmaps(sub, axes, value, title=title)
+        fig = interactions.heatmaps(sub, axes, value, title=title, log=log)
         if fig is not None:
             name = f"{stem}heatmaps_{scheme}.png"
             figures.append((name, title, png(fig, out / name), "heatmap"))
@@ -189,11 +195,13 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
             continue
         paper = study.figures.get((name_of_sweep, scheme))
         tag = f" (the paper's Fig. {paper})" if paper else ""
-        title = f"{name_of_sweep} — {scheme}: {study.metric_title} of {len(sub):,} networks{tag}"
-        fig = bp.boxplot_panels(sub, axes, value, title=title)
+        title = f"{name_of_sweep} — {scheme}: {metric_title} of {len(sub):,} networks{tag}"
+        fig = bp.boxplot_panels(sub, axes, value, title=title, log=log)
         if fig is not None:
             name = (f"fig{paper}_" if paper else "") + f"{stem}boxplots_{scheme}.png"
             figures.append((name, title, png(fig, out / name), "box"))
+            if not log:
+                continue
             lower = study.figures.get((name_of_sweep, scheme, "range1e5"))
             tag = f" (the paper's Fig. {lower})" if lower else ""
             ttl = (f"{name_of_sweep} — {scheme}: lower range (10^5) of the error "
@@ -202,7 +210,7 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
             name = (f"fig{lower}_" if lower else "") + f"{stem}boxplots_{scheme}_range1e5.png"
             figures.append((name, ttl, png(fig, out / name), "box"))
 
-    best = df.sort_values(value).head(10)
+    best = df.sort_values(value, ascending=not higher).head(10)
     best_cols = [c for c in PARAM_COLUMNS + METRIC_COLUMNS if c in df.columns]
     manifest = prov.get("manifest", {})
     runs = manifest.get("runs", [])
@@ -232,11 +240,11 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
         parts.append(f"<h2>{html.escape(title)}</h2>"
                      f"<img alt='{html.escape(name)}' src='data:image/png;base64,{data}'>"
                      f"<p class='cap'>{html.escape(name)}: {captions[kind]}</p>")
-    parts.append(f"<h2>Best networks (lowest {html.escape(study.metric_title)})</h2>"
+    parts.append(f"<h2>Best networks ({word} {html.escape(metric_title)})</h2>"
                  "<div class='wide'>" + html_table(best[best_cols]) + "</div>")
     if axes and not sampled:
-        parts.append(f"<h2>Best cells (lowest median {html.escape(study.metric_title)})</h2>"
-                     + html_table(_cell_table(df, axes, value)))
+        parts.append(f"<h2>Best cells ({word} median {html.escape(metric_title)})</h2>"
+                     + html_table(_cell_table(df, axes, value, higher)))
     if study.sections is not None:
         from esnsweep.runtime.store import cache_dir_of
 

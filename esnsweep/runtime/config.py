@@ -598,6 +598,7 @@ def check_search(sr: dict) -> dict:
     if not isinstance(sr["objective"], str) or not sr["objective"]:
         raise ConfigError(f"search.objective={sr['objective']!r} must be a metric column name")
     choice("search.direction", sr["direction"], search_mod.DIRECTIONS)
+    sr["direction"] = search_mod.resolve_direction(sr["objective"], sr["direction"])
     choice("search.sampler", sr["sampler"], search_mod.SAMPLERS)
     for key in ("storage", "study_name"):
         if sr[key] is not None and (not isinstance(sr[key], str) or not sr[key]):

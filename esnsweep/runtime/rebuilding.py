@@ -90,12 +90,112 @@ def _builder(s: esn.Settings):
     return jax.jit(build)
 
 
+@dataclasses.dataclass
+class SequenceNetwork:
+    """One rebuilt network of an input-driven task (:mod:`esnsweep.core.sequences`).
+    Shapes: W (N, N), W_fb (N, L), W_in (N, K), W_bias (N,), W_out (L, N), b_out (L,) (the
+    readout's intercept, 0 without ``readout_bias``), ``data`` the task's
+    :class:`~esnsweep.core.taskdata.SequenceData` (its normalised sequences and roles),
+    noise (S, T + 1, N) or None = nu_s(n), added to x_s(n) on washout and training steps."""
+
+    W: np.ndarray
+    W_fb: np.ndarray
+    W_in: np.ndarray
+    W_bias: np.ndarray
+    W_out: np.ndarray
+    b_out: np.ndarray
+    leak_rate: float
+    data: Any
+    noise: np.ndarray | None
+    feedback: bool
+    raw_spectral_radius: float
+    reservoir_redraws: int
+    row: dict
+
+
+@functools.lru_cache(maxsize=None)
+def _sequence_builder(s: esn.Settings):
+    from esnsweep.core import sequences
+
+    def build(params, sh, recorded):
+        weights = esn.make_weights(params, s, recorded)
+        states = sequences.harvest(weights, params, sh, s)
+        flat = states.reshape(s.seq_steps * s.n_sequences, s.n_pad)
+        if s.objective == "classify":
+            feats = (flat[sh.feature_rows] if s.state_mode == "last" else
+                     jnp.einsum("ts,tsn->sn", sh.feature_weights, states.astype(jnp.float64)))
+            w_out, b_out, _ = sequences.fit(feats[sh.train_rows], sh.train_targets,
+                                            params.n_units, s, params.ridge)
+        else:
+            w_out, b_out, _ = sequences.fit(flat[sh.train_rows], sh.train_targets,
+                                            params.n_units, s, params.ridge)
+        key = esn.noise_key(params)
+        if s.noise:
+            noise = jax.vmap(lambda i: jax.vmap(lambda n: sequences.sequence_noise(
+                key, n, i, params.n_units, params.noise_level, s))(
+                jnp.arange(s.seq_steps + 1)))(jnp.arange(s.n_sequences))
+        else:
+            noise = jnp.zeros((0, 0, s.n_pad))
+        return weights, w_out, b_out, noise
+
+    return jax.jit(build)
+
+
+def _rebuild_sequences(row: dict, data, ecfg: dict) -> SequenceNetwork:
+    from esnsweep.core import engine as engine_mod
+    from esnsweep.runtime.checks import ConfigError
+
+    recorded_sha = row.get("data_sha256")
+    found = (data.extra or {}).get("sha256")
+    if recorded_sha and found != recorded_sha:
+        raise ConfigError(f"the data file {row.get('data_path')!r} has changed since this row "
+                          f"was computed (SHA-256 {str(found)[:12]}..., the row's "
+                          f"{str(recorded_sha)[:12]}...); rebuild refuses other data")
+    n_pad = int(_get(row, "padded_units"))
+    values = {a: [_get(row, a)] for a in grid.AXES}
+    s = settings.settings_for(ecfg, data, n_pad, **grid.features(values))
+    key = engine.network_keys(int(_get(row, "seed")), _get(row, "pairing"),
+                              [_get(row, "rng_stream")])[0]
+    params = esn.NetworkParams(
+        key=key, **{a.name: jnp.asarray(_get(row, a.name), a.dtype) for a in grid.GRID_AXES})
+    recorded = (jnp.float64(_get(row, "raw_spectral_radius")),
+                jnp.int32(_get(row, "reservoir_redraws")))
+    weights, w_out, b_out, noise = jax.tree_util.tree_map(
+        np.asarray, _sequence_builder(s)(params, engine_mod.shared_arrays(data), recorded))
+    n = int(_get(row, "n_units"))
+    return SequenceNetwork(
+        W=np.asarray(weights.w[:n, :n], np.float64),
+        W_fb=np.asarray(weights.w_fb[:n], np.float64),
+        W_in=np.asarray(weights.w_in[:n], np.float64),
+        W_bias=np.asarray(weights.w_bias[:n], np.float64),
+        W_out=np.asarray(w_out[:, :n], np.float64), b_out=np.asarray(b_out, np.float64),
+        leak_rate=float(_get(row, "leak_rate")), data=data,
+        noise=np.asarray(noise[:, :, :n], np.float64) if s.noise else None,
+        feedback=s.feedback, raw_spectral_radius=float(weights.raw_radius),
+        reservoir_redraws=int(weights.redraws), row=row)
+
+
+def _task_for_rebuild(task: dict, row: dict) -> dict:
+    """A data task's config with its file found again: the config's path, else the row's
+    absolute ``data_path`` (a row read from another folder)."""
+    import os
+
+    path = task.get("data")
+    if path and not os.path.exists(os.path.expanduser(str(path))) and row.get("data_path"):
+        return {**task, "data": str(row["data_path"])}
+    return task
+
+
 def rebuild(row) -> Network:
     """The network of one result row (a pandas Series or a dict)."""
+    from esnsweep.core.taskdata import SequenceData
+
     row = dict(row)
-    task = task_config(row)
+    task = _task_for_rebuild(task_config(row), row)
     ecfg = esn_config(row)
     data = studies.get(task["name"]).build(task, ecfg, int(_get(row, "seed")))
+    if isinstance(data, SequenceData):
+        return _rebuild_sequences(row, data, ecfg)
     n_units = int(_get(row, "n_units"))
     n_pad = int(_get(row, "padded_units"))
     values = {a: [_get(row, a)] for a in grid.AXES}
@@ -156,3 +256,58 @@ def free_run(net: Network) -> np.ndarray:
             y = esn.readout(net.W_out, x, net.output_activation, xp=np)
             ys[k] = y
     return ys
+
+
+def replay(net: SequenceNetwork) -> dict:
+    """A rebuilt input-driven network run again in NumPy float64: ``states`` (T, S, N)
+    (teacher-forced; closed loop on the test steps with output feedback), ``train`` /
+    ``test`` (rows, L) predictions and their ``train_targets`` / ``test_targets``, the
+    ``free_run`` outputs (K, L) and its ``free_truth``; to classify ``test_pred`` /
+    ``test_labels`` (the predicted and true classes of the test sequences)."""
+    from esnsweep.core.taskdata import TEST, TRAIN, WASHOUT
+
+    d = net.data
+    role = d.role[:, 1:].T  # (T, S)
+    a, fb = net.leak_rate, net.feedback
+    x = np.zeros((d.n_sequences, net.W.shape[0]))
+    states = np.empty((d.steps,) + x.shape)
+    with np.errstate(all="ignore"):
+        for n in range(1, d.steps + 1):
+            pre = x @ net.W.T + d.inputs[:, n] @ net.W_in.T + net.W_bias
+            if fb:
+                y_prev = x @ net.W_out.T + net.b_out
+                teach = d.targets[:, n - 1]
+                pre = pre + np.where((role[n - 1] == TEST)[:, None], y_prev, teach) @ net.W_fb.T
+            x = (1 - a) * x + a * np.tanh(pre)
+            if net.noise is not None:
+                x = x + np.where((role[n - 1] != TEST)[:, None], net.noise[:, n], 0.0)
+            states[n - 1] = x
+    flat = states.reshape(-1, x.shape[1])
+    out = {"states": states}
+    if d.objective == "classify":
+        seq = d.sequence_roles()
+        if d.state == "last":
+            feats = flat[d.last_rows()]
+        else:
+            w = (role != WASHOUT).astype(float)
+            feats = np.einsum("ts,tsn->sn", w / np.maximum(w.sum(0, keepdims=True), 1), states)
+        logits = feats @ net.W_out.T + net.b_out
+        test = np.flatnonzero(seq == TEST)
+        out.update(test_pred=np.argmax(logits[test], axis=1), test_labels=d.labels[test],
+                   test_logits=logits[test])
+        return out
+    targets = np.swapaxes(d.targets[:, 1:], 0, 1).reshape(-1, d.n_outputs)
+    train, test = d.rows(TRAIN), d.rows(TEST)
+    out.update(train=flat[train] @ net.W_out.T + net.b_out, train_targets=targets[train],
+               test=flat[test] @ net.W_out.T + net.b_out, test_targets=targets[test])
+    if d.free_run:
+        x = flat[train[-1]].copy()
+        ys = np.empty((d.free_run, d.n_outputs))
+        with np.errstate(all="ignore"):
+            for k in range(d.free_run):
+                y = x @ net.W_out.T + net.b_out
+                pre = net.W @ x + net.W_in @ y + net.W_bias + (net.W_fb @ y if fb else 0.0)
+                x = (1 - a) * x + a * np.tanh(pre)
+                ys[k] = x @ net.W_out.T + net.b_out
+        out.update(free_run=ys, free_truth=targets[test[: d.free_run]])
+    return out

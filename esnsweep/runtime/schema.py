@@ -53,7 +53,7 @@ class SearchConfig:
     trials: int = 2048
     batch: int = 256
     objective: str = "nrmse"
-    direction: str = "minimize"
+    direction: str = "auto"
     sampler: str = "tpe"
     storage: Optional[str] = None
     study_name: Optional[str] = None

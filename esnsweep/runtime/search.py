@@ -43,7 +43,17 @@ from esnsweep.runtime import sweep as sweep_mod
 from esnsweep.runtime.checks import ConfigError
 
 SAMPLERS = ("tpe", "cmaes", "random", "qmc")
-DIRECTIONS = ("minimize", "maximize")
+DIRECTIONS = ("minimize", "maximize", "auto")
+# Metrics where higher is better: ``search.direction=auto`` maximises them.
+HIGHER_IS_BETTER = ("accuracy", "train_accuracy", "memory_capacity", "r2", "valid_steps",
+                    "valid_lyapunov_times", "find_successes", "recovered")
+
+
+def resolve_direction(objective: str, direction: str) -> str:
+    """``auto``: maximise a metric where higher is better, else minimise."""
+    if direction != "auto":
+        return direction
+    return "maximize" if objective in HIGHER_IS_BETTER else "minimize"
 
 
 def storage_path(cfg) -> Path:
@@ -110,8 +120,24 @@ def check_objective(objective: str, columns) -> None:
 
 def objective_columns(cfg, data) -> list[str]:
     """The numeric per-network columns a search can optimise for ``cfg``'s task."""
-    from esnsweep.core.rows import SCALAR_METRICS
+    from esnsweep.core.rows import SCALAR_METRICS, SEQUENCE_METRICS
+    from esnsweep.core.taskdata import SequenceData
 
+    if isinstance(data, SequenceData):
+        if data.objective == "classify":
+            return ["accuracy", "train_accuracy", "max_abs_w_out", "saturation_fraction",
+                    "readout_rank"]
+        extra = data.extra or {}
+        out = ["nrmse", "mse", "r2", "train_nrmse", "max_abs_w_out", "saturation_fraction",
+               "readout_rank"]
+        if data.free_run:
+            out += ["free_run_nrmse", "valid_steps"]
+            if data.lyapunov_time:
+                out.append("valid_lyapunov_times")
+        if extra.get("memory"):
+            out.append("memory_capacity")
+        assert set(out) <= set(SEQUENCE_METRICS)
+        return out
     fixed = list(SCALAR_METRICS)
     fixed += [f"mse_{name}" for name, *_ in data.windows]
     fixed += [f"recovery_steps_{name}" for name, *_ in data.recoveries]

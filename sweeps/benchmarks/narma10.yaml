@@ -1,7 +1,7 @@
 # @package _global_
 # NARMA10 (Atiya & Parlos 2000): u ~ U[0, 0.5] -> y(t+1), 4,000 steps (washout 200, 3,000
 # train, 800 test). The axes the field sweeps for it: spectral radius x leak rate x input
-# scaling, ridge readout; 4 x 3 x 3 x 5 = 180 networks of 100 units.
+# scaling x size, ridge readout; 4 x 3 x 3 x 3 sizes x 3 reservoirs = 324 networks.
 defaults:
   - override /task: series
 sweep_name: benchmarks/narma10
@@ -17,8 +17,8 @@ grid:
   input_scaling: [0.2, 0.5, 1.0]
   connectivity: [0.1]
   feedback_range: [0.0]
-  n_units: [100]
+  n_units: [50, 100, 200]
   ridge: [1.0e-6]
-  replicates: 5
+  replicates: 3
 esn:
   readout: ridge
