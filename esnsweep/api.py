@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 import shlex
 
 import numpy as np
@@ -28,9 +29,18 @@ from esnsweep.runtime.checks import ConfigError, number_list
 
 
 def _override(key: str, value) -> str:
-    if isinstance(value, str):
-        return f"{key}={value}"
-    return f"{key}={json.dumps(value)}"
+    return f"{key}={config_mod.hydra_value(value)}"
+
+
+def _flat_overrides(prefix: str, values: dict) -> list[str]:
+    """``prefix.key=value`` for each entry, nested mappings as dotted keys (task.mso.count)."""
+    out = []
+    for k, v in values.items():
+        if isinstance(v, dict):
+            out += _flat_overrides(f"{prefix}.{k}", v)
+        else:
+            out.append(_override(f"{prefix}.{k}", v))
+    return out
 
 
 def _config(overrides: list[str]) -> config_mod.SweepConfig:
@@ -229,8 +239,8 @@ def sweep(inputs=None, targets=None, *, labels=None, test_inputs=None, test_targ
         raise ConfigError("sweep(): targets, labels and test arrays go with inputs=...")
     args = ["sweep=series", f"seed={seed}"]
     args.append(f"task.data={data}" if data is not None else f"task.source={source}")
-    args += [_override(f"task.{k}", v) for k, v in (task or {}).items()]
-    args += [_override(f"esn.{k}", v) for k, v in (esn or {}).items()]
+    args += _flat_overrides("task", task or {})
+    args += _flat_overrides("esn", esn or {})
     args += [_override(f"grid.{k}", v) for k, v in (grid or {}).items()]
     args += [str(o) for o in overrides]
     if output_dir is not None:

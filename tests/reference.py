@@ -65,3 +65,84 @@ def run(net, ridge=0.0):
         "train_nrmse": nrmse_sum(M @ W_out.T, T),
         "nrmse": nrmse_sum(ys, d_test),
     }
+
+
+def sequence_run(net):
+    """An input-driven network of the data task, from its rebuilt weights and sequences, in
+    plain NumPy loops, one sequence at a time: teacher-forced states, the centred readout
+    (an unpenalised intercept) by least squares or ridge, the test predictions (closed loop
+    on the test steps with output feedback), the free run and the metrics. Returns a dict."""
+    d = net.data
+    role = d.role  # (S, T+1): 0 washout, 1 train, 2 test
+    S, T = d.n_sequences, d.steps
+    N = net.W.shape[0]
+    a = net.leak_rate
+
+    def run(W_out=None, b=None):
+        xs = np.zeros((S, T + 1, N))
+        for s in range(S):
+            x = np.zeros(N)
+            for n in range(1, T + 1):
+                fb = d.targets[s, n - 1] if d.targets.shape[2] else np.zeros(0)
+                if W_out is not None and role[s, n] == 2:
+                    fb = W_out @ x + b
+                pre = net.W @ x + net.W_in @ d.inputs[s, n] + net.W_bias
+                if net.feedback:
+                    pre = pre + net.W_fb @ fb
+                x = (1 - a) * x + a * np.tanh(pre)
+                if net.noise is not None and role[s, n] != 2:
+                    x = x + net.noise[s, n]
+                xs[s, n] = x
+        return xs
+
+    def fit(M, Y, ridge):
+        mu_m, mu_y = M.mean(axis=0), Y.mean(axis=0)
+        Mc, Yc = M - mu_m, Y - mu_y
+        if ridge > 0:
+            W = np.linalg.solve(Mc.T @ Mc + ridge * np.eye(N), Mc.T @ Yc).T
+        else:
+            W = np.linalg.lstsq(Mc, Yc, rcond=max(Mc.shape) * np.finfo(float).eps)[0].T
+        return W, mu_y - W @ mu_m
+
+    ridge = float(net.row["ridge"]) if net.row["readout"] == "ridge" else 0.0
+    xs = run()
+    out = {"states": xs}
+    if d.objective == "classify":
+        seq_test = np.array([(r == 2).any() for r in role])
+        if d.state == "last":
+            last = [np.flatnonzero(r != 0)[-1] for r in role]
+            F = np.array([xs[s, last[s]] for s in range(S)])
+        else:
+            F = np.array([xs[s][role[s] != 0].mean(axis=0) for s in range(S)])
+        Y = np.eye(d.n_classes)[d.labels]
+        W, b = fit(F[~seq_test], Y[~seq_test], ridge)
+        pred = np.argmax(F[seq_test] @ W.T + b, axis=1)
+        out.update(W_out=W, b_out=b, accuracy=float(np.mean(pred == d.labels[seq_test])))
+        return out
+    train = [(s, n) for n in range(1, T + 1) for s in range(S) if role[s, n] == 1]
+    test = [(s, n) for n in range(1, T + 1) for s in range(S) if role[s, n] == 2]
+    M = np.array([xs[s, n] for s, n in train])
+    Y = np.array([d.targets[s, n] for s, n in train])
+    W, b = fit(M, Y, ridge)
+    if net.feedback:
+        xs = run(W, b)
+    P = np.array([W @ xs[s, n] + b for s, n in test])
+    D = np.array([d.targets[s, n] for s, n in test])
+    nmse = np.mean((P - D) ** 2, axis=0) / np.var(D, axis=0)
+    out.update(W_out=W, b_out=b, test=P, test_targets=D, nrmse=float(np.sqrt(nmse.mean())),
+               r2=float(1 - nmse.mean()))
+    if d.free_run:
+        s, n0 = train[-1]
+        x = xs[s, n0].copy()
+        ys = []
+        for _ in range(d.free_run):
+            y = W @ x + b
+            pre = net.W @ x + net.W_in @ y + net.W_bias + (net.W_fb @ y if net.feedback else 0)
+            x = (1 - a) * x + a * np.tanh(pre)
+            ys.append(W @ x + b)
+        ys = np.array(ys)
+        truth = D[: d.free_run]
+        err = np.linalg.norm(ys - truth, axis=1) / np.sqrt(np.mean(np.sum(truth**2, axis=1)))
+        over = np.flatnonzero(~(err <= d.valid_threshold))
+        out.update(free_run=ys, valid_steps=int(over[0]) if len(over) else d.free_run)
+    return out

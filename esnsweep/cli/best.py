@@ -27,19 +27,29 @@ ESN_KEYS = ("washout", "sampling", "test", "readout", "recurrent", "dtype",
 
 
 def _text(v) -> str:
-    if isinstance(v, bool):
-        return str(v).lower()
-    if isinstance(v, float):
-        return repr(v)
-    if isinstance(v, (list, dict)):
-        return json.dumps(v, separators=(",", ":"))
-    return str(v)
+    """A value as a Hydra override writes it (then quoted for the shell by shlex)."""
+    from esnsweep.runtime.config import hydra_value
+
+    return hydra_value(v)
+
+
+def _leaves(prefix: str, values: dict) -> dict:
+    """``{dotted.key: value}`` of a nested mapping (a task's source blocks)."""
+    out = {}
+    for k, v in values.items():
+        if isinstance(v, dict):
+            out.update(_leaves(f"{prefix}{k}.", v))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
 
 
 def _sweep_values(sweep_name: str, config_dirs=()):
-    """The composed config of ``sweep=<sweep_name>`` (None if it is not a sweep here or in
-    ``config_dirs``)."""
+    """The composed values of ``sweep=<sweep_name>`` (its ``task``, ``esn``, ``grid``,
+    ``search``; None if it is not a sweep here or in ``config_dirs``). A sweep that is not
+    runnable alone (the data task's, without its data) gives its values as composed."""
     from pathlib import Path
+    from types import SimpleNamespace
 
     from esnsweep.runtime import config
 
@@ -47,15 +57,24 @@ def _sweep_values(sweep_name: str, config_dirs=()):
     if not own and sweep_name not in config.available_sweeps():
         return None
     try:
-        return config.validate(config.compose([f"sweep={sweep_name}"], config_dirs))
+        composed = config.compose([f"sweep={sweep_name}"], config_dirs)
     except config.ConfigError:
         return None
+    try:
+        return config.validate(composed)
+    except config.ConfigError:
+        raw = config.plain_config(composed)
+        grid = {k: v if isinstance(v, (list, dict)) else [v] for k, v in raw["grid"].items()}
+        return SimpleNamespace(task=raw["task"], esn=raw["esn"], grid=grid,
+                               search=raw.get("search") or {"name": "none"})
 
 
 def rerun_line(row, base=None, config_dirs=(), environment=None) -> str:
     """The ``esnsweep ...`` command that computes exactly the network of ``row``, with the
     ``--config-dir`` folders and the environment its sweep was run with."""
     task = json.loads(row["task_config"])
+    if task.get("data") and isinstance(row.get("data_path"), str):
+        task = {**task, "data": row["data_path"]}  # the file by its absolute path
     args = [token for d in config_dirs for token in ("--config-dir", str(d))]
     if base is not None:
         args.append(f"sweep={row['sweep_name']}")
@@ -63,9 +82,10 @@ def rerun_line(row, base=None, config_dirs=(), environment=None) -> str:
             args.append(f"task={task['name']}")
     else:  # no sweep file to start from: every value spelled out, on no sweep's defaults
         args += ["~sweep", f"task={task['name']}", f"sweep_name={row['sweep_name']}"]
-    for k, v in task.items():
-        if k != "name" and (base is None or base.task.get(k) != v
-                            or task["name"] != base.task["name"]):
+    own = _leaves("", {k: v for k, v in task.items() if k != "name"})
+    theirs = {} if base is None or task["name"] != base.task["name"] else _leaves("", base.task)
+    for k, v in own.items():
+        if k not in theirs or theirs[k] != v:
             args.append(f"task.{k}={_text(v)}")
     for k in ESN_KEYS:
         v = row[k].item() if hasattr(row[k], "item") else row[k]
@@ -126,7 +146,7 @@ def main(argv=None) -> int:
     if a.metric is None:
         try:
             task = json.loads(str(df["task_config"].iloc[0]))
-            a.metric, _, higher = studies.get(task["name"]).headline_of(task)
+            a.metric, _, higher = studies.get(task["name"]).headline_of(task, df)
         except (KeyError, ValueError):
             a.metric, higher = "nrmse", False
     else:
@@ -159,7 +179,8 @@ def main(argv=None) -> int:
     bases = {name: _sweep_values(name, found) for name in rows["sweep_name"].unique()}
     axes = [c for c in grid_mod.AXES if df[c].nunique() > 1]
     shown = list(dict.fromkeys([*a.by, "network_id", "scheme", *axes, "replicate",
-                                a.metric]))
+                                a.metric, *(["data_sha256"] if "data_sha256" in df.columns
+                                            and df["data_sha256"].notna().any() else [])]))
     try:
         for _, row in rows.iterrows():
             print("  ".join(f"{c}={row[c]:.6g}" if isinstance(row[c], float)

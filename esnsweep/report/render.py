@@ -168,7 +168,8 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
     status_counts = df["status"].value_counts().rename_axis("status").reset_index(name="networks")
     n_ok = int((df["status"] == "ok").sum())
 
-    value, metric_title, higher = study.headline_of(json.loads(str(df["task_config"].iloc[0])))
+    value, metric_title, higher = study.headline_of(json.loads(str(df["task_config"].iloc[0])),
+                                                    df)
     log = not higher  # an error on a log scale; accuracies and capacities on a linear one
     word = "highest" if higher else "lowest"
     identity = (prov.get("manifest", {}).get("config") or prov.get("config") or {})

@@ -405,6 +405,11 @@ def results_dir_of(cfg) -> str:
     return str(default_folder("results", str(raw["sweep_name"]), _suffix(cfg, overrides, raw)))
 
 
+def plain_config(cfg) -> dict:
+    """A composed config without its ``hydra`` node, as plain resolved containers."""
+    return _plain(_plain_node(cfg))
+
+
 def _plain_node(cfg) -> dict:
     """The non-``hydra`` part of a composed config as plain, resolved containers."""
     from omegaconf import DictConfig, OmegaConf
@@ -690,6 +695,29 @@ def _axis_range(key: str, v: dict, axis) -> dict:
     if log and low <= 0:
         raise ConfigError(f"{key} range low={low:g} with log: true; allowed: low > 0")
     return {"low": low, "high": high, "log": log}
+
+
+def hydra_value(value) -> str:
+    """A Python (or NumPy) value in Hydra's override grammar: lists ``[a,b]``, mappings
+    ``{k: v}``, strings quoted where the grammar needs it."""
+    if hasattr(value, "tolist") and not isinstance(value, (str, bytes)):
+        value = value.tolist()  # NumPy scalars and arrays
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ",".join(hydra_value(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k}: {hydra_value(v)}" for k, v in value.items()) + "}"
+    text = str(value)
+    if re.fullmatch(r"[A-Za-z0-9_./~+-]+", text) and text not in ("null", "true", "false"):
+        return text
+    return "'" + text.replace("\\", "\\\\").replace("'", "\\'") + "'"
 
 
 def _plain(obj: Any) -> Any:

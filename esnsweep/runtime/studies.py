@@ -96,16 +96,16 @@ class Study:
     # ``applies(rows) -> (rows, note)``: the rows a paper's expectations are about (its own
     # sweeps, or readings of them), and why the others are not judged (None: all are).
     applies: Callable[[pd.DataFrame], tuple] = lambda rows: (rows, None)
-    # ``headline(task) -> (column, title, higher_is_better)``: the report's metric for this
-    # task's rows (None: ``metric``, ``metric_title``, lower is better).
-    headline: Callable[[dict], tuple] | None = None
+    # ``headline(task, rows) -> (column, title, higher_is_better)``: the report's metric for
+    # this task's rows (None: ``metric``, ``metric_title``, lower is better).
+    headline: Callable[[dict, pd.DataFrame | None], tuple] | None = None
     # ``folder_text(key, value) -> str | None``: how an override of ``task.<key>`` reads in
     # a results folder's name (None: as written), e.g. a data file with its digest.
     folder_text: Callable[[str, object], str | None] | None = None
 
-    def headline_of(self, task: dict) -> tuple[str, str, bool]:
-        return self.headline(task) if self.headline else (self.metric, self.metric_title,
-                                                           False)
+    def headline_of(self, task: dict, rows: pd.DataFrame | None = None) -> tuple[str, str, bool]:
+        return self.headline(task, rows) if self.headline else (self.metric,
+                                                                self.metric_title, False)
 
 
 _STUDIES: dict[str, Study] = {}

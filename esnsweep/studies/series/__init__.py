@@ -226,12 +226,17 @@ def columns(task: dict, data) -> dict:
             "source": task.get("source")}
 
 
-def headline(task: dict) -> tuple[str, str, bool]:
-    """The report's metric: (column, title, higher is better)."""
-    source, objective = task.get("source"), task.get("objective")
-    if objective == "classify" or (objective is None and source == "waveforms"):
+def headline(task: dict, rows=None) -> tuple[str, str, bool]:
+    """The report's metric: (column, title, higher is better), by the rows' objective (a
+    file's objective may follow from its labels)."""
+    from esnsweep.studies.series import sources
+
+    objective = task.get("objective") or (sources.OBJECTIVES.get(task.get("source") or ""))
+    if rows is not None and "objective" in rows.columns and len(rows):
+        objective = str(rows["objective"].iloc[0])
+    if objective == "classify":
         return "accuracy", "test accuracy", True
-    if source == "memory":
+    if task.get("source") == "memory":
         return "memory_capacity", "memory capacity", True
     return "nrmse", "test NRMSE", False
 

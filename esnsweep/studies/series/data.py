@@ -165,8 +165,8 @@ def _integers(path, name: str, a: np.ndarray) -> np.ndarray:
     if not np.issubdtype(a.dtype, np.integer):
         if not np.all(np.isfinite(a)) or not np.all(a == np.round(a)):
             bad = int(np.flatnonzero(~np.isfinite(a) | (a != np.round(a)))[0])
-            raise DataError(f"{_where(path)}: {name}[{bad}] = {a.reshape(-1)[bad]!r} is not an "
-                            f"integer; allowed: integer labels 0, 1, ...")
+            raise DataError(f"{_where(path)}: {name}[{bad}] = {float(a.reshape(-1)[bad]):g} is "
+                            f"not an integer; allowed: integer labels 0, 1, ...")
     return a.astype(np.int64).reshape(-1)
 
 
@@ -305,6 +305,7 @@ def read_npz(path, task: dict) -> Dataset:
 
 def read_table(path, task: dict) -> Dataset:
     import pandas as pd
+    from pandas.api.types import is_numeric_dtype
 
     try:
         df = (pd.read_csv(path) if str(path).lower().endswith(".csv")
@@ -322,13 +323,13 @@ def read_table(path, task: dict) -> Dataset:
     exclude = [c for c in special if c is not None]
     inputs, targets = _columns(path, task, names, exclude)
     if not task.get("input_columns"):  # the default: every numeric column left
-        inputs = [i for i in inputs if np.issubdtype(df[names[i]].dtype, np.number)]
+        inputs = [i for i in inputs if is_numeric_dtype(df[names[i]].dtype)]
         if not inputs:
             raise DataError(f"{_where(path)}: no numeric column is left for the inputs "
                             f"(columns: {', '.join(names)})")
     for i in inputs + targets:
         col = df[names[i]]
-        if not np.issubdtype(col.dtype, np.number):
+        if not is_numeric_dtype(col.dtype) or col.dtype == bool:
             bad = pd.to_numeric(col, errors="coerce").isna() & col.notna()
             row = int(np.flatnonzero(bad.to_numpy())[0]) if bad.any() else 0
             raise DataError(f"{_where(path)}: column {names[i]!r} is not numeric (row {row}: "

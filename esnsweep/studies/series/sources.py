@@ -58,18 +58,20 @@ def mackey_glass(p: dict, samples: int, rng: np.random.Generator):
     n = skip + samples * per
     x = np.empty(lag + n + 1)
     x[: lag + 1] = 1.2 + 0.2 * rng.uniform(-1.0, 1.0)  # the history x(t <= 0)
-    f = np.zeros_like(x)  # dx/dt of the constant history is 0
+    f = np.zeros_like(x)  # dx/dt of the constant history is 0 ...
+    f[lag] = mackey_glass_derivative(x[lag], x[0], p)  # ... and at t = 0+ the solution's
     for i in range(lag, lag + n):
         # x(t - tau) at t, t + h/2, t + h: grid points i - lag, i - lag + 1 and between.
         a, b = i - lag, i - lag + 1
-        mid = 0.5 * (x[a] + x[b]) + h / 8.0 * (f[a] - f[b])  # cubic Hermite at the middle
+        fb = 0.0 if b == lag else f[b]  # [-h, 0] is history: its derivative at 0- is 0
+        mid = 0.5 * (x[a] + x[b]) + h / 8.0 * (f[a] - fb)  # cubic Hermite at the middle
         k1 = mackey_glass_derivative(x[i], x[a], p)
         k2 = mackey_glass_derivative(x[i] + 0.5 * h * k1, mid, p)
         k3 = mackey_glass_derivative(x[i] + 0.5 * h * k2, mid, p)
         k4 = mackey_glass_derivative(x[i] + h * k3, x[b], p)
         x[i + 1] = x[i] + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
         f[i + 1] = mackey_glass_derivative(x[i + 1], x[b], p)
-    series = x[lag + 1 + skip :: per][:samples]
+    series = x[lag + skip + per :: per][:samples]  # x(t) at t = transient + k sample
     return series[:, None], None, {}
 
 
