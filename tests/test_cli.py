@@ -18,7 +18,7 @@ def esnsweep(*args, cwd):
 
 @pytest.mark.parametrize("args,fragment", [
     (["sweep=nope"], "sweep='nope' is not a sweep"),
-    (["sweep=motor_primitives/set9"], "available: demo, motor_primitives/regularised/set1, motor_primitives/regularised/set2"),
+    (["sweep=motor_primitives/set9"], "demo, motor_primitives/regularised/set1, motor_primitives/regularised/set2"),
     (["task.scheme=jointabs"], "task.scheme='jointabs' is not one of"),
     (["grid.spectral_radius=[0]"], "grid.spectral_radius value 0"),
     (["grid.connectivity=[0,0.5]"], "grid.connectivity value 0"),
@@ -68,11 +68,11 @@ def test_run_then_refuse_other_sweep_then_overwrite(tmp_path):
 
 @pytest.mark.parametrize("workers", ["1", "2"])
 def test_memory_budget_too_small_one_line_nothing_written(workers, tmp_path):
-    r = esnsweep(*FAST, f"workers={workers}", "memory_budget_mb=0.5", "output_dir=out",
+    r = esnsweep(*FAST, f"workers={workers}", "memory_budget_mb=0.01", "output_dir=out",
                  cwd=tmp_path)
     assert r.returncode == 2, r.stderr
     lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and "memory_budget_mb=0.5 is too small" in lines[0]
+    assert len(lines) == 1 and "memory_budget_mb=0.01 is too small" in lines[0]
     assert list(tmp_path.iterdir()) == []
 
 

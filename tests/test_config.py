@@ -107,7 +107,7 @@ def test_bad_designs_have_one_line_messages(overrides, fragment, tmp_path):
 def test_unknown_key_and_sweep(tmp_path):
     with pytest.raises(config.ConfigError, match="grid.spectral_radious"):
         config.compose(["grid.spectral_radious=[0.5]"])
-    with pytest.raises(config.ConfigError, match="sweep='set9' is not a sweep; available: demo"):
+    with pytest.raises(config.ConfigError, match="sweep='set9' is not a sweep; available: benchmarks/henon, .*demo"):
         config.compose(["sweep=set9"])
 
 

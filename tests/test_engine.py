@@ -69,16 +69,22 @@ def test_common_random_numbers_share_raw_reservoirs(cfg_factory):
 
 def test_memory_budget_bounds_batch_and_refuses_too_small(cfg_factory):
     eng = _engine(cfg_factory())
-    need = settings.bytes_per_network(eng.settings(20)) * settings.micro_batch(20)
+    one = settings.bytes_per_network(eng.settings(20))
+    need = one * settings.micro_batch(20)
     fits = _engine(cfg_factory(f"memory_budget_mb={need / 2**20}"))
     assert fits.batch_size(20) == settings.micro_batch(20)
-    tiny = _engine(cfg_factory(f"memory_budget_mb={0.9 * need / 2**20}"))
+    # Below one cache-sized micro-batch, the micro-batch shrinks to what the budget holds
+    # (a power of two) ...
+    less = _engine(cfg_factory(f"memory_budget_mb={0.9 * need / 2**20}"))
+    assert less.batch_size(20) == settings.micro_batch(20) // 2
+    # ... and below one network the budget is refused in one line.
+    tiny = _engine(cfg_factory(f"memory_budget_mb={0.9 * one / 2**20}"))
     try:
         tiny.batch_size(20)
     except MemoryError as e:
-        assert "too small for one batch" in str(e) and "memory_budget_mb=" in str(e)
+        assert "too small for one batch of 1 networks" in str(e) and "memory_budget_mb=" in str(e)
     else:
-        raise AssertionError("a budget below one micro-batch must be refused")
+        raise AssertionError("a budget below one network must be refused")
 
 
 def test_padding_ladder():

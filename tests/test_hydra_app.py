@@ -38,7 +38,7 @@ def test_help_lists_sweeps_and_groups_then_hydra_flags(tmp_path):
     r = esnsweep_cli("--help", cwd=tmp_path)
     assert r.returncode == 0
     assert "motor_primitives/set3" in r.stdout and "sine/warmup" in r.stdout
-    assert "Tasks (task=NAME): motor_primitives, navigation, sine" in r.stdout
+    assert "Tasks (task=NAME): motor_primitives, navigation, series, sine" in r.stdout
     assert "--multirun,-m" in r.stdout and "--hydra-help" in r.stdout
     r = esnsweep_cli("--hydra-help", cwd=tmp_path)
     assert r.returncode == 0 and "hydra/launcher" in r.stdout and "hydra/sweeper" in r.stdout
@@ -113,7 +113,7 @@ def test_run_records_hydra_files_beside_the_results_and_honours_run_dir(tmp_path
     ("~grid.n_units", "cannot be deleted"),
     ("task=sine", "task.scheme is not a key"),
     ("task=nope", "task='nope' is not an option of task; available: motor_primitives"),
-    ("sweep=nope", "sweep='nope' is not a sweep; available: demo"),
+    ("sweep=nope", "sweep='nope' is not a sweep; available: benchmarks/henon,"),
     ("hydra/launcher=nope", "hydra/launcher='nope' is not an option"),
     ("grid.spectral_radius=0.5,0.9", "is ambiguous: a list is grid.spectral_radius=[0.5,0.9]"),
     ("frobnicate", "cannot parse the overrides"),
@@ -423,7 +423,9 @@ def test_every_sweep_has_a_dry_run(sweep, tmp_path):
         assert [ln for ln in single.stdout.splitlines() if ln.startswith("job ")] == \
             [ln for ln in r.stdout.splitlines() if ln.startswith("job ")]
     else:
-        r = esnsweep_cli(f"sweep={sweep}", "dry_run=true", cwd=tmp_path)
+        # The data task's template needs its data: a benchmark source stands in.
+        data = ["task.source=narma"] if sweep == "series" else []
+        r = esnsweep_cli(f"sweep={sweep}", *data, "dry_run=true", cwd=tmp_path)
         assert r.returncode == 0, r.stderr
         assert f"sweep {sweep}:" in r.stdout and "total:" in r.stdout
     assert list(tmp_path.iterdir()) == []
