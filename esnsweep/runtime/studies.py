@@ -99,6 +99,8 @@ class Study:
     # ``headline(task, rows) -> (column, title, higher_is_better)``: the report's metric for
     # this task's rows (None: ``metric``, ``metric_title``, lower is better).
     headline: Callable[[dict, pd.DataFrame | None], tuple] | None = None
+    # ``summary(data) -> str``: one line on what the task read, for a dry run (None: none).
+    summary: Callable[[object], str] | None = None
     # ``folder_text(key, value) -> str | None``: how an override of ``task.<key>`` reads in
     # a results folder's name (None: as written), e.g. a data file with its digest.
     folder_text: Callable[[str, object], str | None] | None = None

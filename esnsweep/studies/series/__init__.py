@@ -263,11 +263,35 @@ def folder_text(key: str, value):
     return f"{Path(str(value)).name}@{digest}"
 
 
+def summary(data) -> str:
+    """One line on the data a sweep read: its file (and digest) or source, its sequences,
+    columns, objective and split."""
+    from esnsweep.core.taskdata import TEST, TRAIN
+
+    extra = data.extra or {}
+    where = (f"data {extra.get('path')} (sha256 {str(extra.get('sha256'))[:12]})"
+             if extra.get("path") else f"source {extra.get('source')}")
+    lengths = extra.get("lengths") or []
+    seqs = (f"1 series of {lengths[0]:,} steps" if len(lengths) == 1 else
+            f"{len(lengths):,} sequences of {min(lengths):,}-{max(lengths):,} steps")
+    ins = ", ".join(extra.get("input_names") or [])
+    objective = extra.get("objective", data.objective)
+    if data.objective == "classify":
+        roles = data.sequence_roles()
+        outs = f"{data.n_classes} classes"
+        split = f"{int((roles == TRAIN).sum())} train / {int((roles == TEST).sum())} test sequences"
+    else:
+        outs = ", ".join(extra.get("target_names") or [])
+        split = (f"{len(data.rows(TRAIN)):,} train / {len(data.rows(TEST)):,} test steps"
+                 + (f", free run {data.free_run}" if data.free_run else ""))
+    return f"{where}: {seqs}; inputs {ins} -> {outs} ({objective}); {split}"
+
+
 STUDY = Study(name="series", schema=SeriesTask, build=build, check=check,
               label=lambda task, esn: task.get("source") or _stem(task.get("data")),
               columns=columns, own_phases=True, metric="nrmse", metric_title="test NRMSE",
               headline=headline, sections=sections, identity_task=identity_task,
-              folder_text=folder_text)
+              folder_text=folder_text, summary=summary)
 
 
 def _stem(path) -> str:
