@@ -87,7 +87,12 @@ def rerun_line(row, base=None, config_dirs=(), environment=None) -> str:
     for k, v in own.items():
         if k not in theirs or theirs[k] != v:
             args.append(f"task.{k}={_text(v)}")
+    from esnsweep.runtime import studies
+
+    own_phases = task["name"] in studies.load() and studies.get(task["name"]).own_phases
     for k in ESN_KEYS:
+        if own_phases and k in ("washout", "sampling", "test"):
+            continue  # the task's own phases (its rows record them), no esn.* value
         v = row[k].item() if hasattr(row[k], "item") else row[k]
         if base is None or base.esn.get(k) != v:
             args.append(f"esn.{k}={_text(v)}")

@@ -154,8 +154,13 @@ def hydra_error_line(e: BaseException) -> str:
                     f"line '# @package _global_' (its keys, e.g. grid.n_units, are top-level)")
         task = next((n for n, st in studies.load().items()
                      if unknown.group(2) in _dataclass_names(st.schema)), None)
-        return (_unknown_key_line(full_key, task)
-                + (f" (set in {where.group(1)})" if where else ""))
+        line = _unknown_key_line(full_key, task) + (f" (set in {where.group(1)})" if where else "")
+        if where and where.group(1).startswith("sweep/") and full_key.startswith("task.") \
+                and task is not None:
+            own = [n for n in available_sweeps() if n.split("/")[0] == task or n == task]
+            line += (f"; {where.group(1)} is a sweep of another task: pick a sweep of task "
+                     f"{task}" + (f", e.g. sweep={own[0]}" if own else ""))
+        return line
     merging = re.search(r"Error merging override (.+)$", _first_line(text))
     if merging and cause is not None:
         override = merging.group(1)

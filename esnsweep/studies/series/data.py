@@ -202,7 +202,8 @@ def _pick(path, names: tuple, wanted, key: str) -> list[int]:
     for w in wanted:
         w = str(w)
         if w not in names:
-            close = difflib.get_close_matches(w, names, n=1)
+            close = [n for n in names if n.lower() == w.lower()] or \
+                difflib.get_close_matches(w, names, n=1)
             hint = f"; did you mean {close[0]!r}?" if close else ""
             raise DataError(f"{_where(path)}: {key} names {w!r}, which is not a column{hint} "
                             f"(columns: {', '.join(names[:20])}{', ...' if len(names) > 20 else ''})")
