@@ -122,7 +122,7 @@ def esnsweep_runs(trials: int, instances: int, batch: int, folder: Path) -> dict
     ranges = [f"grid.{k}={{low: {lo}, high: {hi}, log: true}}" for k, (lo, hi) in SPACE.items()]
     common = [f"task.{k}={v}" for k, v in TASK.items()] + [
         f"grid.n_units=[{UNITS}]", f"grid.connectivity=[{CONNECTIVITY}]",
-        "grid.feedback_range=[0.0]", "report=false", "progress=false"]
+        "grid.feedback_range=[0.0]", "grid.input_bias=[0.0]", "report=false", "progress=false"]
     out = {}
     t0 = time.perf_counter()
     df = esnsweep.run("series", [*common, *ranges, "search=optuna", f"search.trials={trials}",
@@ -161,7 +161,7 @@ def rescored(params: dict, count: int = 20) -> float:
     rows = esnsweep.sweep(source=TASK["source"], task={k: v for k, v in TASK.items()
                                                         if k != "source"},
                           grid={"n_units": [UNITS], "connectivity": [CONNECTIVITY],
-                                "feedback_range": [0.0], "replicates": count,
+                                "feedback_range": [0.0], "input_bias": [0.0], "replicates": count,
                                 "stream_offset": 10**6, **{k: [v] for k, v in params.items()}})
     return float(np.median(rows["nrmse"]))
 

@@ -6,7 +6,7 @@
 defaults:
   - esnsweep_schema
   - _self_
-  - task: motor_primitives   # configs/task/: motor_primitives | sine | navigation
+  - task: motor_primitives   # configs/task/: motor_primitives | sine | navigation | series
   - sweep: demo
   - search: none             # configs/search/: none | optuna (a batched Optuna search)
   # -m/--multirun compiles the sweep of grid axes into one batched job (esnsweep's sweeper);

@@ -213,6 +213,26 @@ def data_file(inputs=None, targets=None, labels=None, test_inputs=None, test_tar
     return str(path)
 
 
+def table_file(df: pd.DataFrame) -> str:
+    """A DataFrame saved as a content-addressed ``.parquet`` in esnsweep's cache (as
+    :func:`data_file`): its columns are read by ``task.input_columns``,
+    ``task.target_columns``, ``task.sequence_column``, ``task.label_column``."""
+    import hashlib
+    import io
+
+    from esnsweep.runtime import store
+
+    buf = io.BytesIO()
+    df.reset_index(drop=True).to_parquet(buf, index=False)
+    blob = buf.getvalue()
+    folder = settings_mod.cache_dir() / "data"
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{hashlib.sha256(blob).hexdigest()[:24]}.parquet"
+    if not path.is_file():
+        store.atomic_write_bytes(path, blob)
+    return str(path)
+
+
 def sweep(inputs=None, targets=None, *, labels=None, test_inputs=None, test_targets=None,
           test_labels=None, data: str | None = None, source: str | None = None,
           grid: dict | None = None, task: dict | None = None, esn: dict | None = None,
@@ -222,7 +242,8 @@ def sweep(inputs=None, targets=None, *, labels=None, test_inputs=None, test_targ
 
     ``inputs`` (T,), (T, F), (S, T, F) or a list of (T_s, F) arrays; ``targets`` likewise
     (regress), ``labels`` one integer per sequence (classify), ``test_*`` a test part of
-    your own; none of targets and labels: forecast. ``grid``: ``{axis: values}`` and
+    your own; none of targets and labels: forecast. ``data``: a file's path, or a DataFrame
+    (one row per step; its columns chosen by ``task={"target_columns": [...], ...}``). ``grid``: ``{axis: values}`` and
     ``replicates``, ``pairing``, ``design``, ``samples``; ``task`` / ``esn``: ``task.*`` /
     ``esn.*`` values; ``overrides``: further config overrides, as on the command line. The
     sweep starts from ``sweep=series`` (its axes and ridge readout). With ``output_dir`` it
@@ -231,8 +252,10 @@ def sweep(inputs=None, targets=None, *, labels=None, test_inputs=None, test_targ
     cache file. Mistakes raise :class:`esnsweep.ConfigError` (one line).
     """
     if sum(x is not None for x in (inputs, data, source)) != 1:
-        raise ConfigError("sweep(): give exactly one of inputs=ARRAYS, data=PATH and "
-                          "source=NAME")
+        raise ConfigError("sweep(): give exactly one of inputs=ARRAYS, data=PATH (or a "
+                          "DataFrame) and source=NAME")
+    if isinstance(data, pd.DataFrame):
+        data = table_file(data)
     if inputs is not None:
         data = data_file(inputs, targets, labels, test_inputs, test_targets, test_labels)
     elif any(x is not None for x in (targets, labels, test_inputs, test_targets, test_labels)):

@@ -45,6 +45,7 @@ def both():
             rows = esnsweep.sweep(source=task["source"], task=task, grid={
                 "n_units": [100], "leak_rate": [lr], "spectral_radius": [sr],
                 "input_scaling": [scale], "connectivity": [0.1], "ridge": [1e-6],
+                "input_bias": [0.0],
                 "replicates": REPLICATES})
             ours = rows["nrmse"].to_numpy()
             theirs = np.array([reservoirpy_nrmse(data, 100, lr, sr, scale, 0.1, 1e-6, seed)

@@ -11,7 +11,7 @@ import reference
 import esnsweep
 from esnsweep.core import grid, sequences
 
-SMALL = {"n_units": [12, 20], "connectivity": [0.3], "replicates": 2}
+SMALL = {"n_units": [12, 20], "connectivity": [0.3], "replicates": 2, "input_bias": [0.0]}
 
 
 def _compare(rows, check_free=False):
@@ -74,7 +74,7 @@ def test_batched_equals_unbatched_and_chunks_do_not_matter(tmp_path):
     whole grid at once, or through the command line in chunks of 3 with a resume."""
     task = {"washout": 20, "train": 200, "test": 60, "length": 281}
     g = {"n_units": [10, 30], "spectral_radius": [0.7, 1.1], "input_scaling": [0.5],
-         "leak_rate": [1.0],
+         "leak_rate": [1.0], "input_bias": [0.0],
          "replicates": 2, "ridge": [1e-6]}
     whole = esnsweep.sweep(source="narma", task=task, grid=g)
     one = esnsweep.sweep(source="narma", task=task,

@@ -25,6 +25,7 @@ from esnsweep.studies.series import task as task_mod
 
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
 QUICK = ["grid.replicates=2", "grid.spectral_radius=[0.8,1.0]", "grid.leak_rate=[1.0]",
+         "grid.input_bias=[0.0]",
          "grid.input_scaling=[0.5]", "grid.n_units=[20]", "progress=false", "workers=1"]
 
 
@@ -86,6 +87,7 @@ def test_memory_capacity_is_at_most_n_and_near_n_for_an_orthogonal_linear_reserv
                                                  "memory": {"max_delay": 60}},
                           grid={"n_units": [10, 20], "spectral_radius": [0.5, 0.9, 1.0],
                                 "input_scaling": [0.1], "leak_rate": [1.0], "replicates": 3,
+                                "input_bias": [0.0],
                                 "ridge": [1e-10]})
     assert (rows["memory_capacity"] <= rows["n_units"] + 0.5).all()
     assert rows.groupby("n_units")["memory_capacity"].max().is_monotonic_increasing
@@ -101,7 +103,7 @@ def test_classification_of_a_separable_set_and_of_shuffled_labels(tmp_path):
     np.savez(tmp_path / "sep.npz", inputs=x, labels=labels)
     np.savez(tmp_path / "shuf.npz", inputs=x, labels=rng.permutation(labels))
     g = {"n_units": [30], "spectral_radius": [0.9], "leak_rate": [0.5], "input_scaling": [1.0],
-         "replicates": 4, "ridge": [1e-6]}
+         "input_bias": [0.0], "replicates": 4, "ridge": [1e-6]}
     task = {"washout": 2, "state": "mean", "shuffle": True}
     sep = esnsweep.sweep(data=str(tmp_path / "sep.npz"), task=task, grid=g)
     assert sep["objective"].eq("classify").all() and (sep["accuracy"] >= 0.95).all()
@@ -134,6 +136,7 @@ def test_the_data_file_is_the_identity_and_rebuild_refuses_a_changed_one(tmp_pat
     u = rng.uniform(-1, 1, 900)
     np.savez(tmp_path / "mine.npz", inputs=u, targets=np.roll(u, 2))
     args = ["sweep=series", "task.data=mine.npz", "task.washout=50", "grid.replicates=1",
+            "grid.input_bias=[0.0]",
             "progress=false", "workers=1", "report=false"]
     r = cli(*args, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
@@ -199,3 +202,37 @@ def test_a_reservoir_too_large_for_the_budget_is_one_line(tmp_path):
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert "memory_budget_mb=64 is too small for one batch of 1 networks of 2048 units" in r.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_a_dataframe_a_design_and_a_multirun_with_shards_on_a_data_task(tmp_path):
+    """The data task through the other ways in: a DataFrame from Python, a Sobol' design,
+    and a multirun over a grid axis and a task key with two shard jobs per batched job."""
+    rng = np.random.default_rng(0)
+    u = rng.uniform(-1, 1, 1200)
+    df = pd.DataFrame({"u": u, "v": rng.uniform(-1, 1, 1200), "y": np.roll(u, 4)})
+    rows = esnsweep.sweep(data=df, task={"input_columns": ["u", "v"], "target_columns": ["y"],
+                                         "washout": 50},
+                          grid={"n_units": [20], "spectral_radius": [0.9], "leak_rate": [1.0],
+                                "input_scaling": [0.5], "input_bias": [0.0], "replicates": 2})
+    assert len(rows) == 2 and (rows["nrmse"] < 0.9).all()  # better than the mean
+    design = esnsweep.sweep(source="narma", task={"washout": 50, "train": 400, "test": 100,
+                                                  "length": 550},
+                            grid={"design": "sobol", "samples": 8, "replicates": 1,
+                                  "n_units": [20], "input_bias": [0.0],
+                                  "spectral_radius": {"low": 0.5, "high": 1.3},
+                                  "leak_rate": {"low": 0.2, "high": 1.0, "log": True}})
+    assert len(design) == 8 and design["spectral_radius"].nunique() == 8
+    r = cli("-m", "sweep=series", "task.source=narma", "task.washout=50", "task.train=400",
+            "task.test=100", "task.length=550", "grid.n_units=[20]", "grid.input_bias=[0.0]",
+            "grid.leak_rate=[1.0]", "grid.input_scaling=[0.5]", "grid.replicates=2",
+            "grid.spectral_radius=0.6,1.0", "task.normalisation=standard,minmax",
+            "hydra.sweeper.shards=2", "progress=false", "report=false", cwd=tmp_path)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "2 batched job(s), 4 shard job(s)" in r.stdout + r.stderr
+    from conftest import results_in
+
+    folders = results_in(tmp_path / "results")
+    assert len(folders) == 2
+    for f in folders:
+        out = esnsweep.load_results(f)
+        assert len(out) == 4 and sorted(out["spectral_radius"].unique()) == [0.6, 1.0]
