@@ -181,10 +181,7 @@ def data_file(inputs=None, targets=None, labels=None, test_inputs=None, test_tar
     """Arrays saved as a content-addressed ``.npz`` in esnsweep's cache (``data/<sha>.npz``
     under ``$ESNSWEEP_CACHE_DIR`` or ``~/.cache/esnsweep``), its path: what ``task.data``
     then names, so the rows rebuild from it and carry its SHA-256."""
-    import hashlib
     import io
-
-    from esnsweep.runtime import store
 
     arrays = {}
     for prefix, x, y, lab in (("", inputs, targets, labels),
@@ -204,30 +201,29 @@ def data_file(inputs=None, targets=None, labels=None, test_inputs=None, test_tar
             arrays[f"{prefix}labels"] = np.asarray(lab)
     buf = io.BytesIO()
     np.savez(buf, **arrays)
-    blob = buf.getvalue()
-    folder = settings_mod.cache_dir() / "data"
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f"{hashlib.sha256(blob).hexdigest()[:24]}.npz"
-    if not path.is_file():
-        store.atomic_write_bytes(path, blob)
-    return str(path)
+    return _cached(buf.getvalue(), ".npz")
 
 
 def table_file(df: pd.DataFrame) -> str:
     """A DataFrame saved as a content-addressed ``.parquet`` in esnsweep's cache (as
     :func:`data_file`): its columns are read by ``task.input_columns``,
     ``task.target_columns``, ``task.sequence_column``, ``task.label_column``."""
-    import hashlib
     import io
-
-    from esnsweep.runtime import store
 
     buf = io.BytesIO()
     df.reset_index(drop=True).to_parquet(buf, index=False)
-    blob = buf.getvalue()
+    return _cached(buf.getvalue(), ".parquet")
+
+
+def _cached(blob: bytes, suffix: str) -> str:
+    """``blob`` as ``data/<sha>.<suffix>`` in esnsweep's cache (written once, atomically)."""
+    import hashlib
+
+    from esnsweep.runtime import store
+
     folder = settings_mod.cache_dir() / "data"
     folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f"{hashlib.sha256(blob).hexdigest()[:24]}.parquet"
+    path = folder / f"{hashlib.sha256(blob).hexdigest()[:24]}{suffix}"
     if not path.is_file():
         store.atomic_write_bytes(path, blob)
     return str(path)

@@ -236,3 +236,19 @@ def test_a_dataframe_a_design_and_a_multirun_with_shards_on_a_data_task(tmp_path
     for f in folders:
         out = esnsweep.load_results(f)
         assert len(out) == 4 and sorted(out["spectral_radius"].unique()) == [0.6, 1.0]
+
+
+def test_sweep_over_arrays_into_a_folder_resumes_and_the_same_arrays_are_the_same_data(tmp_path):
+    u = np.random.default_rng(3).uniform(-1, 1, 800)
+    g = {"n_units": [20], "spectral_radius": [0.8, 1.0], "leak_rate": [1.0],
+         "input_scaling": [0.5], "input_bias": [0.0], "replicates": 2}
+    first = esnsweep.sweep(inputs=u, targets=np.roll(u, 2), grid=g, task={"washout": 40},
+                           output_dir=tmp_path / "arrays", overrides=["progress=false"])
+    again = esnsweep.sweep(inputs=u.copy(), targets=np.roll(u, 2), grid=g,
+                           task={"washout": 40}, output_dir=tmp_path / "arrays",
+                           overrides=["progress=false"])
+    pd.testing.assert_frame_equal(first, again, check_exact=True)
+    runs = esnsweep.runtime.store.read_index(tmp_path / "arrays")["runs"]
+    assert sum(r.get("computed", 0) for r in runs if not r.get("in_worker")) == 4
+    with pytest.raises(esnsweep.ConfigError, match="exactly one of inputs=ARRAYS"):
+        esnsweep.sweep(inputs=u, source="narma")

@@ -151,15 +151,7 @@ def _rebuild_sequences(row: dict, data, ecfg: dict) -> SequenceNetwork:
         raise ConfigError(f"the data file {row.get('data_path')!r} has changed since this row "
                           f"was computed (SHA-256 {str(found)[:12]}..., the row's "
                           f"{str(recorded_sha)[:12]}...); rebuild refuses other data")
-    n_pad = int(_get(row, "padded_units"))
-    values = {a: [_get(row, a)] for a in grid.AXES}
-    s = settings.settings_for(ecfg, data, n_pad, **grid.features(values))
-    key = engine.network_keys(int(_get(row, "seed")), _get(row, "pairing"),
-                              [_get(row, "rng_stream")])[0]
-    params = esn.NetworkParams(
-        key=key, **{a.name: jnp.asarray(_get(row, a.name), a.dtype) for a in grid.GRID_AXES})
-    recorded = (jnp.float64(_get(row, "raw_spectral_radius")),
-                jnp.int32(_get(row, "reservoir_redraws")))
+    s, params, recorded = _network_of(row, data, ecfg)
     weights, w_out, b_out, noise = jax.tree_util.tree_map(
         np.asarray, _sequence_builder(s)(params, engine_mod.shared_arrays(data), recorded))
     n = int(_get(row, "n_units"))
@@ -173,6 +165,22 @@ def _rebuild_sequences(row: dict, data, ecfg: dict) -> SequenceNetwork:
         noise=np.asarray(noise[:, :, :n], np.float64) if s.noise else None,
         feedback=s.feedback, raw_spectral_radius=float(weights.raw_radius),
         reservoir_redraws=int(weights.redraws), row=row)
+
+
+def _network_of(row: dict, data, ecfg: dict):
+    """``(settings, params, recorded)`` of a row's network: its bucket's static settings at
+    the padded size it ran at, its per-network parameters and key, its recorded raw
+    reservoir (radius, redraws)."""
+    n_pad = int(_get(row, "padded_units"))
+    values = {a: [_get(row, a)] for a in grid.AXES}
+    s = settings.settings_for(ecfg, data, n_pad, **grid.features(values))
+    key = engine.network_keys(int(_get(row, "seed")), _get(row, "pairing"),
+                              [_get(row, "rng_stream")])[0]
+    params = esn.NetworkParams(
+        key=key, **{a.name: jnp.asarray(_get(row, a.name), a.dtype) for a in grid.GRID_AXES})
+    recorded = (jnp.float64(_get(row, "raw_spectral_radius")),
+                jnp.int32(_get(row, "reservoir_redraws")))
+    return s, params, recorded
 
 
 def _task_for_rebuild(task: dict, row: dict) -> dict:
@@ -197,17 +205,9 @@ def rebuild(row) -> Network:
     if isinstance(data, SequenceData):
         return _rebuild_sequences(row, data, ecfg)
     n_units = int(_get(row, "n_units"))
-    n_pad = int(_get(row, "padded_units"))
-    values = {a: [_get(row, a)] for a in grid.AXES}
-    s = settings.settings_for(ecfg, data, n_pad, **grid.features(values))
-    key = engine.network_keys(int(_get(row, "seed")), _get(row, "pairing"),
-                              [_get(row, "rng_stream")])[0]
-    params = esn.NetworkParams(
-        key=key, **{a.name: jnp.asarray(_get(row, a.name), a.dtype) for a in grid.GRID_AXES})
+    s, params, recorded = _network_of(row, data, ecfg)
     d = jnp.asarray(data.teacher)
     u = jnp.asarray(data.inputs)
-    recorded = (jnp.float64(_get(row, "raw_spectral_radius")),
-                jnp.int32(_get(row, "reservoir_redraws")))
     weights, w_out, noise, states = jax.tree_util.tree_map(
         np.asarray, _builder(s)(params, d, u, recorded))
     n = n_units
