@@ -13,8 +13,6 @@ nowhere: the building block of :mod:`esnsweep.runtime.search`. A user mistake ra
 from __future__ import annotations
 
 import dataclasses
-import json
-import re
 import shlex
 
 import numpy as np

@@ -29,6 +29,19 @@ def results_in(root):
                   if p.is_dir() and not p.name.endswith(".esnsweep"))
 
 
+def esnsweep_process(args, cwd, fault=None, env=None, **kw):
+    """``python -m esnsweep ARGS`` as a process (stdout, stderr piped, text). ``fault``:
+    ESNSWEEP_FAULT (esnsweep.runtime.store), which kills or interrupts the run right after
+    its n-th part: at a state the test chooses, not at a time it guesses."""
+    import subprocess
+
+    env = {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}
+    if fault:
+        env["ESNSWEEP_FAULT"] = fault
+    return subprocess.Popen([sys.executable, "-m", "esnsweep", *args], cwd=cwd, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+
+
 def overrides_of(folder) -> str:
     """The overrides a results folder was made with, from its record (a long folder name
     ends in a digest instead)."""

@@ -154,7 +154,6 @@ def test_navigation_online_is_a_sweep_with_rows_report_and_resume(tmp_path, monk
     monkeypatch.setattr(tasks, "navigation_logs", lambda: small)
     monkeypatch.setattr(online, "TRY_STEPS", 40)
     monkeypatch.setattr(online, "REACH_STEPS", 40)
-    monkeypatch.setattr(online, "CONTROLLER_BATCH", 2)
     args = ["sweep=navigation/online", "grid.replicates=3", "grid.n_units=[20]", "task.tries=2",
             "task.repeats=1", "workers=1", "progress=false"]
     assert cli.main([*args, f"output_dir={tmp_path}/a", f"report_dir={tmp_path}/rep"]) == 0
@@ -167,7 +166,9 @@ def test_navigation_online_is_a_sweep_with_rows_report_and_resume(tmp_path, monk
     assert "On-line validation (Fig. 5" in html and "E-C6" in html
     assert "teacher" in html and "perceptron" in html and "mpl-approx" in html
     assert store.read_index(tmp_path / "a")["complete"]
-    # One network per part, ids in another order of batches: the same tries.
+    # One network per part, each alone in the production batch of 8 (filled with copies of
+    # itself) instead of three together: the same tries.
+    assert online.CONTROLLER_BATCH == 8
     assert cli.main([*args, "chunk_size=1", "report=false", f"output_dir={tmp_path}/b"]) == 0
     b = esnsweep.load_results(tmp_path / "b")
     for col in ("find_outcomes", "find_seconds", "reach_rear_outcomes", "reach_rear_seconds"):

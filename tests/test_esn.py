@@ -77,10 +77,14 @@ def test_engine_matches_numpy_reference(cfg_factory, overrides):
         mine = nrmse_with(net.W_out, net.states[-1])
         sensitivity = max(abs(nrmse_with(reference.readout(jitter(M), T, ridge),
                                          jitter(net.states[-1])) - mine) for _ in range(3))
-        if np.isfinite(mine) and mine < 1e30 and np.isfinite(row["nrmse"]):
+        engine_finite = bool(np.isfinite(row["nrmse"]) and row["nrmse"] <= 1e30)
+        oracle_finite = bool(np.isfinite(mine) and mine <= 1e30)
+        # A run stays finite in both or in neither; every one that stays finite is compared.
+        assert engine_finite == oracle_finite, (row["network_id"], row["nrmse"], mine)
+        if engine_finite:
             assert abs(row["nrmse"] - mine) <= 1e-6 * (1 + mine) + 10 * sensitivity
             compared += 1
-    assert compared >= 0.75 * len(rows)  # every run that stays finite was compared
+    assert compared == (rows["status"] == "ok").sum() >= 4
 
 
 def test_spectral_radius_and_shapes_of_rebuilt_network(cfg_factory):
@@ -124,7 +128,9 @@ def test_divergence_is_a_status_not_a_crash(cfg_factory):
                       "grid.spectral_radius=[1.0]", "grid.n_units=[20]", "grid.replicates=6")
     eng, rows = _rows(cfg)
     assert len(rows) == 6 and set(rows["status"]) <= {"ok", "diverged"}
-    assert rows["status"].value_counts().sum() == 6 and rows["nrmse"].notna().all()
+    # The status says what the metrics are: ok = finite and at most 1e30, else diverged.
+    finite = np.isfinite(rows["nrmse"]) & (rows["nrmse"].abs() <= 1e30)
+    assert ((rows["status"] == "ok") == finite).all() and rows["nrmse"].max() > 10
     # Non-finite or > 1e30 metrics are flagged, not raised: feed the row builder such values.
     a = np.asarray
     r = engine.esn.Result(

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from conftest import FAST, overrides_of, results_in
+from conftest import FAST, esnsweep_process, overrides_of, results_in
 
 import esnsweep
 from esnsweep.runtime import config, store
@@ -359,23 +359,17 @@ def test_auto_workers_follow_the_cpus_this_job_may_use(monkeypatch):
 
 @pytest.mark.parametrize("workers", ["1", "2"])
 def test_multirun_ctrl_c_then_same_command_completes(tmp_path, workers):
-    import signal
-    import time
-
     args = ["-m", *[a for a in FAST if not a.startswith("workers=")], f"workers={workers}",
             "grid.spectral_radius=[0.5,0.7,0.9]", "grid.feedback_range=[1e-15,1.0]",
             "grid.n_units=[8,16]", "grid.replicates=8", "chunk_size=4", "seed=1,2"]
-    p = subprocess.Popen([sys.executable, "-m", "esnsweep", *args], cwd=tmp_path, env=ENV,
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    t0 = time.time()
-    while time.time() - t0 < 120 and not list(tmp_path.glob("results/*/part-*.parquet")):
-        time.sleep(0.05)
-    p.send_signal(signal.SIGINT)
+    # Ctrl-C right after the first part: the command's own process computes it with one
+    # worker, its two workers with two (their parent is the command's process).
+    p = esnsweep_process(args, tmp_path, fault="INT@1" if workers == "1" else "INT@1:parent")
     _, err = p.communicate(timeout=300)
     assert p.returncode == 130, err
     assert "Resume with the same command: esnsweep -m" in err and "Traceback" not in err
     (first,) = results_in(tmp_path / "results")  # the second job never started
-    assert len(pd.read_parquet(first)) < 96
+    assert 0 < len(pd.read_parquet(first)) < 96
     r = esnsweep_cli(*args, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     folders = results_in(tmp_path / "results")

@@ -6,7 +6,6 @@ import os
 import shutil
 import tempfile
 import secrets
-import signal
 import subprocess
 import sys
 import time
@@ -14,7 +13,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from conftest import FAST, results_in
+from conftest import FAST, esnsweep_process, results_in
 
 import esnsweep
 
@@ -57,26 +56,13 @@ def test_submitit_local_three_shards_equal_one_process(one_process, tmp_path):
     assert "networks computed" not in r.stdout
 
 
-def _job_pids() -> list[int]:
-    out = subprocess.run(["pgrep", "-f", "submitit.core._submit"], capture_output=True,
-                         text=True).stdout
-    return [int(p) for p in out.split()]
-
-
 def test_submitit_shard_killed_then_same_command_completes(one_process, tmp_path):
     pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
-    # Small chunks and a slow first shard: the kill lands while shards are computing.
+    # The first shard job to write its first part is killed right after it (the others go on).
     # The default folder (its name holds , and =) reaches the shard jobs intact.
     args = ["-m", *[a for a in ARGS if not a.startswith("chunk_size")], "chunk_size=2",
             "hydra/launcher=submitit_local", "hydra.sweeper.shards=3", "hydra.sweep.dir=mr"]
-    p = subprocess.Popen([sys.executable, "-m", "esnsweep", *args], cwd=tmp_path, env=ENV,
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    t0 = time.time()
-    while time.time() - t0 < 180 and not list(tmp_path.glob("results/*/part-*.parquet")):
-        time.sleep(0.05)
-    pids = _job_pids()
-    assert pids, "no shard job was running"
-    os.kill(pids[0], signal.SIGKILL)
+    p = esnsweep_process(args, tmp_path, fault="KILL@1")
     out, err = p.communicate(timeout=600)
     assert p.returncode == 1, out + err
     assert "failed" in err and "run the same command again" in err

@@ -112,6 +112,8 @@ def test_matrix_end_to_end_from_a_suites_results(tmp_path):
     prop = m[m["reading"] == "proposal"].set_index("row")
     assert set(prop.index) == {"E-C1", "E-C2a", "E-C2b"}
     assert set(prop["result"]) <= {"reproduced", "not reproduced"}
+    # The proposed cell learns the warm-up far below 1e-7 (README: 100 % of the resamples).
+    assert prop.loc["E-C1", "result"] == "reproduced" and prop.loc["E-C1", "reproduced_share"] == 1
     c2 = prop.loc["E-C2a"]
     assert c2["figure_low"] <= c2["figure"] <= c2["figure_high"] and c2["resamples"] == 20
     assert 0 <= c2["reproduced_share"] <= 1 and c2["networks"] == 111
@@ -145,3 +147,43 @@ def test_resample_units_keeps_a_units_rows_together_and_counts_copies_apart():
     rows = matrix.resample_units(df, ["method"], None, np.random.default_rng(3))
     assert (rows.groupby("method").size() == [6, 2]).all()
     assert set(rows.loc[rows["method"] == "b", "outcome"]) == {5}
+
+
+def _warmup_rows(test_mse):
+    n = len(test_mse)
+    return pd.DataFrame({"sweep_name": "sine/warmup", "scheme": "sine", "network_id": np.arange(n),
+                         "feedback_range": 0.01, "noise_level": 1e-5, "spectral_radius": 0.8,
+                         "nrmse": 0.1, "test_mse": test_mse, "status": "ok"})
+
+
+def _recovery_rows(recovered: int, n: int = 100):
+    ok = np.arange(n) < recovered
+    return pd.DataFrame({"sweep_name": "sine/recovery", "scheme": "sine",
+                         "network_id": np.arange(n),
+                         "feedback_range": 0.01, "noise_level": 1e-5, "spectral_radius": 0.8,
+                         "nrmse": 0.1, "test_mse": 1e-9, "status": "ok", "recovered": ok,
+                         "recovery_steps_noise": np.where(ok, 40, -1),
+                         "recovery_steps_jump": np.where(ok, 30, -1)})
+
+
+def test_verdicts_are_pinned_on_tables_built_to_reproduce_and_to_fail(tmp_path):
+    """The sine part's cells on synthetic readings: E-C1 (mean test MSE < 1e-7) and E-C2a
+    (about 96/100 recover) each reproduced on a table built to, not on one built against,
+    in every bootstrap resample; the deciding figure is the table's."""
+    part = matrix.part_of("sine")
+    rng = np.random.default_rng(0)
+
+    def verdict(rows, row):
+        (cell,) = [c for c in matrix.cells("r", rows, part, tmp_path, 20) if c["row"] == row]
+        return cell
+
+    good = verdict(_warmup_rows(rng.uniform(1e-9, 5e-9, 11)), "E-C1")
+    assert good["result"] == "reproduced" and good["reproduced_share"] == 1.0
+    assert good["figure"] < 1e-8
+    bad = verdict(_warmup_rows(rng.uniform(1e-6, 5e-6, 11)), "E-C1")
+    assert bad["result"] == "not reproduced" and bad["reproduced_share"] == 0.0
+    assert bad["figure"] > 1e-6
+    good = verdict(_recovery_rows(96), "E-C2a")
+    assert good["result"] == "reproduced" and good["figure"] == pytest.approx(0.96)
+    bad = verdict(_recovery_rows(50), "E-C2a")
+    assert bad["result"] == "not reproduced" and bad["reproduced_share"] == 0.0

@@ -182,7 +182,7 @@ def test_teacher_still_reaches_the_ball_on_the_khepera():
     ball in >= 95 % of the tries with the Khepera's imperfections (here a short run)."""
     ctrl = online.teacher_controller(4)
     outcome, seconds = online.find_and_reach(ctrl, online.try_keys(9, range(4)), 5, _khepera())
-    assert (outcome == 1).mean() >= 0.9, outcome
+    assert outcome.size == 20 and (outcome == 1).mean() >= 0.95, outcome
 
 
 def test_identity_leaves_out_what_the_results_do_not_read():

@@ -5,13 +5,12 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import optuna
 import pandas as pd
 import pytest
-from conftest import FAST
+from conftest import FAST, esnsweep_process
 
 import esnsweep
 from esnsweep.core import engine
@@ -120,15 +119,11 @@ def test_sigkill_during_a_search_then_the_same_command_finishes_it(tmp_path):
     args = [sys.executable, "-m", "esnsweep", *FAST, *SPACE, "search.trials=64",
             "search.batch=8", "output_dir=out"]
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    p = subprocess.Popen(args, cwd=tmp_path, env=env, stdout=subprocess.DEVNULL,
-                         stderr=subprocess.DEVNULL)
-    deadline = time.time() + 240
-    while time.time() < deadline and len(list((tmp_path / "out").glob("part-*"))) < 2:
-        time.sleep(0.05)
-    p.send_signal(signal.SIGKILL)
-    p.wait()
+    p = esnsweep_process(args[3:], tmp_path, fault="KILL@2")  # right after round 2's part
+    p.communicate(timeout=600)
+    assert p.returncode == -signal.SIGKILL
     parts = len(list((tmp_path / "out").glob("part-*")))
-    assert 2 <= parts < 8  # killed mid-search
+    assert parts == 2  # killed mid-search, rounds 3-8 not written
     r = subprocess.run(args, cwd=tmp_path, env=env, capture_output=True, text=True,
                        timeout=600)
     assert r.returncode == 0, r.stderr

@@ -3,14 +3,12 @@
 import json
 import os
 import signal
-import subprocess
-import sys
 import time
 
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
-from conftest import FAST
+from conftest import FAST, esnsweep_process
 
 import esnsweep
 from esnsweep.runtime import store, sweep
@@ -98,9 +96,7 @@ def test_disk_full_leaves_completed_parts(cfg_factory, monkeypatch):
     assert sweep.run(cfg, log=lambda *_: None)["computed"] == 24
 
 
-def _cli(args, cwd, **kw):
-    return subprocess.Popen([sys.executable, "-m", "esnsweep", *args], cwd=cwd,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+_cli = esnsweep_process
 
 
 # 216 networks in 27 parts: long enough that a signal after the first parts lands mid-run.
@@ -117,43 +113,35 @@ def uninterrupted(tmp_path_factory):
     return esnsweep.load_results(d / "ref")
 
 
-def _wait_for_parts(folder, n, proc, timeout=120):
-    t0 = time.time()
-    while time.time() - t0 < timeout:
-        if folder.exists() and len(list(folder.glob("part-*.parquet"))) >= n:
-            return True
-        if proc.poll() is not None:
-            return False
-        time.sleep(0.05)
-    return False
-
-
 @pytest.mark.parametrize("after_parts", [1, 5])
 def test_sigkill_then_resume_equals_uninterrupted(uninterrupted, tmp_path, after_parts):
-    p = _cli([*KILL_ARGS, "output_dir=out"], tmp_path)
-    assert _wait_for_parts(tmp_path / "out", after_parts, p)
-    p.send_signal(signal.SIGKILL)
-    p.communicate()
+    p = _cli([*KILL_ARGS, "output_dir=out"], tmp_path, fault=f"KILL@{after_parts}")
+    p.communicate(timeout=300)
     assert p.returncode == -signal.SIGKILL
-    assert after_parts * 8 <= len(pd.read_parquet(tmp_path / "out")) < len(uninterrupted)
+    # Killed right after its part `after_parts` (8 networks each): exactly those are there.
+    assert len(pd.read_parquet(tmp_path / "out")) == 8 * after_parts < len(uninterrupted)
     r = _cli([*KILL_ARGS, "output_dir=out"], tmp_path)
     _, err = r.communicate(timeout=300)
     assert r.returncode == 0, err
     assert_same(esnsweep.load_results(tmp_path / "out"), uninterrupted)
-    assert not [f for f in os.listdir(tmp_path / "out") if f.startswith(".tmp")]
+    assert not [f for f in os.listdir(tmp_path / "out") if not f.startswith("part-")]
 
 
 @pytest.mark.parametrize("workers", ["1", "2"])
 def test_sigint_stops_after_chunk_and_says_how_to_resume(uninterrupted, tmp_path, workers):
     args = [*[a for a in KILL_ARGS if not a.startswith("workers=")], f"workers={workers}"]
-    p = _cli([*args, "output_dir=out"], tmp_path)
-    assert _wait_for_parts(tmp_path / "out", 1, p)
-    p.send_signal(signal.SIGINT)
+    # Ctrl-C reaches the command's own process: itself with one process, the parent of the
+    # two workers with two.
+    fault = "INT@1" if workers == "1" else "INT@1:parent"
+    p = _cli([*args, "output_dir=out"], tmp_path, fault=fault)
     _, err = p.communicate(timeout=300)
     assert p.returncode == 130, err
     assert "Traceback" not in err and "Error executing job" not in err
     assert "Resume with the same command" in err
-    assert len(pd.read_parquet(tmp_path / "out")) < len(uninterrupted)
+    done = len(pd.read_parquet(tmp_path / "out"))
+    # Each process stops after the chunk it is computing: one part alone, one or two each
+    # with two workers.
+    assert (done == 8) if workers == "1" else (8 <= done <= 32), done
     r = _cli([*args, "output_dir=out"], tmp_path)
     r.communicate(timeout=300)
     assert_same(esnsweep.load_results(tmp_path / "out"), uninterrupted)
@@ -169,16 +157,34 @@ def test_two_shard_processes_equal_one_process(uninterrupted, tmp_path):
     assert index["complete"] and len(index["runs"]) == 2
 
 
+def _processes_of(parent_pid: int) -> list[int]:
+    """The live processes started as workers of ``parent_pid`` (their environment names it):
+    only those this test's command started, whatever else runs on the machine."""
+    mine = f"ESNSWEEP_PARENT_PID={parent_pid}".encode()
+    found = []
+    for d in os.listdir("/proc"):
+        if not d.isdigit():
+            continue
+        try:
+            with open(f"/proc/{d}/environ", "rb") as f:
+                if mine in f.read().split(b"\0"):
+                    with open(f"/proc/{d}/stat") as st:
+                        if st.read().split(") ")[-1].split()[0] != "Z":
+                            found.append(int(d))
+        except OSError:
+            continue
+    return found
+
+
 def test_workers_give_identical_rows_and_die_with_parent(uninterrupted, tmp_path):
     args = [a for a in KILL_ARGS if not a.startswith("workers=")]
-    p = _cli([*args, "output_dir=out", "workers=2"], tmp_path)
-    assert _wait_for_parts(tmp_path / "out", 1, p)
-    p.send_signal(signal.SIGKILL)
-    p.communicate()
-    time.sleep(1.0)
-    orphans = subprocess.run(["pgrep", "-f", "esnsweep.runtime.worker"], capture_output=True,
-                             text=True)
-    assert orphans.stdout.strip() == ""
+    p = _cli([*args, "output_dir=out", "workers=2"], tmp_path, fault="KILL@1:parent")
+    p.communicate(timeout=300)
+    assert p.returncode == -signal.SIGKILL
+    deadline = time.time() + 30
+    while _processes_of(p.pid) and time.time() < deadline:
+        time.sleep(0.1)
+    assert _processes_of(p.pid) == []  # the workers saw their parent die and left
     r = _cli([*args, "output_dir=out", "workers=2"], tmp_path)
     _, err = r.communicate(timeout=300)
     assert r.returncode == 0, err

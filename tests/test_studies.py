@@ -76,7 +76,6 @@ def test_a_rerun_line_of_a_study_outside_the_package_reruns_it(delay_study, tmp_
     task and sweep in --config-dir: esnsweep-best's line carries all three and, run in a
     clean environment elsewhere, gives its row bit for bit."""
     import os
-    import shlex
     import subprocess
     import sys
     from pathlib import Path

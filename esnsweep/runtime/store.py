@@ -342,6 +342,31 @@ def read_index(folder: Path) -> dict:
             "complete": total is not None and rows == total and len(parts) == len(on_disk)}
 
 
+# Fault injection for the crash-safety tests: ESNSWEEP_FAULT="KILL@2" makes the process
+# that writes its 2nd part of a folder send itself SIGKILL right after it (INT, TERM alike;
+# "INT@1:parent" signals its parent instead, as a terminal's Ctrl-C reaches the parent of a
+# sweep's workers). It fires once per results folder (the first process to get there), so a
+# test kills a run at a state it chose, not at a time. Unset in normal use.
+FAULT_ENV = "ESNSWEEP_FAULT"
+
+
+def _fault(record: Path, written: int) -> None:
+    spec = os.environ.get(FAULT_ENV)
+    if not spec:
+        return
+    import signal
+
+    name, _, rest = spec.partition("@")
+    count, _, target = rest.partition(":")
+    if written != int(count):
+        return
+    try:
+        os.close(os.open(record / TMP_DIR / "fault-fired", os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+    except FileExistsError:
+        return
+    os.kill(os.getppid() if target == "parent" else os.getpid(), getattr(signal, f"SIG{name}"))
+
+
 class ResultStore:
     """A results folder for one sweep identity, opened by one writing process."""
 
@@ -353,6 +378,7 @@ class ResultStore:
         self.writer = f"{HOST}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
         self._own = {"writer": self.writer, "parts": {}, "runs": []}
         self.reindexed: list[str] = []  # parts this writer found unindexed and recorded
+        self.written = 0  # parts this writer wrote
 
     # -- opening ---------------------------------------------------------------------------
     @classmethod
@@ -503,6 +529,8 @@ class ResultStore:
         except OSError as e:
             raise _io_error(e, f"part {name}") from None
         self._record(path, len(df))
+        self.written += 1
+        _fault(self.record, self.written)
         return path
 
 
