@@ -42,7 +42,7 @@ import pandas as pd  # noqa: E402
 import peers  # noqa: E402
 
 import esnsweep  # noqa: E402  (sets OpenBLAS threading before numpy loads)
-from esnsweep.runtime import config, studies, sweep  # noqa: E402
+from esnsweep.runtime import config, provenance, studies, sweep  # noqa: E402
 from esnsweep.core import engine, esn, grid, settings
 
 SETS = ("motor_primitives/set1", "motor_primitives/set2", "motor_primitives/set3")
@@ -296,7 +296,7 @@ def main(argv=None) -> int:
         "text": text, "sets": [{k: v for k, v in r.items() if k not in ("baseline", "timing", "counts")}
                                for r in results],
         "per_size": ratios, "peak_rss_mib": engine_rss, "wall_s": wall_all,
-        "study_s": study, "versions": sweep.versions(), "device": sweep.device_info(),
+        "study_s": study, "versions": provenance.versions(), "device": provenance.device_info(),
     }, indent=1, default=str))
     return 0
 

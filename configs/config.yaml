@@ -130,7 +130,7 @@ hydra:
         delay: true  # opened at the first message, once Hydra has created .hydra/
   callbacks:
     esnsweep_checks:
-      _target_: esnsweep.cli.hydra_app.Checks
+      _target_: esnsweep.app.hydra_app.Checks
   help:
     app_name: esnsweep
     template: ${esnsweep_help:}

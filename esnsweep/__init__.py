@@ -30,7 +30,7 @@ if "xla_cpu_multi_thread_eigen" not in os.environ.get("XLA_FLAGS", ""):
 from esnsweep.runtime.checks import ConfigError as ConfigError  # noqa: E402
 from esnsweep.runtime.store import load_results as load_results  # noqa: E402
 
-__version__ = "0.1.0"
+from esnsweep.version import __version__ as __version__  # noqa: E402
 
 
 def free_run(net):

@@ -22,7 +22,7 @@ from esnsweep.core import grid as grid_mod
 from esnsweep.core import settings as settings_mod
 from esnsweep.runtime import config as config_mod
 from esnsweep.runtime import studies
-from esnsweep.runtime import sweep as sweep_mod
+from esnsweep.runtime import jobs
 from esnsweep.runtime.checks import ConfigError, number_list
 
 
@@ -71,21 +71,23 @@ def run(sweep: str | None = None, overrides=(), *, report: bool | None = None):
     """Run ``esnsweep [sweep=SWEEP] OVERRIDES...`` in this process and return the results
     folder's rows (a DataFrame, sorted by ``network_id``); with ``dry_run=true``, the planned
     network table instead (nothing computed). ``report`` overrides the config's ``report``.
-    Ctrl-C stops after the current chunk and raises ``esnsweep.cli.hydra_app.Interrupted``;
+    Ctrl-C stops after the current chunk and raises ``esnsweep.execution.Interrupted``;
     the same call resumes."""
-    from esnsweep.cli.hydra_app import execute
+    from esnsweep.execution import execute
     from esnsweep.runtime import store
 
     args = ([f"sweep={sweep}"] if sweep else []) + [str(o) for o in overrides]
     if report is not None:
         args.append(f"report={str(bool(report)).lower()}")
     cfg = _config(args)
+    kind = jobs.kind_of(cfg)
     if cfg.dry_run:
-        if cfg.search["name"] != "none":
-            raise ConfigError("dry_run=true of a search: its trials are chosen while it runs; "
-                              "esnsweep.run prints the plan with the command line's dry run")
+        if not kind.planned:
+            raise ConfigError(f"dry_run=true of a {kind.name}: its trials are chosen while it "
+                              f"runs; esnsweep.run prints the plan with the command line's "
+                              f"dry run")
         return grid_mod.build(cfg.grid, cfg.seed)
-    sweep_mod.check_budget(cfg)
+    kind.check(cfg)
     store.check_folder(cfg.output_dir, cfg.identity(), cfg.overwrite)
     execute(cfg, render=cfg.report, command=shlex.join(["esnsweep", *args]))
     return store.load_results(cfg.output_dir)
@@ -263,7 +265,7 @@ def sweep(inputs=None, targets=None, *, labels=None, test_inputs=None, test_targ
     if output_dir is not None:
         return run(None, [*args, f"output_dir={output_dir}"], report=report)
     cfg = _config([*args, "report=false"])
-    if cfg.search["name"] != "none":
+    if not jobs.kind_of(cfg).planned:
         raise ConfigError("sweep() without output_dir runs a grid or a design; a search "
                           "keeps its study in a results folder: give output_dir=...")
     table = grid_mod.build(cfg.grid, cfg.seed)
@@ -276,12 +278,11 @@ def _evaluate_table(cfg, table: pd.DataFrame) -> pd.DataFrame:
 
     study = studies.get(cfg.task["name"])
     data = study.build(cfg.task, cfg.esn, cfg.seed)
-    sweep_mod.check_task_values(cfg, data)
-    settings_mod.check_budget(cfg, data)
+    jobs.GRID.check(cfg, data)
     eng = engine_mod.Engine(cfg, data)
     try:
         rows = eng.run(table[["network_id", *grid_mod.AXES, "replicate", "design_point",
                               "rng_stream"]])
     finally:
         eng.close()
-    return sweep_mod.study_rows(rows, study, cfg, data)
+    return studies.study_rows(rows, study, cfg, data)

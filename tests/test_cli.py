@@ -179,7 +179,7 @@ def test_the_matrix_command_refuses_bad_input_in_one_line(bad_inputs, tmp_path, 
 
 def test_a_small_job_starts_no_worker_and_a_large_one_uses_the_cores(tmp_path):
     from esnsweep.runtime import config, store
-    from esnsweep.runtime import sweep as sweep_mod
+    from esnsweep.runtime import resources
 
     auto = [a for a in FAST if not a.startswith("workers=")]
     r = esnsweep(*auto, "grid.spectral_radius=[0.8]", "grid.n_units=[8]", "grid.replicates=2",
@@ -188,5 +188,5 @@ def test_a_small_job_starts_no_worker_and_a_large_one_uses_the_cores(tmp_path):
     (run,) = store.read_index(tmp_path / "small")["runs"]
     assert run["in_worker"] is False and run["computed"] == 10  # this process, no worker
     large = config.validate(config.compose(["sweep=motor_primitives/set1"]))
-    assert sweep_mod.workers_for(large, set(), 2) == 2
-    assert sweep_mod.workers_for(large, set(range(11_300)), 2) == 1  # 40 left to compute
+    assert resources.workers_for(large, set(), 2) == 2
+    assert resources.workers_for(large, set(range(11_300)), 2) == 1  # 40 left to compute

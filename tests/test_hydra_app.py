@@ -331,30 +331,30 @@ def test_multirun_jobs_share_one_pool_of_workers(tmp_path):
 
 # -- workers=auto ----------------------------------------------------------------------------
 def test_auto_workers_one_per_gpu_each_seeing_one(monkeypatch):
-    from esnsweep.runtime import sweep, workers
+    from esnsweep.runtime import resources, workers
 
-    monkeypatch.setattr(sweep, "may_have_accelerator", lambda: True)
+    monkeypatch.setattr(resources, "may_have_accelerator", lambda: True)
     monkeypatch.setenv("CUDA_VISIBLE_DEVICES", "2,5,7")
     cfg = config.validate(config.compose(["workers=auto"]))
-    assert sweep.resolve_workers(cfg) == 3
+    assert resources.resolve_workers(cfg) == 3
     assert workers.worker_envs(3) == [{"CUDA_VISIBLE_DEVICES": g} for g in ("2", "5", "7")]
     monkeypatch.setenv("CUDA_VISIBLE_DEVICES", "")
-    monkeypatch.setattr(sweep, "may_have_accelerator", lambda: False)
+    monkeypatch.setattr(resources, "may_have_accelerator", lambda: False)
     assert workers.worker_envs(2) == [{}, {}]
 
 
 def test_auto_workers_follow_the_cpus_this_job_may_use(monkeypatch):
-    from esnsweep.runtime import sweep
+    from esnsweep.runtime import resources
 
-    monkeypatch.setattr(sweep, "may_have_accelerator", lambda: False)
+    monkeypatch.setattr(resources, "may_have_accelerator", lambda: False)
     cfg = config.validate(config.compose(["workers=auto"]))
-    monkeypatch.delenv(sweep.CPUS_ENV, raising=False)
+    monkeypatch.delenv(resources.CPUS_ENV, raising=False)
     monkeypatch.setenv("SLURM_CPUS_PER_TASK", "1")
-    assert sweep.resolve_workers(cfg) == 1
+    assert resources.resolve_workers(cfg) == 1
     monkeypatch.delenv("SLURM_CPUS_PER_TASK")
-    assert sweep.resolve_workers(cfg) == min(len(os.sched_getaffinity(0)), 8)
-    monkeypatch.setenv(sweep.CPUS_ENV, "3")
-    assert sweep.resolve_workers(cfg) == 3
+    assert resources.resolve_workers(cfg) == min(len(os.sched_getaffinity(0)), 8)
+    monkeypatch.setenv(resources.CPUS_ENV, "3")
+    assert resources.resolve_workers(cfg) == 3
 
 
 @pytest.mark.parametrize("workers", ["1", "2"])
@@ -455,3 +455,22 @@ def test_study_modules_have_their_own_help(tmp_path):
                            capture_output=True, text=True, timeout=120)
         assert r.returncode == 0 and r.stdout.startswith("usage:"), r.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_flag_table_is_hydras_own():
+    """``esnsweep`` moves Hydra's flags before the overrides from its own table (the product
+    imports no private Hydra module); this test may, and fails when a Hydra release adds,
+    drops or changes a flag, so the table follows it."""
+    from hydra._internal.utils import get_args_parser
+
+    from esnsweep.cli import main as cli
+
+    hydra_flags = {}
+    for action in get_args_parser()._actions:
+        if action.option_strings:
+            n = {0: 0, None: 1, "?": "?"}[action.nargs]
+            hydra_flags[tuple(action.option_strings)] = (n, tuple(action.choices or ()))
+    ours = {names: (n, tuple(cli.CFG_CHOICES if "--cfg" in names else cli.INFO_CHOICES
+                             if "--info" in names else ()))
+            for names, n in cli.HYDRA_FLAGS.items()}
+    assert ours == hydra_flags

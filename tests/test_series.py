@@ -175,12 +175,12 @@ def test_a_search_maximises_accuracy_and_best_reruns_a_data_network(tmp_path):
     r = cli(*args, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert "best accuracy" in r.stdout + r.stderr
-    from esnsweep.runtime import search as search_mod
+    from esnsweep.runtime import schema
 
     cfg = config.validate(config.compose([a for a in args if not a.startswith("task.data")]
                                          + [f"task.data={tmp_path / 'two.npz'}"]))
     assert cfg.search["direction"] == "maximize"
-    assert search_mod.resolve_direction("nrmse", "auto") == "minimize"
+    assert schema.resolve_direction("nrmse", "auto") == "minimize"
     best = subprocess.run([sys.executable, "-m", "esnsweep.cli.best", "search", "--top", "1"],
                           cwd=tmp_path, env=ENV, capture_output=True, text=True, timeout=300)
     assert best.returncode == 0, best.stderr

@@ -146,7 +146,7 @@ def main(argv=None) -> int:
         print(f"esnsweep-best: error: {e}", file=sys.stderr)
         return 2
     from esnsweep.runtime import studies
-    from esnsweep.runtime.search import HIGHER_IS_BETTER
+    from esnsweep.runtime.schema import HIGHER_IS_BETTER
 
     if a.metric is None:
         try:

@@ -1,5 +1,5 @@
-"""Command lines: ``esnsweep`` (the Hydra application of :mod:`esnsweep.cli.hydra_app`, with every
-Hydra flag), ``esnsweep-report RESULTS [--out DIR]`` and ``esnsweep-matrix [STUDY ...]``.
+"""Command lines: ``esnsweep`` (the Hydra application of :mod:`esnsweep.app.hydra_app`, with
+every Hydra flag), ``esnsweep-report RESULTS [--out DIR]`` and ``esnsweep-matrix [STUDY ...]``.
 
 A user mistake (bad config value, unknown key or sweep, unusable folder) ends with one line
 on stderr, ``esnsweep: error: ...``, exit status 2, no traceback and nothing written; an
@@ -22,76 +22,75 @@ def _fail(msg: str, code: int = 2) -> int:
     return code
 
 
+# Hydra 1.3's command-line flags (hydra.main's parser) and the values each takes: 0 (a
+# switch), 1, or "?" (an optional value). Written here rather than read from Hydra's private
+# parser; tests/test_hydra_app.py compares the two, so a Hydra release that adds a flag fails
+# a test instead of a user's command.
+HYDRA_FLAGS = {
+    ("--help", "-h"): 0, ("--hydra-help",): 0, ("--version",): 0,
+    ("--cfg", "-c"): 1, ("--resolve",): 0, ("--package", "-p"): 1, ("--run", "-r"): 0,
+    ("--multirun", "-m"): 0, ("--shell-completion", "-sc"): 0, ("--config-path", "-cp"): 1,
+    ("--config-name", "-cn"): 1, ("--config-dir", "-cd"): 1, ("--experimental-rerun",): 1,
+    ("--info", "-i"): "?",
+}
+CFG_CHOICES = ("job", "hydra", "all")
+INFO_CHOICES = ("all", "config", "defaults", "defaults-tree", "plugins", "searchpath")
+
+
 def _flags_first(argv: list[str]) -> list[str]:
     """Hydra's flags (with their values) before the overrides: argparse takes overrides only
     before the first flag, so ``esnsweep a=1 -m b=2`` would otherwise refuse ``b=2``.
-    Unknown flags and malformed Hydra flags become one line (argparse would print usage)."""
-    from hydra._internal.utils import get_args_parser
+    Unknown flags and malformed Hydra flags become one line (argparse would print usage).
+    Grid axes given a range or a list are set to null first (``config.axis_overrides``)."""
+    from esnsweep.runtime.config import ConfigError, axis_overrides
 
-    from esnsweep.runtime.config import ConfigError
-
-    parser = get_args_parser()
-    # Values each flag takes: argparse's nargs (0 for store_true and the like, None for one).
-    arity = {opt: (1 if a.nargs is None else a.nargs)
-             for a in parser._actions for opt in a.option_strings}
+    arity = {flag: n for names, n in HYDRA_FLAGS.items() for flag in names}
+    choices = {"--cfg": CFG_CHOICES, "-c": CFG_CHOICES, "--info": INFO_CHOICES,
+               "-i": INFO_CHOICES}
     flags, overrides, last, i = [], [], [], 0
     while i < len(argv):
         token = argv[i]
-        if token.startswith("-") and token in arity:
-            n = arity[token]
-            if n == "?":  # an optional value: kept only if it is no override
-                take = int(i + 1 < len(argv) and not argv[i + 1].startswith("-")
-                           and "=" not in argv[i + 1])
-                (flags if take else last).extend(argv[i:i + 1 + take])
-            else:
-                take = n if isinstance(n, int) else 0
-                flags += argv[i:i + 1 + take]
-            i += 1 + take
+        if not token.startswith("-"):
+            overrides.append(token)
+            i += 1
             continue
-        (flags if token.startswith("-") else overrides).append(token)
-        i += 1
-    ordered = flags + overrides + last
+        if token not in arity:
+            raise ConfigError(f"argument {token!r} is not an option or a KEY=VALUE override; "
+                              f"see {PROG} --help")
+        n = arity[token]
+        value = argv[i + 1] if i + 1 < len(argv) else None
+        if n == "?":  # an optional value: taken only if it is no flag and no override
+            take = value is not None and not value.startswith("-") and "=" not in value
+        else:
+            take = n == 1
+            if take and (value is None or value.startswith("-")):
+                raise ConfigError(f"argument {token}: expected one argument; see {PROG} --help")
+        if take and token in choices and value not in choices[token]:
+            raise ConfigError(f"argument {token}: invalid choice: {value!r} (choose from "
+                              f"{', '.join(choices[token])}); see {PROG} --help")
+        (flags if take or n != "?" else last).extend(argv[i : i + 1 + take])
+        i += 1 + take
+    return flags + axis_overrides(overrides) + last
 
-    def error(message):
-        raise ConfigError(f"{message}; see {PROG} --help")
 
-    parser.error = error
-    _, unknown = parser.parse_known_args(ordered)
-    if unknown:
-        raise ConfigError(f"argument {unknown[0]!r} is not an option or a KEY=VALUE override; "
-                          f"see {PROG} --help")
-    return ordered
+def register_sweeper() -> None:
+    """Hydra discovers plugins by listing the ``hydra_plugins`` namespace, which an editable
+    install (setuptools' import hook) does not expose; registering the class by hand makes
+    ``hydra/sweeper=esnsweep`` work however esnsweep was installed (``Plugins.register``,
+    Hydra's public API)."""
+    from hydra.core.plugins import Plugins
 
+    from hydra_plugins.esnsweep_sweeper.esnsweep_sweeper import EsnsweepSweeper
 
-def describe(e: BaseException) -> tuple[str, int] | None:
-    """The line to print and the exit status for an expected way for a command to end (a
-    user mistake: 2; an interrupted run: 130; failed workers or shard jobs: 1); None for a
-    bug, which keeps its traceback."""
-    from hydra.errors import HydraException
-    from omegaconf.errors import OmegaConfBaseException
-
-    from esnsweep.runtime import config, store, workers
-    from esnsweep.cli import sweeper as multirun
-    from esnsweep.cli import hydra_app as app
-
-    if isinstance(e, (config.ConfigError, store.StoreError, MemoryError)):
-        return f"{PROG}: error: {e}", 2
-    if isinstance(e, app.Interrupted):
-        return f"{PROG}: {e}", 130
-    if isinstance(e, (workers.WorkerError, multirun.ShardsFailed)):
-        return f"{PROG}: error: {e}", 1
-    if isinstance(e, (HydraException, OmegaConfBaseException)):
-        return f"{PROG}: error: {config.hydra_error_line(e)}", 2
-    if isinstance(e, OSError) and e.filename:  # e.g. Hydra cannot create the run folder
-        return f"{PROG}: error: cannot write {e.filename!r}: {e.strerror}", 2
-    return None
+    Plugins.instance().register(EsnsweepSweeper)
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    from esnsweep import __version__
+    from esnsweep import execution
+    from esnsweep.app import hydra_app as app
     from esnsweep.runtime import config
-    from esnsweep.cli import hydra_app as app
+    from esnsweep.version import __version__
 
     if "--version" in argv:
         import hydra
@@ -107,7 +106,8 @@ def main(argv: list[str] | None = None) -> int:
     saved_env, saved_argv = os.environ.get("HYDRA_FULL_ERROR"), sys.argv
     os.environ["HYDRA_FULL_ERROR"] = "1"
     sys.argv = [PROG, *hydra_argv]
-    app.COMMAND = [PROG, *argv]
+    execution.COMMAND = [PROG, *argv]
+    register_sweeper()
     try:
         app.hydra_main()
     except SystemExit as e:
@@ -120,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{shlex.join([PROG, *argv])}", file=sys.stderr)
         return 130
     except Exception as e:
-        outcome = describe(e)
+        outcome = app.describe(e)
         if outcome is None:
             raise
         print(outcome[0], file=sys.stderr)

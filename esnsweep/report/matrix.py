@@ -103,7 +103,7 @@ def readings(suite: str) -> list[Reading]:
 
     from esnsweep.runtime.plan import GRID_AXIS_KEYS, plan
     from esnsweep.runtime import config as config_mod
-    from esnsweep.runtime.sweep import total_networks
+    from esnsweep.runtime import jobs
 
     composed = config_mod.compose([f"sweep={suite}"])
     lines = OmegaConf.select(composed, "hydra.sweeper.suite")
@@ -120,7 +120,7 @@ def readings(suite: str) -> list[Reading]:
         cfg = config_mod.validate(config_mod.compose(overrides), overrides)
         grid_values = {k: vs for k, vs in swept.items() if k in GRID_AXIS_KEYS}
         combos = [dict(zip(grid_values, c)) for c in _product(list(grid_values.values()))]
-        per_combo = total_networks(cfg) // max(1, len(combos))
+        per_combo = jobs.kind_of(cfg).total(cfg) // max(1, len(combos))
         for combo in combos:
             parts = []
             for key in swept:

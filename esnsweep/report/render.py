@@ -115,9 +115,9 @@ def inputs_key(results, generalisation_sample: int) -> str:
     code's version. Unchanged inputs render the same report, so it is not rendered again."""
     import hashlib
 
-    from esnsweep import __version__
+    from esnsweep.version import __version__
     from esnsweep.runtime.store import read_index
-    from esnsweep.runtime.sweep import git_revision
+    from esnsweep.runtime.provenance import git_revision
 
     paths = list(results) if isinstance(results, (list, tuple)) else [results]
     parts = []

@@ -75,3 +75,11 @@ def writable_dir(key, path: Path) -> Path:
     if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
         raise ConfigError(f"{key}={str(path)!r} is not writable (checked {str(probe)!r})")
     return path
+
+
+def range_text(v) -> str:
+    """An axis's values as the user writes them: ``[0.1, 0.2]`` or ``{low: 0.1, high: 1}``."""
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k}: {str(x).lower() if isinstance(x, bool) else x}"
+                               for k, x in v.items()) + "}"
+    return "[" + ", ".join(f"{x:g}" if is_number(x) else repr(x) for x in v) + "]"

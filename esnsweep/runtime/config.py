@@ -3,7 +3,7 @@
 The keys and their types are the schema of :mod:`esnsweep.runtime.schema` (registered in Hydra's
 ConfigStore); the values are ``configs/config.yaml``, ``configs/task/`` and the ``sweep``
 group (``sweeps/``, linked as ``configs/sweep``). ``compose(overrides)`` runs Hydra's compose
-API on them (the command line is the Hydra application of :mod:`esnsweep.cli.hydra_app`).
+API on them (the command line is the Hydra application of :mod:`esnsweep.app.hydra_app`).
 ``validate(cfg)`` returns a :class:`SweepConfig` or raises :class:`ConfigError` whose
 message is one line naming the key, the bad value and what is allowed; Hydra's own errors
 (unknown key, wrong type, unknown config group option) are turned into such lines by
@@ -24,8 +24,7 @@ from typing import Any
 from esnsweep.core import grid as grid_mod
 from esnsweep.core.settings import cache_dir  # noqa: F401  (esnsweep.runtime.config.cache_dir)
 from esnsweep.runtime import schema, studies
-from esnsweep.runtime.checks import (ConfigError, boolean, choice, integer, is_int, is_number,
-                                     number, number_list, writable_dir)
+from esnsweep.runtime.checks import (ConfigError, boolean, choice, integer, is_int, number, number_list, range_text, writable_dir)
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[1]  # the esnsweep package
 REPO_ROOT = PACKAGE_ROOT.parent
@@ -92,19 +91,46 @@ def compose(overrides: list[str], config_dirs=()):
     from hydra import initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
 
-    from esnsweep.runtime import hydra_setup  # noqa: F401  (what the config refers to)
-
     GlobalHydra.instance().clear()
     extra = [f"hydra.searchpath=[{','.join('file://' + str(d) for d in config_dirs)}]"] \
         if config_dirs else []
     try:
         with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
-            return hydra_compose("config", overrides=[*extra, *overrides],
+            return hydra_compose("config", overrides=[*extra, *axis_overrides(overrides)],
                                  return_hydra_config=True)
     except Exception as e:
         raise ConfigError(hydra_error_line(e)) from None
     finally:
         GlobalHydra.instance().clear()
+
+
+AXIS_KEYS = frozenset(f"grid.{a}" for a in grid_mod.AXES)
+
+
+def axis_overrides(overrides) -> list[str]:
+    """``grid.<axis>=VALUE`` with a mapping (``{low, high}``, a design's range) or a list as
+    the value, preceded by ``grid.<axis>=null``: Hydra applies an override by merging it into
+    the node there, and OmegaConf cannot merge a mapping into a list nor the reverse; set to
+    null first, the node takes the new value whatever its kind (Hydra's override grammar, no
+    internals). Other overrides pass unchanged."""
+    out = []
+    for o in overrides:
+        key, eq, value = str(o).partition("=")
+        if eq and key in AXIS_KEYS and value.lstrip()[:1] in ("{", "["):
+            out.append(f"{key}=null")
+        out.append(str(o))
+    return out
+
+
+def no_chdir(config) -> None:
+    """Refuse ``hydra.job.chdir=true`` (one line): results and reports are folders relative
+    to the directory the command runs in."""
+    from omegaconf import OmegaConf
+
+    if OmegaConf.select(config, "hydra.job.chdir"):
+        raise ConfigError(
+            "hydra.job.chdir=true is not supported: results and reports are folders relative "
+            "to the directory the command runs in; give output_dir= or hydra.run.dir= instead")
 
 
 def _first_line(text: str) -> str:
@@ -592,7 +618,6 @@ def validate(cfg, overrides: list[str] | None = None) -> SweepConfig:
 
 def check_search(sr: dict) -> dict:
     """The search node checked: ``none``, or an Optuna search's sizes, objective, sampler."""
-    from esnsweep.runtime import search as search_mod
 
     name = choice("search.name", sr.get("name"), ("none", "optuna"))
     defaults = dataclasses.asdict(schema.SearchConfig())
@@ -607,9 +632,9 @@ def check_search(sr: dict) -> dict:
     integer("search.batch", sr["batch"], low=1, what="trials per round")
     if not isinstance(sr["objective"], str) or not sr["objective"]:
         raise ConfigError(f"search.objective={sr['objective']!r} must be a metric column name")
-    choice("search.direction", sr["direction"], search_mod.DIRECTIONS)
-    sr["direction"] = search_mod.resolve_direction(sr["objective"], sr["direction"])
-    choice("search.sampler", sr["sampler"], search_mod.SAMPLERS)
+    choice("search.direction", sr["direction"], schema.DIRECTIONS)
+    sr["direction"] = schema.resolve_direction(sr["objective"], sr["direction"])
+    choice("search.sampler", sr["sampler"], schema.SAMPLERS)
     for key in ("storage", "study_name"):
         if sr[key] is not None and (not isinstance(sr[key], str) or not sr[key]):
             raise ConfigError(f"search.{key}={sr[key]!r} must be a string or null")
@@ -674,14 +699,6 @@ def check_grid(g: dict, searched: bool = False) -> dict:
     choice("grid.pairing", g["pairing"], PAIRINGS)
     g["stream_offset"] = integer("grid.stream_offset", g.get("stream_offset", 0), low=0)
     return g
-
-
-def range_text(v) -> str:
-    """An axis's values as the user writes them: ``[0.1, 0.2]`` or ``{low: 0.1, high: 1}``."""
-    if isinstance(v, dict):
-        return "{" + ", ".join(f"{k}: {str(x).lower() if isinstance(x, bool) else x}"
-                               for k, x in v.items()) + "}"
-    return "[" + ", ".join(f"{x:g}" if is_number(x) else repr(x) for x in v) + "]"
 
 
 def _axis_range(key: str, v: dict, axis) -> dict:

@@ -3,7 +3,7 @@
 ``grid.spectral_radius=0.5,0.9 grid.n_units=10,20`` is *one* job whose grid axes are the
 lists ``[0.5,0.9]`` and ``[10,20]``; sweeps of any other key give one job per combination.
 A suite (a sweep file in ``sweeps/reproduction/`` with ``hydra.sweeper.suite``) is the union
-of its lines' jobs. Used by the sweeper (:mod:`esnsweep.cli.sweeper`) and by the
+of its lines' jobs. Used by the sweeper (:mod:`esnsweep.app.sweeper`) and by the
 reproduction matrix, which finds each suite's results folders without running anything.
 """
 

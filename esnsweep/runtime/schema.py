@@ -16,7 +16,7 @@ axis), or for a sampled design a range ``{low, high, log}``, which
 from __future__ import annotations
 
 from dataclasses import dataclass, field, make_dataclass
-from typing import Any, Optional
+from typing import Any, Dict, List, Optional
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING
@@ -42,6 +42,20 @@ class EsnConfig:
     dtype: str = MISSING
     spectral_squarings: int = MISSING
     max_redraws: int = MISSING
+
+
+SAMPLERS = ("tpe", "cmaes", "random", "qmc")
+DIRECTIONS = ("minimize", "maximize", "auto")
+# Metrics where higher is better: ``search.direction=auto`` maximises them.
+HIGHER_IS_BETTER = ("accuracy", "train_accuracy", "memory_capacity", "r2", "valid_steps",
+                    "valid_lyapunov_times", "find_successes", "recovered")
+
+
+def resolve_direction(objective: str, direction: str) -> str:
+    """``auto``: maximise a metric where higher is better, else minimise."""
+    if direction != "auto":
+        return direction
+    return "maximize" if objective in HIGHER_IS_BETTER else "minimize"
 
 
 @dataclass
@@ -82,12 +96,32 @@ class Config:
     report_dir: Optional[str] = None
 
 
+@dataclass
+class EsnsweepSweeperConf:
+    """``hydra/sweeper=esnsweep``: the batched sweeper (the class Hydra instantiates is the
+    plugin's, ``hydra_plugins/esnsweep_sweeper``; its work is :mod:`esnsweep.app.sweeper`)."""
+
+    _target_: str = "hydra_plugins.esnsweep_sweeper.esnsweep_sweeper.EsnsweepSweeper"
+    # Shard jobs per batched job, handed to the launcher (shard=i/shards each).
+    shards: int = 1
+    # Sweeps given in the config instead of the command line, as in Hydra's basic sweeper.
+    params: Optional[Dict[str, str]] = None
+    # A suite (a sweep file in sweeps/reproduction/): its jobs are the union of these
+    # override lines (each expanded like a command line, e.g. "sweep=motor_primitives/set2
+    # task.scheme=task_rel,joint_abs"), each crossed with ``params`` and the command line.
+    suite: Optional[List[str]] = None
+
+
 def register() -> None:
-    """Store the schema in Hydra's ConfigStore (idempotent; done on import): the root here,
-    each task's from its study (``task/base_<name>``, :mod:`esnsweep.runtime.studies`)."""
+    """Store the schema in Hydra's ConfigStore (idempotent; done on import): the root and the
+    sweeper's node here, each task's from its study (``task/base_<name>``,
+    :mod:`esnsweep.runtime.studies`)."""
     from esnsweep.runtime import studies
 
-    ConfigStore.instance().store(name="esnsweep_schema", node=Config, provider="esnsweep")
+    store = ConfigStore.instance()
+    store.store(name="esnsweep_schema", node=Config, provider="esnsweep")
+    store.store(group="hydra/sweeper", name="esnsweep", node=EsnsweepSweeperConf,
+                provider="esnsweep")
     studies.load()
 
 

@@ -38,22 +38,9 @@ import pandas as pd
 
 from esnsweep.core import grid as grid_mod
 from esnsweep.core import settings as settings_mod
-from esnsweep.runtime import studies
-from esnsweep.runtime import sweep as sweep_mod
+from esnsweep.runtime import provenance, studies
 from esnsweep.runtime.checks import ConfigError
-
-SAMPLERS = ("tpe", "cmaes", "random", "qmc")
-DIRECTIONS = ("minimize", "maximize", "auto")
-# Metrics where higher is better: ``search.direction=auto`` maximises them.
-HIGHER_IS_BETTER = ("accuracy", "train_accuracy", "memory_capacity", "r2", "valid_steps",
-                    "valid_lyapunov_times", "find_successes", "recovered")
-
-
-def resolve_direction(objective: str, direction: str) -> str:
-    """``auto``: maximise a metric where higher is better, else minimise."""
-    if direction != "auto":
-        return direction
-    return "maximize" if objective in HIGHER_IS_BETTER else "minimize"
+from esnsweep.runtime.progress import Progress, StopAfterChunk
 
 
 def storage_path(cfg) -> Path:
@@ -109,6 +96,11 @@ def make_sampler(cfg):
     if name == "random":
         return optuna.samplers.RandomSampler(seed=seed)
     return optuna.samplers.QMCSampler(seed=seed, qmc_type="sobol", scramble=True)
+
+
+def total_networks(cfg) -> int:
+    """Networks of a search: its trials x replicates."""
+    return cfg.search["trials"] * cfg.grid["replicates"]
 
 
 def check_objective(objective: str, columns) -> None:
@@ -226,7 +218,7 @@ def run(cfg, argv: list[str] | None = None, log=print, progress=None) -> dict:
     settings_mod.check_budget(cfg, data)
     if cfg.overwrite:
         _delete_study(cfg)
-    store = sweep_mod.open_store(cfg, log)
+    store = provenance.open_results(cfg, total_networks(cfg), log)
     done_parts = store.scan(log=log)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     storage = open_storage(cfg)
@@ -260,14 +252,14 @@ def run(cfg, argv: list[str] | None = None, log=print, progress=None) -> dict:
         log(f"esnsweep: resuming the search {name}: {finished:,} of {trials:,} "
             f"trials done" + (f", {len(pending)} to finish" if pending else ""))
     eng = engine_mod.Engine(cfg, data)
-    prov = {**sweep_mod.provenance(cfg, argv),
+    prov = {**provenance.provenance(cfg, argv),
             "search": {"storage": storage_url(cfg), "study_name": name}}
     total = trials * replicates
     if progress is None:
-        progress = sweep_mod.Progress(total, min(finished, trials) * replicates, cfg.progress,
+        progress = Progress(total, min(finished, trials) * replicates, cfg.progress,
                                       cfg.sweep_name)
     computed, rounds, interrupted = 0, 0, False
-    with sweep_mod.StopAfterChunk() as stop, contextlib.closing(eng):
+    with StopAfterChunk() as stop, contextlib.closing(eng):
         while finished + len(pending) < trials or pending:
             if stop.requested:
                 interrupted = True
@@ -284,7 +276,7 @@ def run(cfg, argv: list[str] | None = None, log=print, progress=None) -> dict:
             table = trial_table(batch, fixed, replicates, cfg.grid["pairing"])
             t0 = time.perf_counter()
             rows = eng.run(table, progress=progress)
-            rows = sweep_mod.study_rows(rows, study_def, cfg, data)
+            rows = studies.study_rows(rows, study_def, cfg, data)
             rows.insert(rows.columns.get_loc("design_point") + 1, "trial_number",
                         rows["design_point"])
             store.write_part(rows, {**prov, "chunk_wall_time_s": time.perf_counter() - t0,

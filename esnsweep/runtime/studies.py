@@ -33,7 +33,7 @@ from typing import Callable
 import pandas as pd
 
 from esnsweep.core.taskdata import TaskData
-from esnsweep.runtime.checks import ConfigError
+from esnsweep.runtime.checks import ConfigError, range_text
 
 ENTRY_POINTS = "esnsweep.studies"
 STUDIES_ENV = "ESNSWEEP_STUDIES"
@@ -257,3 +257,24 @@ def get(name: str) -> Study:
 def task_data(cfg) -> TaskData:
     """The sequences of a validated sweep config (its study's ``build``)."""
     return get(cfg.task["name"]).build(cfg.task, cfg.esn, cfg.seed)
+
+
+def check_task(cfg, data) -> None:
+    """Values only the task's sequences can judge: an input scaling needs a task with
+    inputs (ConfigError, one line)."""
+    from esnsweep.core import grid as grid_mod
+
+    if data.n_inputs == 0 and grid_mod.extent(cfg.grid, "input_scaling")[1] > 0:
+        raise ConfigError(
+            f"grid.input_scaling={range_text(cfg.grid['input_scaling'])} but task "
+            f"{cfg.task['name']} has no input, so it would change nothing; allowed: 0 "
+            f"(grid.input_bias adds a constant input)")
+
+
+def study_rows(rows: pd.DataFrame, study: Study, cfg, data) -> pd.DataFrame:
+    """The engine's rows with the study's columns: ``scheme`` (its label, how reports group
+    rows) after ``task``, then its constant columns, then those derived from the others."""
+    rows.insert(3, "scheme", study.label(cfg.task, cfg.esn))
+    for k, v in study.columns(cfg.task, data).items():
+        rows[k] = [v] * len(rows) if isinstance(v, list) else v
+    return study.derived(rows)

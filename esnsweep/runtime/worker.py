@@ -14,7 +14,8 @@ import signal
 import sys
 import time
 
-import esnsweep  # noqa: F401  (process set-up before numpy/jax load)
+# Running this module (python -m esnsweep.runtime.worker) runs the package's __init__ first:
+# its process set-up (XLA and OpenBLAS threads, float64) precedes any numpy or JAX import.
 
 
 class _Progress:
@@ -67,7 +68,7 @@ def main() -> int:
     os.dup2(2, 1)  # stray prints (libraries) go to the log, not into the protocol
     sys.stdout = sys.stderr
     # Between jobs a Ctrl-C means nothing here (the parent decides); during a job it asks
-    # to stop after the current chunk (esnsweep.runtime.sweep.StopAfterChunk).
+    # to stop after the current chunk (esnsweep.runtime.progress.StopAfterChunk).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     for line in sys.stdin:
         if line.strip():

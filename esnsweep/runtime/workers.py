@@ -26,8 +26,10 @@ import sys
 import tempfile
 import time
 
+from esnsweep.core import grid as grid_mod
+from esnsweep.runtime import resources, studies
 from esnsweep.runtime import store as store_mod
-from esnsweep.runtime import sweep as sweep_mod
+from esnsweep.runtime.progress import Progress, StopAfterChunk
 
 # Exit codes a worker reports for a job: 0 done, 2 a user mistake (one-line error), 130
 # stopped by Ctrl-C after a chunk.
@@ -153,7 +155,7 @@ class Pool:
 
 def worker_envs(n: int) -> list[dict]:
     """Each worker's extra environment: one GPU each where there are GPUs."""
-    gpus = sweep_mod.visible_gpus()
+    gpus = resources.visible_gpus()
     if len(gpus) >= n:
         return [{"CUDA_VISIBLE_DEVICES": gpus[i]} for i in range(n)]
     return [{} for _ in range(n)]
@@ -197,7 +199,7 @@ def acquire(n: int) -> Pool:
 def run_sharded(cfg, store, n_workers: int, t_start: float, argv=None, log=print) -> dict:
     """Compute ``cfg`` (its shard) with ``n_workers`` worker processes writing into
     ``store``'s folder; a summary as :func:`esnsweep.runtime.sweep.run_local` gives."""
-    table_total = sweep_mod.total_networks(cfg)
+    table_total = grid_mod.n_networks(cfg.grid)
     mine = len(range(cfg.shard_index, table_total, cfg.shard_count))
     done_before = _rows_of_shard(store, cfg)
     if 0 < done_before < mine:
@@ -208,11 +210,11 @@ def run_sharded(cfg, store, n_workers: int, t_start: float, argv=None, log=print
                 "networks_per_s": 0.0, "compile_s": 0.0, "compute_s": 0.0, "write_s": 0.0,
                 "per_size": {}, "folder": str(cfg.output_dir), "interrupted": False,
                 "workers": 0}
-    progress = sweep_mod.Progress(mine, done_before, cfg.progress, cfg.sweep_name)
+    progress = Progress(mine, done_before, cfg.progress, cfg.sweep_name)
     progress.message(f"{n_workers} worker processes ...")
     pool = acquire(n_workers)
     try:
-        with sweep_mod.StopAfterChunk() as stop:
+        with StopAfterChunk() as stop:
             summaries = pool.run(cfg, progress, stop)
     except BaseException:
         progress.close()
@@ -245,7 +247,7 @@ def run_sharded(cfg, store, n_workers: int, t_start: float, argv=None, log=print
         store.record_run({**summary, "shard": f"{cfg.shard_index}/{cfg.shard_count} "
                                               f"({n_workers} workers)",
                           "command": argv, "finished_unix": time.time(),
-                          "environment": sweep_mod.studies.rerun_environment(cfg.task["name"])})
+                          "environment": studies.rerun_environment(cfg.task["name"])})
     return summary
 
 

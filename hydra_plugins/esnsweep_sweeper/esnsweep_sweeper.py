@@ -1,32 +1,15 @@
 """Hydra's plugin entry for esnsweep's batched sweeper (``hydra/sweeper=esnsweep``).
 
 Hydra finds sweepers in the ``hydra_plugins`` namespace and imports every plugin module of
-every installed package whenever any Hydra application starts, so this module stays tiny:
-its config and a class that hands the work to :mod:`esnsweep.cli.sweeper`.
+every installed package whenever any Hydra application starts, so this module stays tiny and
+imports nothing of esnsweep until it sweeps: its config node is declared with esnsweep's
+schema (:class:`esnsweep.runtime.schema.EsnsweepSweeperConf`), its work is
+:mod:`esnsweep.app.sweeper`.
 """
 
-from dataclasses import dataclass
 from typing import Any, Dict, List, Optional
 
-from hydra.core.config_store import ConfigStore
 from hydra.plugins.sweeper import Sweeper
-
-
-@dataclass
-class EsnsweepSweeperConf:
-    _target_: str = "hydra_plugins.esnsweep_sweeper.esnsweep_sweeper.EsnsweepSweeper"
-    # Shard jobs per batched job, handed to the launcher (shard=i/shards each).
-    shards: int = 1
-    # Sweeps given in the config instead of the command line, as in Hydra's basic sweeper.
-    params: Optional[Dict[str, str]] = None
-    # A suite (a sweep file in sweeps/reproduction/): its jobs are the union of these
-    # override lines (each expanded like a command line, e.g. "sweep=motor_primitives/set2
-    # task.scheme=task_rel,joint_abs"), each crossed with ``params`` and the command line.
-    suite: Optional[List[str]] = None
-
-
-ConfigStore.instance().store(group="hydra/sweeper", name="esnsweep", node=EsnsweepSweeperConf,
-                             provider="esnsweep")
 
 
 class EsnsweepSweeper(Sweeper):
@@ -52,7 +35,7 @@ class EsnsweepSweeper(Sweeper):
             hydra_context=hydra_context, task_function=task_function, config=config)
 
     def sweep(self, arguments: List[str]) -> Any:
-        from esnsweep.cli import sweeper as multirun
+        from esnsweep.app import sweeper as multirun
 
         params = [f"{k}={v}" for k, v in self.params.items()]
         return multirun.sweep(self, params + list(arguments), suite=self.suite)

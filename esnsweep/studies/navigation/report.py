@@ -94,7 +94,7 @@ def baselines_file(count: int, task: dict, seed: int) -> str:
     robot's imperfections included (a clean and a Khepera run share no cache)."""
     import hashlib
 
-    from esnsweep import __version__
+    from esnsweep.version import __version__
     from esnsweep.studies.navigation import online
     from esnsweep.studies.navigation import robot as robots
 

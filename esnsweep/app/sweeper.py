@@ -27,11 +27,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from esnsweep.runtime import config as config_mod
+from esnsweep.runtime import jobs as kinds
+from esnsweep.runtime import resources
 from esnsweep.runtime.plan import GRID_AXIS_KEYS, plan  # noqa: F401  (plan: this module's API)
-
-
-class ShardsFailed(RuntimeError):
-    """Shard jobs failed or were killed; their results so far are kept."""
 
 
 @dataclass(eq=False)
@@ -49,8 +47,8 @@ def _compose(sweeper, overrides: list[str]) -> config_mod.SweepConfig:
     from omegaconf.errors import OmegaConfBaseException
 
     try:
-        composed = sweeper.hydra_context.config_loader.load_sweep_config(sweeper.config,
-                                                                         list(overrides))
+        composed = sweeper.hydra_context.config_loader.load_sweep_config(
+            sweeper.config, config_mod.axis_overrides(overrides))
     except (HydraException, OmegaConfBaseException) as e:
         raise config_mod.ConfigError(config_mod.hydra_error_line(e)) from None
     return config_mod.validate(composed, list(overrides))
@@ -61,16 +59,13 @@ def _check_shards(jobs: list[Job], shards: int) -> None:
     if not isinstance(shards, int) or shards < 1:
         raise config_mod.ConfigError(f"hydra.sweeper.shards={shards!r} must be an integer >= 1")
     for job in jobs:
-        if shards > 1 and job.cfg.search["name"] != "none":
-            raise config_mod.ConfigError(
-                f"hydra.sweeper.shards={shards} with search={job.cfg.search['name']}: a "
-                f"search's rounds follow each other in one process; leave shards at 1")
+        kinds.refuse_shards(job.cfg, shards, "hydra.sweeper.shards")
 
 
 def _check(jobs: list[Job], shards: int) -> None:
     """Everything that must hold before a shard job starts (raises ConfigError/StoreError/
     MemoryError, one line)."""
-    from esnsweep.runtime import store, sweep
+    from esnsweep.runtime import store
 
     _check_shards(jobs, shards)
     folders: dict[Path, Job] = {}
@@ -87,7 +82,8 @@ def _check(jobs: list[Job], shards: int) -> None:
                 f"output_dir={str(cfg.output_dir)!r}; leave output_dir unset (each job then "
                 f"gets its own folder) or let it depend on the swept keys, e.g. "
                 f"output_dir=results/${{seed}}")
-        sweep.check_budget(cfg, backend=None if sweep.may_have_accelerator() else "cpu")
+        kinds.kind_of(cfg).check(cfg, backend=None if resources.may_have_accelerator()
+                                 else "cpu")
         store.check_folder(cfg.output_dir, cfg.identity(), cfg.overwrite)
 
 
@@ -144,15 +140,13 @@ def report_groups(jobs: list[Job]) -> list[tuple[Path, list[Job]]]:
 
 
 def _dry_run(jobs: list[Job], shards: int, kind: str) -> list:
-    from esnsweep.runtime import sweep
-
     print(f"{len(jobs)} batched job(s) x {shards} shard job(s), {kind} launcher")
     for job in jobs:
         print(f"job {job.number}: {' '.join(job.overrides) or '(no overrides)'} -> "
               f"{job.cfg.output_dir}")
-        print(sweep.dry_run_text(job.cfg))
+        print(kinds.kind_of(job.cfg).describe(job.cfg))
         if shards > 1:
-            total = sweep.total_networks(job.cfg)
+            total = kinds.kind_of(job.cfg).total(job.cfg)
             sizes = [len(range(i, total, shards)) for i in range(shards)]
             each = (f"{sizes[0]:,}" if min(sizes) == max(sizes)
                     else f"{min(sizes):,}-{max(sizes):,}")
@@ -189,8 +183,8 @@ def sweep(sweeper, arguments: list[str], suite: list[str] | None = None) -> list
     """The Sweeper's ``sweep``: plan, check, launch, report (see the module docstring)."""
     from omegaconf import OmegaConf
 
-    from esnsweep.runtime import store, sweep as sweep_mod, workers
-    from esnsweep.cli import hydra_app as app
+    from esnsweep import execution
+    from esnsweep.runtime import store, studies, workers
 
     shards = sweeper.shards
     jobs = [Job(n, overrides, _compose(sweeper, overrides))
@@ -200,9 +194,9 @@ def sweep(sweeper, arguments: list[str], suite: list[str] | None = None) -> list
     if any(job.cfg.dry_run for job in jobs):
         _check_shards(jobs, shards)
         for job in jobs:
-            sweep_mod.check_task_values(job.cfg)
+            kinds.kind_of(job.cfg).check_rows(job.cfg, studies.task_data(job.cfg))
         return _dry_run(jobs, shards, kind)
-    app._no_chdir(sweeper.config)
+    config_mod.no_chdir(sweeper.config)
     _check(jobs, shards)
     if kind in ("submitit_local", "submitit_slurm"):
         _submitit_executor(sweeper.launcher)  # refuses (one line) before anything is written
@@ -219,13 +213,14 @@ def sweep(sweeper, arguments: list[str], suite: list[str] | None = None) -> list
     # Their progress bars would only fill log files (or Ray's driver output).
     where = [] if kind == "basic" else [f"hydra.sweep.dir={_quoted(sweep_dir.resolve())}",
                                         "progress=false"]
-    shard_jobs = [(job, [*job.overrides, *([f"shard={i}/{shards}"] if shards > 1 else []),
+    shard_jobs = [(job, [*config_mod.axis_overrides(job.overrides),
+                         *([f"shard={i}/{shards}"] if shards > 1 else []),
                          *(["overwrite=false"] if job.cfg.overwrite else []),
                          *([] if kind == "basic" else
                            [f"output_dir={_quoted(job.cfg.output_dir.resolve())}"]), *where])
                   for job in jobs for i in range(shards)]
-    if app.COMMAND:  # recorded with the results by shard jobs in other processes
-        os.environ.setdefault(app.COMMAND_ENV, shlex.join(app.COMMAND))
+    if execution.COMMAND:  # recorded with the results by shard jobs in other processes
+        os.environ.setdefault(execution.COMMAND_ENV, shlex.join(execution.COMMAND))
     t0 = time.perf_counter()
     print(f"esnsweep: {len(jobs)} batched job(s), {len(shard_jobs)} shard job(s) "
           f"({kind} launcher); Hydra's records in {sweep_dir}", flush=True)
@@ -238,15 +233,15 @@ def sweep(sweeper, arguments: list[str], suite: list[str] | None = None) -> list
                 job.returns.append(ret)
                 error = _job_error(ret)
                 if isinstance(error, (config_mod.ConfigError, store.StoreError, MemoryError,
-                                      app.Interrupted)):
+                                      execution.Interrupted)):
                     raise error
                 if error is not None:
                     failures.append(f"shard job {k} ({' '.join(overrides)}) failed: "
                                     f"{_one_line(error)} (log: {_job_dir(ret)})")
     else:
-        if kind == "submitit_local" and sweep_mod.CPUS_ENV not in os.environ:
+        if kind == "submitit_local" and resources.CPUS_ENV not in os.environ:
             # Every shard job runs at once on this machine: share its cores.
-            os.environ[sweep_mod.CPUS_ENV] = str(max(1, sweep_mod.available_cpus()
+            os.environ[resources.CPUS_ENV] = str(max(1, resources.available_cpus()
                                                      // len(shard_jobs)))
         if kind == "ray":
             _ask_ray_for_gpus(sweeper.launcher)
@@ -270,13 +265,13 @@ def sweep(sweeper, arguments: list[str], suite: list[str] | None = None) -> list
     for folder, members in groups:
         if any(m in incomplete for m in members) or not members[0].cfg.report:
             continue
-        out, fresh = app.render_report([m.cfg.output_dir for m in members], folder)
+        out, fresh = execution.render_report([m.cfg.output_dir for m in members], folder)
         print(f"esnsweep: report -> {out}" + ("" if fresh else " (up to date)"), flush=True)
     for line in failures:
         print(f"esnsweep: {line}", file=sys.stderr)
     if failures or incomplete:
         missing = sum(n for n in incomplete.values())
-        raise ShardsFailed(f"{missing:,} networks are missing; completed parts are intact, "
+        raise execution.ShardsFailed(f"{missing:,} networks are missing; completed parts are intact, "
                            f"run the same command again to compute only those")
     return [[r for job in jobs for r in job.returns]]
 
@@ -284,10 +279,10 @@ def sweep(sweeper, arguments: list[str], suite: list[str] | None = None) -> list
 def _computed_line(job: Job, shards: int, wall: float) -> str:
     """What a job's shard jobs did, from their own summaries: networks computed now (per
     shard job when they differ) and those found done."""
-    from esnsweep.runtime import store, sweep as sweep_mod
+    from esnsweep.runtime import store
 
     computed = [int((_summary(r) or {}).get("computed", 0)) for r in job.returns]
-    total = sweep_mod.total_networks(job.cfg)
+    total = kinds.kind_of(job.cfg).total(job.cfg)
     have = store.read_index(job.cfg.output_dir)["rows"]
     now = sum(computed)
     jobs = f"{len(job.returns)} shard job{'s' if len(job.returns) != 1 else ''}"
@@ -379,8 +374,8 @@ def _start_ray(launcher) -> None:
     if init.get("address") is None:
         import ray
 
-        if not ray.is_initialized():  # a cluster of its own, kept local (esnsweep.cli.ray_local)
-            from esnsweep.cli import ray_local
+        if not ray.is_initialized():  # a cluster of its own, kept local (esnsweep.app.ray_local)
+            from esnsweep.app import ray_local
 
             with open_dict(init):
                 # As the plugin does for a local cluster (its small default object store);
@@ -448,19 +443,18 @@ def _job_dir(ret) -> str:
 def _report_missing(jobs: list[Job], shards: int, failures: list[str]) -> dict:
     """Jobs whose results are incomplete -> missing networks; one line per missing shard."""
     from esnsweep.runtime import store
-    from esnsweep.runtime import sweep as sweep_mod
 
     incomplete = {}
     for job in jobs:
         cfg = job.cfg
         index = store.read_index(cfg.output_dir) if cfg.output_dir.is_dir() else {"rows": 0}
-        total = len(range(cfg.shard_index, sweep_mod.total_networks(cfg), cfg.shard_count))
+        total = len(range(cfg.shard_index, kinds.kind_of(cfg).total(cfg), cfg.shard_count))
         if index["rows"] >= total:
             continue
         incomplete[job] = total - index["rows"]
         done = _ids(cfg.output_dir, index)
         for i in range(shards):
-            want = len(range(i, sweep_mod.total_networks(cfg), shards))
+            want = len(range(i, kinds.kind_of(cfg).total(cfg), shards))
             have = sum(1 for n in done if n % shards == i)
             if have < want:
                 failures.append(f"{cfg.output_dir}: shard {i}/{shards} is missing "

@@ -1,7 +1,7 @@
-"""Everything esnsweep's Hydra config refers to, registered on import: the schema
-(:mod:`esnsweep.runtime.schema`, with every study's task schema), the resolvers
-``esnsweep_record_dir`` (the default ``hydra.run.dir``: the results folder's record) and ``esnsweep_help`` (the
-application's ``--help``), and the batched sweeper plugin (``hydra/sweeper=esnsweep``)."""
+"""The resolvers esnsweep's Hydra config names, registered on import:
+``esnsweep_record_dir`` (the default ``hydra.run.dir``: the results folder's record) and
+``esnsweep_help`` (the application's ``--help``). The config's schema, the task schemas and
+the sweeper's config node are the runtime's (:mod:`esnsweep.runtime.schema`)."""
 
 from __future__ import annotations
 
@@ -65,50 +65,3 @@ def _help_resolver() -> str:
 
 OmegaConf.register_new_resolver("esnsweep_record_dir", _record_dir_resolver, replace=True)
 OmegaConf.register_new_resolver("esnsweep_help", _help_resolver, replace=True)
-
-
-def _register_sweeper() -> None:
-    """Hydra discovers plugins by listing the ``hydra_plugins`` namespace, which an editable
-    install (setuptools' import hook) does not expose; registering the class by hand makes
-    ``hydra/sweeper=esnsweep`` work however esnsweep was installed."""
-    from hydra.core.plugins import Plugins
-
-    from hydra_plugins.esnsweep_sweeper.esnsweep_sweeper import EsnsweepSweeper
-
-    Plugins.instance().register(EsnsweepSweeper)
-
-
-_register_sweeper()
-
-
-def _let_axes_change_kind() -> None:
-    """``grid.<axis>='{low: 0.1, high: 1.5}'`` replaces the axis's list of values (and a
-    list replaces a range). Hydra applies a ``key=value`` override by merging it into the
-    node already there, and OmegaConf cannot merge a mapping into a list; for the grid axes
-    only, an override whose value is of the other kind first clears the node, so the
-    override then sets it. Any other key keeps Hydra's own behaviour."""
-    from hydra._internal.config_loader_impl import ConfigLoaderImpl
-
-    from esnsweep.core.grid import AXES
-
-    original = ConfigLoaderImpl._apply_overrides_to_config
-    if getattr(original, "_esnsweep", False):
-        return
-    axis_keys = {f"grid.{a}" for a in AXES}
-
-    def apply(overrides, cfg):
-        for o in overrides:
-            if o.key_or_group not in axis_keys or o.is_delete() or o.package is not None:
-                continue
-            value = o.value()
-            old = OmegaConf.select(cfg, o.key_or_group, throw_on_missing=False)
-            if (isinstance(value, dict) and OmegaConf.is_list(old)) or (
-                    isinstance(value, list) and OmegaConf.is_dict(old)):
-                OmegaConf.update(cfg, o.key_or_group, None, merge=False)
-        return original(overrides, cfg)
-
-    apply._esnsweep = True
-    ConfigLoaderImpl._apply_overrides_to_config = staticmethod(apply)
-
-
-_let_axes_change_kind()
