@@ -21,9 +21,8 @@ import pandas as pd
 from esnsweep.core import grid as grid_mod
 from esnsweep.core import settings as settings_mod
 from esnsweep.runtime import config as config_mod
-from esnsweep.runtime import studies
-from esnsweep.runtime import jobs
-from esnsweep.runtime.checks import ConfigError, number_list
+from esnsweep.runtime import jobs, studies
+from esnsweep.runtime.checks import ConfigError, number_list, range_text
 
 
 def _override(key: str, value) -> str:
@@ -135,7 +134,7 @@ def evaluate(table: pd.DataFrame, task="motor_primitives", esn: dict | None = No
         t[a.name] = t[a.name].astype(np.int64 if a.integer else np.float64)
     g["design"], g["samples"] = "grid", None
     if cfg.esn["readout"] == "pinv" and max(g["ridge"]) > 0:
-        raise ConfigError(f"table column ridge={config_mod.range_text(g['ridge'])} with "
+        raise ConfigError(f"table column ridge={range_text(g['ridge'])} with "
                           f"esn.readout=pinv, which ignores it; pass esn={{'readout': 'ridge'}}")
     if cfg.esn["readout"] == "ridge" and min(g["ridge"]) <= 0:
         raise ConfigError("table column ridge has a value <= 0 with esn.readout=ridge; "

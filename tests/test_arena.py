@@ -122,13 +122,13 @@ def test_logs_are_the_same_from_any_entry_point():
 
 
 def test_teacher_controller_reaches_the_ball_in_closed_loop():
-    from esnsweep.studies.navigation import online
+    from esnsweep.studies.navigation import online, verdicts
 
     ctrl = online.teacher_controller(2)
     outcome, seconds = online.find_and_reach(ctrl, online.try_keys(0, [0, 1]), tries=2)
     assert outcome.shape == (2, 2) and (outcome == 1).mean() >= 0.75
     assert (seconds <= online.TRY_STEPS * arena.DT).all()
-    text = online.summary(online.tries_table("teacher", outcome, seconds, {}))
+    text = verdicts.summary(online.tries_table("teacher", outcome, seconds, {}))
     assert "| teacher |" in text
 
 

@@ -140,5 +140,5 @@ _BASE = {}
 
 def _base():
     if not _BASE:
-        _BASE.update(config._plain_node(config.compose(["output_dir=/tmp/esnsweep-hyp"])))
+        _BASE.update(config.plain_node(config.compose(["output_dir=/tmp/esnsweep-hyp"])))
     return _BASE

@@ -4,7 +4,7 @@ reproduced on a table built to its wording and not reproduced when one clause is
 import numpy as np
 import pandas as pd
 
-from esnsweep.studies.navigation import offline, online
+from esnsweep.studies.navigation import offline, verdicts
 from esnsweep.studies.sine import report as sine
 
 
@@ -36,7 +36,7 @@ PAPER_REACH = {
 
 
 def test_online_verdicts_reproduced_on_the_papers_figures():
-    v = _verdicts(online.expectations(online_table(
+    v = _verdicts(verdicts.expectations(online_table(
         {"esn": 0.73, "esn-norec": 0.70, "mpl-approx": 0.67, "perceptron": 0.05}, PAPER_REACH)))
     for eid in ("E-C5", "E-C6", "E-C7a", "E-C7b", "E-C7c", "E-C7d"):
         assert v[eid][0] is True, (eid, v[eid][1])
@@ -45,26 +45,26 @@ def test_online_verdicts_reproduced_on_the_papers_figures():
 
 def test_online_verdicts_fail_where_a_clause_breaks():
     # ESN-norec 10 points below MPL-approx: beyond one SE (about 6.5 points at n = 100).
-    v = _verdicts(online.expectations(online_table(
+    v = _verdicts(verdicts.expectations(online_table(
         {"esn": 0.73, "esn-norec": 0.57, "mpl-approx": 0.67, "perceptron": 0.05}, PAPER_REACH)))
     assert v["E-C6"][0] is False
     # 3 points apart is within one SE: the loose ordering holds.
-    v = _verdicts(online.expectations(online_table(
+    v = _verdicts(verdicts.expectations(online_table(
         {"esn": 0.70, "esn-norec": 0.73, "mpl-approx": 0.67, "perceptron": 0.05}, PAPER_REACH)))
     assert v["E-C6"][0] is True
     # The perceptron as good as the ESN on-line: E-C5 and the ">>" of E-C6 fail.
-    v = _verdicts(online.expectations(online_table(
+    v = _verdicts(verdicts.expectations(online_table(
         {"esn": 0.73, "esn-norec": 0.70, "mpl-approx": 0.67, "perceptron": 0.65}, PAPER_REACH)))
     assert v["E-C5"][0] is False and v["E-C6"][0] is False
     # A method that never reaches the left position is not dropped: E-C7a fails for it.
     reach = {**PAPER_REACH, ("esn", "left"): [None] * 4}
-    v = _verdicts(online.expectations(online_table({"esn": 0.7, "mpl-approx": 0.6,
+    v = _verdicts(verdicts.expectations(online_table({"esn": 0.7, "mpl-approx": 0.6,
                                                     "perceptron": 0.0}, reach)))
     assert v["E-C7a"][0] is False and v["E-C7c"][0] is False
     # Right hardly slower than left, the ESN regular and the MPL fast everywhere.
     even = {(m, p): [10, 10.2, 9.9, 10.1] for m in ("esn", "mpl-approx")
             for p in ("left", "rear", "right")}
-    v = _verdicts(online.expectations(online_table({"esn": 0.7, "mpl-approx": 0.6,
+    v = _verdicts(verdicts.expectations(online_table({"esn": 0.7, "mpl-approx": 0.6,
                                                     "perceptron": 0.0}, even)))
     assert v["E-C7b"][0] is False and v["E-C7c"][0] is False and v["E-C7d"][0] is False
 

@@ -5,7 +5,7 @@ and direction) beside the perceptron and MPL-approx rows of the paper's Fig. 4
 (:func:`esnsweep.studies.navigation.offline.learner_runs`, computed once and cached: the
 readings change the ESN only). On-line (E-C5, E-C6, E-C7a-d): the reading's closed-loop rows
 (``sweep=navigation/online``) beside the teacher, perceptron and MPL-approx driving the same
-simulated robot (:func:`esnsweep.studies.navigation.online.baselines`, cached per robot).
+simulated robot (:func:`esnsweep.studies.navigation.baselines.baselines`, cached per robot).
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ def _online_baselines(rows: pd.DataFrame, cache: Path, folders) -> pd.DataFrame:
     """The teacher, perceptron and MPL-approx in the same closed loop (same robot, seed and
     number of controllers): the study report's cached tries where a report of these results
     computed them, else computed here (minutes) and cached."""
-    from esnsweep.studies.navigation import online
+    from esnsweep.studies.navigation import baselines
     from esnsweep.studies.navigation import robot as robots
     from esnsweep.studies.navigation.report import baselines_file
 
@@ -52,12 +52,13 @@ def _online_baselines(rows: pd.DataFrame, cache: Path, folders) -> pd.DataFrame:
         found = cache_dir_of(folder) / name
         if found.is_file():
             return pd.read_parquet(found)
-    return cached(cache / name, lambda: online.baselines(
+    return cached(cache / name, lambda: baselines.baselines(
         count, task["tries"], task["repeats"], seed, robots.from_task(task)))
 
 
 def verdicts(rows: pd.DataFrame, extra: dict, rng=None) -> list[tuple[str, object]]:
     from esnsweep.studies.navigation import offline, online
+    from esnsweep.studies.navigation import verdicts as online_verdicts
 
     out = []
     esn = rows[rows["sweep_name"] == OFFLINE]
@@ -78,7 +79,7 @@ def verdicts(rows: pd.DataFrame, extra: dict, rng=None) -> list[tuple[str, objec
             # The other learners' controllers, a controller's tries together.
             others = resample_units(others, ["method"], "controller", rng)
         results = pd.concat([online.rows_table(closed), others], ignore_index=True)
-        out += [(e.id, e) for e in online.expectations(results)]
+        out += [(e.id, e) for e in online_verdicts.expectations(results)]
     return out
 
 

@@ -45,7 +45,10 @@ PAPER = {
 }
 
 
-def _data(setup: str, train_log: int):
+def log_split(setup: str, train_log: int):
+    """``((u, d), (u_test, d_test))``: the inputs of ``setup`` (``img``: the camera's HSV
+    frames flattened; else the IR sensors) and the wheel commands of demonstration log
+    ``train_log`` (1 or 2) to train on, and of the other log to test on."""
     logs = navigation_task.navigation_logs()
     key = "hsv" if setup == "img" else "x"
 
@@ -141,7 +144,7 @@ def learner_runs() -> pd.DataFrame:
     rows = []
     for setup in ("x", "img"):
         for train_log in (1, 2):
-            train, test = _data(setup, train_log)
+            train, test = log_split(setup, train_log)
             for rep in range(REPEATS):
                 tr, te = perceptron(jax.random.PRNGKey(1000 * train_log + rep), train, test)
                 rows.append({"setup": setup, "method": "perceptron", "train_log": train_log,

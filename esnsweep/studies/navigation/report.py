@@ -50,7 +50,7 @@ def online_sections(df: pd.DataFrame, cache: Path, task: dict) -> list[str]:
     """Fig. 5 and E-C6/E-C7: the swept networks' closed-loop tries beside the other learners'
     (computed once for these counts and this robot, and cached in ``cache``)."""
     from esnsweep.report.expectations import table as expectation_table
-    from esnsweep.studies.navigation import online
+    from esnsweep.studies.navigation import baselines, online, verdicts
     from esnsweep.studies.navigation import robot as robots
 
     mine = online.rows_table(df)
@@ -65,7 +65,7 @@ def online_sections(df: pd.DataFrame, cache: Path, task: dict) -> list[str]:
     else:
         from esnsweep.runtime.store import atomic_write
 
-        base = online.baselines(count, task["tries"], task["repeats"], seed, robot)
+        base = baselines.baselines(count, task["tries"], task["repeats"], seed, robot)
         path.parent.mkdir(parents=True, exist_ok=True)
         atomic_write(path, lambda f: base.to_parquet(f))
     order = ["teacher", "esn", "esn-norec", "perceptron", "mpl-approx"]
@@ -74,9 +74,9 @@ def online_sections(df: pd.DataFrame, cache: Path, task: dict) -> list[str]:
                                                            set(results["method"])])
     results = results.sort_values("method", kind="stable")
     results["method"] = results["method"].astype(str)
-    checks = [Expectation(*e) for e in online.expectations(results)]
+    checks = [Expectation(*e) for e in verdicts.expectations(results)]
     return ["<h2>On-line validation (Fig. 5, §C8): find and reach, time to reach</h2>"
-            + html_table(_markdown_frame(online.summary(results)))
+            + html_table(_markdown_frame(verdicts.summary(results)))
             + f"<p class='cap'>{count} controllers per learner: the swept networks "
             f"({', '.join(sorted(set(mine['method'])))}) beside the scripted teacher "
             "(calibration), the perceptron and MPL-approx in the same closed loop; exp. 1: "

@@ -15,7 +15,7 @@ from esnsweep.core.taskdata import TaskData
 def navigation_logs() -> dict:
     """The two demonstration logs (generated once, cached on disk with their checksums, and
     kept in memory: rebuilding or training many networks reads them once)."""
-    from esnsweep.runtime.config import cache_dir
+    from esnsweep.core.settings import cache_dir
     from esnsweep.studies.navigation import demonstrations
 
     folder = cache_dir() / "demonstrations"
