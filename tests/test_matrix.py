@@ -1,6 +1,7 @@
 """The reproduction matrix (issue 13): suites of sweep lines, their readings, verdicts with
 bootstrap intervals per reading, parquet + HTML; and the commands as a user types them."""
 
+import json
 import os
 import subprocess
 import sys
@@ -114,6 +115,8 @@ def test_matrix_end_to_end_from_a_suites_results(tmp_path):
     assert set(prop["result"]) <= {"reproduced", "not reproduced"}
     # The proposed cell learns the warm-up far below 1e-7 (README: 100 % of the resamples).
     assert prop.loc["E-C1", "result"] == "reproduced" and prop.loc["E-C1", "reproduced_share"] == 1
+    label, holds, figure = json.loads(prop.loc["E-C1", "clauses"])[0]
+    assert holds is True and figure == prop.loc["E-C1", "figure"]
     c2 = prop.loc["E-C2a"]
     assert c2["figure_low"] <= c2["figure"] <= c2["figure_high"] and c2["resamples"] == 20
     assert 0 <= c2["reproduced_share"] <= 1 and c2["networks"] == 111
@@ -187,3 +190,27 @@ def test_verdicts_are_pinned_on_tables_built_to_reproduce_and_to_fail(tmp_path):
     assert good["result"] == "reproduced" and good["figure"] == pytest.approx(0.96)
     bad = verdict(_recovery_rows(50), "E-C2a")
     assert bad["result"] == "not reproduced" and bad["reproduced_share"] == 0.0
+
+
+def test_what_decides_a_row_is_computed_from_the_matrix_figures():
+    """The paragraph under a row states the matrix's own figures: a clause that fails under
+    one reading is named with that reading and its figure there, beside the readings where
+    it holds; with the clause holding everywhere no failure is named; a study's note may be
+    a function of the row's cells."""
+    def cell(reading, holds, value):
+        return {"study": "sine", "row": "E-C1", "expectation_id": "E-C1", "expectation": "x",
+                "reading": reading, "result": "reproduced" if holds else "not reproduced",
+                "figure_clause": "mean test MSE < 1e-7", "figure": value,
+                "figure_low": value / 2, "figure_high": value * 2,
+                "reproduced_share": 0.9 if holds else 0.1, "resamples": 20,
+                "clauses": json.dumps([["mean test MSE < 1e-7", holds, value]])}
+
+    m = pd.DataFrame([cell("proposal", True, 3e-9), cell("noise=1e-3", False, 4e-6)])
+    text = matrix.decides(m, "E-C1", {"E-C1": "What is open."})
+    assert "Reproduced under proposal; not under noise=1e-3." in text
+    assert ('"mean test MSE < 1e-7" fails under noise=1e-3 (4e-06); holds under proposal '
+            '(3e-09).') in text
+    assert "holds in 90% of 20 bootstrap resamples" in text and text.endswith("What is open.")
+    m = pd.DataFrame([cell("proposal", True, 3e-9), cell("noise=1e-3", True, 5e-8)])
+    text = matrix.decides(m, "E-C1", {"E-C1": lambda sub: f"{len(sub)} readings."})
+    assert "fails" not in text and text.endswith("2 readings.")

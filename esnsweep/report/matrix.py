@@ -50,7 +50,9 @@ class Reproduction:
     (replays, other learners), computed once per reading and cached in the folder ``cache``
     (``folders``: the reading's results folders, whose report caches it may reuse). ``derived``: readings made
     from the proposal's rows, ``(label, rows -> rows)``. ``notes``: per expectation id, what
-    the papers leave open that could decide it (shown under its row). ``columns``: the
+    the papers leave open that could decide it (shown under its row, after the figures the
+    matrix computed): a text that states no result, or a function of the row's matrix rows
+    returning text computed from their figures. ``columns``: the
     columns the verdicts read (the bootstrap resamples only these; empty = every column).
     """
 
@@ -268,6 +270,9 @@ def cells(reading_label: str, rows: pd.DataFrame, part: Reproduction, cache: Pat
             "figure_high": float(np.quantile(values, 0.975)) if len(values) else None,
             "reproduced_share": float(np.mean(verdicts)) if verdicts else None,
             "resamples": len(verdicts),
+            # Every answerable clause of the measured verdict: [label, holds, figure].
+            "clauses": json.dumps([[label, holds, None if v is None or not np.isfinite(v)
+                                    else float(v)] for label, holds, v in e.figures]),
             "networks": len(rows),
         })
     return out
@@ -400,7 +405,10 @@ def _natural(key: str):
 
 
 def decides(m: pd.DataFrame, row: str, notes: dict) -> str:
-    """One paragraph: under which readings the row is reproduced, and the note of its id."""
+    """One paragraph, computed from the matrix: under which readings the row is reproduced,
+    the clause and figure that decide it under the proposal and its bootstrap share, each
+    clause that fails under some reading (where, with its figure there); then the study's
+    note on what the papers leave open (a text, or a function of the row's matrix rows)."""
     sub = m[m["row"] == row]
     yes = list(sub.loc[sub["result"] == "reproduced", "reading"])
     no = list(sub.loc[sub["result"] == "not reproduced", "reading"])
@@ -420,9 +428,35 @@ def decides(m: pd.DataFrame, row: str, notes: dict) -> str:
         text.append(f"Under the proposal it is decided by \"{p['figure_clause']}\" "
                     f"({_fmt(p['figure'])}, 95 % [{_fmt(p['figure_low'])}, "
                     f"{_fmt(p['figure_high'])}]).")
-    if eid in notes:
-        text.append(notes[eid])
+    if len(prop) and pd.notna(prop["reproduced_share"].iloc[0]):
+        p = prop.iloc[0]
+        text.append(f"Its verdict holds in {p['reproduced_share']:.0%} of "
+                    f"{int(p['resamples'])} bootstrap resamples.")
+    text += clause_lines(sub)
+    note = notes.get(eid)
+    if note is not None:
+        note = note(sub) if callable(note) else note
+        if note:
+            text.append(note)
     return " ".join(text)
+
+
+def clause_lines(sub: pd.DataFrame) -> list[str]:
+    """Per clause that fails under some reading of ``sub`` (one row's matrix rows): the
+    readings where it fails and where it holds, each with the clause's figure there."""
+    if "clauses" not in sub.columns:
+        return []
+    fails: dict[str, list[str]] = {}
+    holds: dict[str, list[str]] = {}
+    for reading, clauses in sub[["reading", "clauses"]].itertuples(index=False):
+        if not isinstance(clauses, str):
+            continue
+        for label, ok, value in json.loads(clauses):
+            entry = str(reading) + (f" ({_fmt(value)})" if value is not None else "")
+            (holds if ok else fails).setdefault(label, []).append(entry)
+    return [f"\"{label}\" fails under {', '.join(where)}"
+            + (f"; holds under {', '.join(holds[label])}." if label in holds else ".")
+            for label, where in fails.items()]
 
 
 def write(matrix: pd.DataFrame, out: Path) -> Path:

@@ -124,22 +124,23 @@ def _scored_by(column: str):
 
 # What the papers leave open that decides each row (the figures are the page's own, beside it).
 NOTES = {
-    "E-A1": "The spectral radius: its levels' IQRs lie apart under every reading run.",
-    "E-A2": "Connectivity keeps its effect on the medians under every reading run.",
-    "E-A3": "Regularisation (ridge or state noise 1e-3) flattens the feedback range's effect, "
-            "because most networks then output almost nothing (NRMSE near sqrt(2)).",
-    "E-A4": "Where the single best network lies: an extreme-value statement, unstable in the "
-            "bootstrap.",
-    "E-A5": "The feedback range is not a weak factor in a literal implementation (SCIENCE.md "
-            "§A12 [PILOT]).",
-    "E-A6": "The size of the best network is an extreme-value statistic.",
-    "E-A7": "Regularisation makes the IQR grow above 0.9 in most schemes; the radius grid has "
-            "one value above 0.9 (1.0) [PROP, §A9].",
+    "E-A1": "Decided by the spectral radius alone: whether its levels' IQRs lie apart.",
+    "E-A2": "Decided by connectivity's effect on the medians.",
+    "E-A3": "Decided by the regularisation (ridge or state noise 1e-3), which the papers "
+            "leave open, acting on the feedback range's effect.",
+    "E-A4": "Where the single best network lies: an extreme-value statement (its bootstrap "
+            "share says how stable it is).",
+    "E-A5": "Decided by how strongly the feedback range acts in a literal implementation "
+            "(SCIENCE.md §A12).",
+    "E-A6": "The size of the best network: an extreme-value statistic (its bootstrap share "
+            "says how stable it is).",
+    "E-A7": "Decided by the IQR above radius 0.9, where the radius grid has one value (1.0) "
+            "[PROP, §A9].",
     "E-A8": "Depends on the posture test's protocol (§A8 [PROP]) as much as on the sweep.",
     "E-A9": "Where the best cell lies and how the IQR moves with the radius.",
     "E-A10": "Set 3's errors against set 2's, and where its extremes lie.",
     "E-A11": "Suitable = E_shape (both ways) < 5 % of the width at the original posture, not "
-             "diverged [PROP]; regularised readings hold far fewer suitable networks.",
+             "diverged [PROP]; the regulariser decides how many networks are suitable.",
     "E-A12": "task_rel integrates unit steps, so a displaced start only translates the path, "
              "as long as the best network draws the eight.",
 }

@@ -85,17 +85,16 @@ def verdicts(rows: pd.DataFrame, extra: dict, rng=None) -> list[tuple[str, objec
 
 # What the papers leave open that decides each row (the figures are the page's own, beside it).
 NOTES = {
-    "E-C3a": "Not the ESN's regulariser (its training MSE barely moves across the readings): "
-             "the perceptron (SCIENCE.md §C6.3 [PROP]) fits the simulated log best, where the "
-             "paper's perceptron was the worst.",
+    "E-C3a": "The perceptron's training (SCIENCE.md §C6.3 [PROP]), the ESN's regulariser "
+             "(the readings), and the simulated logs standing in for the robot's.",
     "E-C3b": "As E-C3a; the simulated logs stand in for the robot's (SCIENCE.md §C3).",
     "E-C3c": "The ESN and the ESN without recurrences share the readout and its regulariser.",
     "E-C4": "The X setup's single input (SCIENCE.md §C3 [PROP]) and the perceptron's training.",
-    "E-C5": "The robot: on the clean stand-in every learner succeeds; the imperfections "
-            "decide whether the perceptron falls behind the ESN.",
+    "E-C5": "The robot: its imperfections (task.robot) decide whether the perceptron falls "
+            "behind the ESN.",
     "E-C6": "The robot: whether the simulated loop separates the learners at all, and in "
             "which order.",
-    "E-C7d": "The robot's imperfections make MPL-approx's times at the left position vary.",
+    "E-C7d": "The robot's imperfections act on MPL-approx's times at the left position.",
 }
 
 # Every column: the on-line rows carry their tries in list columns (a handful of rows).

@@ -21,12 +21,11 @@ def verdicts(rows: pd.DataFrame, extra=None, rng=None) -> list[tuple[str, object
 
 
 NOTES = {
-    "E-C1": "Decided by the feedback scale: without feedback or with weak feedback and little "
-            "noise the warm-up is learned far below 1e-7; training noise sets the floor of "
-            "the test error (SCIENCE.md §C1 [PILOT]).",
-    "E-C2a": "Decided by feedback and noise together: no feedback always recovers (the echo "
-             "state property forgets the burst); feedback needs noise to recover, and too much "
-             "noise stops the task being learned (the LEARNED_MSE condition).",
+    "E-C1": "Decided by the feedback scale and the training noise, which sets the floor of the "
+            "test error (SCIENCE.md §C1 [PILOT]).",
+    "E-C2a": "Decided by feedback and noise together: without feedback the echo state property "
+             "forgets the burst; with feedback the noise acts on recovery and on whether the "
+             "task is learned at all (the LEARNED_MSE condition).",
     "E-C2b": "The recovery times depend on the threshold the reading's test error sets.",
 }
 
