@@ -130,5 +130,17 @@ def describe(e: BaseException) -> tuple[str, int] | None:
     return None
 
 
+def _main_options() -> dict:
+    """``hydra.main``'s options beyond the config: the version base, and on Hydra 1.4, which
+    refuses to instantiate a ``_target_`` it was not told to trust (a warning now, an error
+    in 1.5), the one target esnsweep's config names (``hydra.callbacks``)."""
+    import inspect
+
+    options = config_mod.version_base()
+    if "execution_whitelist" in inspect.signature(hydra.main).parameters:
+        options["execution_whitelist"] = [f"{Checks.__module__}.{Checks.__qualname__}"]
+    return options
+
+
 hydra_main = hydra.main(config_path=str(config_mod.CONFIG_DIR), config_name="config",
-                        version_base="1.3")(run_task)
+                        **_main_options())(run_task)

@@ -63,5 +63,17 @@ def _help_resolver() -> str:
                        keys=wrapped("Keys (KEY=VALUE; configs/config.yaml explains each):", keys))
 
 
-OmegaConf.register_new_resolver("esnsweep_record_dir", _record_dir_resolver, replace=True)
-OmegaConf.register_new_resolver("esnsweep_help", _help_resolver, replace=True)
+def _register(name: str, resolver) -> None:
+    """OmegaConf 2.4 registers resolvers with ``register_resolver`` and deprecates
+    ``register_new_resolver``; in 2.3 ``register_resolver`` is the legacy API, which takes no
+    ``replace`` and resolves differently."""
+    from omegaconf.version import __version__ as omegaconf_version
+
+    major, minor = (int(x) for x in omegaconf_version.split(".")[:2])
+    register = OmegaConf.register_resolver if (major, minor) >= (2, 4) \
+        else OmegaConf.register_new_resolver
+    register(name, resolver, replace=True)
+
+
+_register("esnsweep_record_dir", _record_dir_resolver)
+_register("esnsweep_help", _help_resolver)

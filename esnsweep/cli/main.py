@@ -77,8 +77,17 @@ def register_sweeper() -> None:
     """Hydra discovers plugins by listing the ``hydra_plugins`` namespace, which an editable
     install (setuptools' import hook) does not expose; registering the class by hand makes
     ``hydra/sweeper=esnsweep`` work however esnsweep was installed (``Plugins.register``,
-    Hydra's public API)."""
+    Hydra's public API). Hydra 1.4 finds it by its entry point as well.
+
+    The first call scans every installed plugin; hydra-ray-launcher 1.2 registers its
+    resolver with the call OmegaConf 2.4 deprecates, a warning on every command that no
+    esnsweep user can act on, so that one warning is ignored."""
+    import warnings
+
     from hydra.core.plugins import Plugins
+
+    warnings.filterwarnings("ignore", message=r"register_new_resolver\(\) is deprecated",
+                            category=UserWarning)
 
     from hydra_plugins.esnsweep_sweeper.esnsweep_sweeper import EsnsweepSweeper
 

@@ -18,7 +18,7 @@ interface: ``config.compose(overrides)``, ``config.validate(cfg)``, ...
 from esnsweep.runtime.checks import ConfigError
 from esnsweep.runtime.config.compose import (AXIS_KEYS, axis_overrides, compose, hydra_value,
                                              no_chdir, plain, plain_config, plain_node,
-                                             user_config_dirs)
+                                             user_config_dirs, version_base)
 from esnsweep.runtime.config.errors import LAUNCHER_EXTRAS, first_line, hydra_error_line
 from esnsweep.runtime.config.locations import (CONFIG_DIR, PACKAGE_ROOT, REPO_ROOT, SWEEP_DIR,
                                                available_sweeps, available_tasks)
@@ -34,5 +34,5 @@ __all__ = [
     "ConfigError", "SweepConfig", "available_sweeps", "available_tasks", "axis_overrides",
     "check_grid", "check_search", "compose", "default_folder", "first_line",
     "hydra_error_line", "hydra_value", "no_chdir", "plain", "plain_config", "plain_node",
-    "results_dir_of", "sweep_base", "user_config_dirs", "validate", "variant",
+    "results_dir_of", "sweep_base", "user_config_dirs", "validate", "variant", "version_base",
 ]

@@ -33,6 +33,17 @@ def user_config_dirs() -> list[str]:
     return out
 
 
+def version_base() -> dict:
+    """The ``version_base`` argument of ``hydra.main`` and ``initialize_config_dir``: Hydra
+    1.3's defaults (no change of directory, ...) asked for by name on Hydra 1.3, where
+    leaving it out means 1.1's; left out on Hydra 1.4, where they are the defaults and the
+    argument is deprecated."""
+    from hydra import __version__ as hydra_version
+
+    major, minor = (int(x) for x in hydra_version.split(".")[:2])
+    return {} if (major, minor) >= (1, 4) else {"version_base": "1.3"}
+
+
 def compose(overrides: list[str], config_dirs=()):
     """Compose ``configs/config.yaml`` with command-line overrides (Hydra's compose API),
     searching ``config_dirs`` too (as ``--config-dir`` does).
@@ -47,7 +58,7 @@ def compose(overrides: list[str], config_dirs=()):
     extra = [f"hydra.searchpath=[{','.join('file://' + str(d) for d in config_dirs)}]"] \
         if config_dirs else []
     try:
-        with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        with initialize_config_dir(config_dir=str(CONFIG_DIR), **version_base()):
             return hydra_compose("config", overrides=[*extra, *axis_overrides(overrides)],
                                  return_hydra_config=True)
     except Exception as e:

@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from esnsweep.runtime import studies
-from esnsweep.runtime.config.compose import plain_node
+from esnsweep.runtime.config.compose import plain_node, version_base
 from esnsweep.runtime.config.locations import CONFIG_DIR
 
 # Top-level keys whose values change the results (the sweep's identity, see
@@ -116,7 +116,7 @@ def sweep_base(overrides: list[str], config_name: str = "config") -> dict | None
             if gh.is_initialized():
                 cfg = hydra_compose(config_name, overrides=list(keep))
             else:
-                with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+                with initialize_config_dir(config_dir=str(CONFIG_DIR), **version_base()):
                     cfg = hydra_compose(config_name, overrides=list(keep))
                 gh.clear()
             _BASES[key] = plain_node(cfg)
