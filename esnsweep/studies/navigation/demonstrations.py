@@ -148,8 +148,16 @@ def checksum(log: dict) -> str:
 
 
 def save(log: dict, path: Path) -> str:
+    """Write ``log`` with its checksum, atomically: processes that start together (shard
+    jobs, test workers) each find the whole file or none."""
+    import io
+
+    from esnsweep.runtime import store
+
     digest = checksum(log)
-    np.savez_compressed(path, **log, sha256=np.array(digest))
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, **log, sha256=np.array(digest))
+    store.atomic_write_bytes(Path(path), buffer.getvalue())
     return digest
 
 
