@@ -6,6 +6,8 @@
     python benchmarks/run.py --replicates 3    # 9,261 networks: the linear-scaling check
     python benchmarks/run.py --peers numpy reservoirpy   # a subset of the peers
     python benchmarks/run.py --ridge           # + the engine with ORC's ridge readout
+    python benchmarks/run.py --task narma10    # the field's regime instead: NARMA10 at
+                                               # N = 100..2,000 (benchmarks/field.py)
 
 For each set the engine runs end to end exactly as ``esnsweep sweep=...`` does (grid, weights,
 spectral scaling, simulation, readout, metrics, parquet parts), into a temporary folder. Then,
@@ -160,6 +162,17 @@ def agreement_lines(base: pd.DataFrame) -> list[str]:
 
 
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if "--task" in argv:  # the field's regime: benchmarks/field.py, with the other flags
+        i = argv.index("--task")
+        task = argv[i + 1] if i + 1 < len(argv) else ""
+        if task != "narma10":
+            print(f"run.py: error: --task {task!r} is not a benchmark task; allowed: narma10",
+                  file=sys.stderr)
+            return 2
+        import field
+
+        return field.main(argv[:i] + argv[i + 2 :])
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="1 network per cell (a few minutes)")
     ap.add_argument("--sample", type=int, default=None,

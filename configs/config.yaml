@@ -67,6 +67,10 @@ esn:
   spectral_squarings: 32
   # Redraws of a nilpotent (spectral radius < 1e-10) reservoir before it is marked degenerate.
   max_redraws: 100
+  # The reservoir matrix in the loops: dense | sparse (each row's non-zeros in a fixed width,
+  # n*c + 7 sd) | auto: sparse where reading the non-zeros costs less than the dense row (the
+  # measured cost rule of README "Sparse reservoirs"). Results agree to rounding.
+  matrix: auto
 
 # Results folder; null means results/<sweep_name>/ under the current directory, followed by
 # ",<key>=<value>,..." for every override that changes the results (seed, task.*, grid.*,

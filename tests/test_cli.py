@@ -26,6 +26,7 @@ def esnsweep(*args, cwd):
     (["grid.feedback_range=[-1]"], "grid.feedback_range value -1"),
     (["grid.spectral_radious=[0.5]"], "grid.spectral_radious"),
     (["--frobnicate"], "is not an option or a KEY=VALUE override"),
+    (["esn.matrix=csr"], "esn.matrix='csr' is not one of auto, dense, sparse"),
 ])
 def test_bad_input_one_line_exit_2_nothing_written(args, fragment, tmp_path):
     r = esnsweep(*args, cwd=tmp_path)

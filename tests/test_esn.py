@@ -141,7 +141,8 @@ def test_divergence_is_a_status_not_a_crash(cfg_factory):
         nmse_per_output=a([[np.nan, 1.0], [1e62, 1.0], [0.1, 0.2]]),
         amplitude_ratio=a([[1.0, 1.0]] * 3), saturation_fraction=a([0.0, 0.0, 0.0]),
         test_mse=a([1.0, 1.0, 0.1]), train_mse=a([0.1, 0.1, 0.1]),
-        window_mse=np.zeros((3, 0)), recovery_steps=np.zeros((3, 0), dtype=np.int32))
-    out = eng._rows(rows.iloc[:3], r, 20)
+        window_mse=np.zeros((3, 0)), recovery_steps=np.zeros((3, 0), dtype=np.int32),
+        overflow=np.zeros(3, bool))
+    out = eng._rows(rows.iloc[:3], r, eng.settings(20))
     assert list(out["status"]) == ["diverged", "diverged", "degenerate"]
     assert list(out["diverged"]) == [True, True, False]

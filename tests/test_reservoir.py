@@ -68,11 +68,11 @@ def test_weights_do_not_depend_on_padding():
 def test_nilpotent_reservoirs_are_redrawn_and_counted():
     keys = jax.random.split(jax.random.PRNGKey(3), 64)
     draw = jax.jit(jax.vmap(lambda k: reservoir.draw_reservoir(k, 4, 0.15, 4, 32, 100)))
-    w0, rho, redraws = (np.asarray(a) for a in draw(keys))
+    w0, rho, redraws, _ = (np.asarray(a) for a in draw(keys))
     assert redraws.max() > 0  # tiny sparse matrices are often nilpotent
     assert np.all(rho >= reservoir.DEGENERATE_RADIUS)
     ref = np.abs(np.linalg.eigvals(w0)).max(axis=1)
     np.testing.assert_allclose(rho, ref, rtol=1e-6)
     none = jax.jit(jax.vmap(lambda k: reservoir.draw_reservoir(k, 4, 0.15, 4, 32, 0)))
-    _, rho0, r0 = (np.asarray(a) for a in none(keys))
+    _, rho0, r0, _ = (np.asarray(a) for a in none(keys))
     assert r0.max() == 0 and np.any(rho0 < reservoir.DEGENERATE_RADIUS)

@@ -72,7 +72,7 @@ def test_memory_capacity_is_at_most_n_and_near_n_for_an_orthogonal_linear_reserv
                           w_in=jnp.asarray(np.random.default_rng(1).uniform(-1e-4, 1e-4,
                                                                              (20, 1))),
                           w_bias=jnp.zeros(20), raw_radius=jnp.float64(1.0),
-                          redraws=jnp.int32(0))
+                          redraws=jnp.int32(0), overflow=jnp.bool_(False))
     params = esn.NetworkParams(jnp.zeros(2, jnp.uint32), jnp.int32(20), *(jnp.float64(v) for v in
                                (1.0, 0.95, 0.0, 1e-4, 0.0, 1.0, 0.0, 0.0)))
     sh = sequences_shared(data)

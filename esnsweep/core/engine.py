@@ -1,7 +1,10 @@
 """Batched execution: the one ``jit``/``vmap`` boundary around ``esn.run_network``.
 
-Networks are grouped by padded size (``settings.padded_size``), so one compiled program
-serves every reservoir size that pads to the same bucket. Within a bucket they run in
+Networks are grouped in buckets of padded size (``settings.padded_size``) and matrix format
+(``settings.matrix_width``: dense, or sparse rows of a width), so one compiled program
+serves every reservoir size that pads to the same bucket. A sparse network one of whose rows
+has more non-zeros than its width (odds below 1e-11 per row) is run again dense, so every
+row is exact. Within a bucket they run in
 *micro-batches* of a fixed size that depends only on the padded size and the backend
 (``settings.micro_batch``): XLA's
 code for a vmapped program (its fusion and the order of its reductions) changes with the
@@ -26,7 +29,7 @@ import numpy as np
 import pandas as pd
 
 from esnsweep.core import esn, grid, rows, sequences
-from esnsweep.core.settings import batch_shape, cache_dir, padded_size, settings_for
+from esnsweep.core.settings import batch_shape, buckets, cache_dir, settings_for
 from esnsweep.core.taskdata import SequenceData, TaskData
 
 jax.config.update("jax_enable_x64", True)
@@ -181,8 +184,8 @@ class Engine:
         self.shares_radii = cfg.grid["pairing"] == "common" and bool(
             cfg.esn.get("recurrent", True))
 
-    def _abstract_args(self, n_pad: int):
-        b = self.batch_size(n_pad)
+    def _abstract_args(self, n_pad: int, width: int = 0):
+        b = self.batch_size(n_pad, width)
         params = esn.NetworkParams(
             key=jax.ShapeDtypeStruct((b, 2), jnp.uint32),
             **{a.name: jax.ShapeDtypeStruct((b,), a.dtype) for a in grid.GRID_AXES})
@@ -191,8 +194,9 @@ class Engine:
             return params, radii, self.shared
         return params, self.shared
 
-    def precompile(self, n_pads) -> None:
-        """Compile the programs of the given buckets, in order, on a background thread.
+    def precompile(self, bucket_list) -> None:
+        """Compile the programs of the given buckets ``(n_pad, row_width)``, in order, on a
+        background thread.
 
         XLA compiles with the GIL released, so bucket k+1 compiles on the second core while
         bucket k runs; a sweep over many sizes then pays for about one compile.
@@ -201,12 +205,12 @@ class Engine:
 
         if self._compiler is None:
             self._compiler = ThreadPoolExecutor(1, thread_name_prefix="esnsweep-compile")
-        for n_pad in n_pads:
-            s = self.settings(int(n_pad))
+        for n_pad, width in bucket_list:
+            s = self.settings(int(n_pad), int(width))
             if s in self._executables:
                 continue
-            args = self._abstract_args(int(n_pad))
-            shape = self.batch_shape(int(n_pad))
+            args = self._abstract_args(int(n_pad), int(width))
+            shape = self.batch_shape(int(n_pad), int(width))
             self._executables[s] = self._compiler.submit(
                 lambda s=s, shape=shape, args=args:
                     batched_runner(s, *shape, self.shares_radii).lower(*args).compile()
@@ -217,25 +221,35 @@ class Engine:
             self._compiler.shutdown(wait=True, cancel_futures=True)
             self._compiler = None
 
-    def settings(self, n_pad: int) -> esn.Settings:
-        return settings_for(self.esn, self.data, n_pad, **self.features)
+    def settings(self, n_pad: int, width: int = 0) -> esn.Settings:
+        return settings_for(self.esn, self.data, n_pad, **self.features, row_width=width)
 
-    def batch_shape(self, n_pad: int) -> tuple[int, int]:
+    def batch_shape(self, n_pad: int, width: int = 0) -> tuple[int, int]:
         """``(micro, calls)`` of a bucket (``settings.batch_shape``)."""
-        return batch_shape(self.settings(n_pad), self.memory_budget, self.fixed_batch)
+        return batch_shape(self.settings(n_pad, width), self.memory_budget, self.fixed_batch)
 
-    def batch_size(self, n_pad: int) -> int:
+    def batch_size(self, n_pad: int, width: int = 0) -> int:
         """Networks per device call of a bucket."""
-        micro, calls = self.batch_shape(n_pad)
+        micro, calls = self.batch_shape(n_pad, width)
         return micro * calls
+
+    def buckets(self, rows: pd.DataFrame) -> list[tuple[int, int]]:
+        """The bucket ``(n_pad, row_width)`` of every network of ``rows``."""
+        return buckets(rows, self.esn.get("matrix", "auto"))
 
     def run(self, rows: pd.DataFrame, progress=None) -> pd.DataFrame:
         """Run the networks of ``rows`` (any mix of sizes); result rows in the same order."""
-        pads = rows["n_units"].map(padded_size).to_numpy()
+        keys = np.array(self.buckets(rows), dtype=np.int64).reshape(len(rows), 2)
         parts = []
-        for n_pad in sorted(set(pads)):
-            sub = rows[pads == n_pad]
-            parts.append(self._run_bucket(sub, int(n_pad), progress))
+        for n_pad, width in sorted({tuple(k) for k in keys.tolist()}):
+            sub = rows[(keys[:, 0] == n_pad) & (keys[:, 1] == width)]
+            part = self._run_bucket(sub, int(n_pad), progress, int(width))
+            over = part.pop("row_overflow").to_numpy()
+            if over.any():  # a row outgrew its width: those networks again, dense
+                again = self._run_bucket(sub[over], int(n_pad), None, 0)
+                again.pop("row_overflow")
+                part = pd.concat([part[~over], again], ignore_index=True)
+            parts.append(part)
         out = pd.concat(parts, ignore_index=True)
         return out.set_index("network_id").loc[rows["network_id"].to_numpy()].reset_index()
 
@@ -250,12 +264,13 @@ class Engine:
             key=np.asarray(keys),
             **{a.name: take[a.name].to_numpy(a.dtype) for a in grid.GRID_AXES})
 
-    def _run_bucket(self, sub: pd.DataFrame, n_pad: int, progress) -> pd.DataFrame:
-        """All networks of one padded size: device batches of a fixed size, dispatched
-        without waiting (XLA runs them back to back while Python prepares the next), then
-        one result table."""
-        s = self.settings(n_pad)
-        b = self.batch_size(n_pad)
+    def _run_bucket(self, sub: pd.DataFrame, n_pad: int, progress,
+                    width: int = 0) -> pd.DataFrame:
+        """All networks of one bucket: device batches of a fixed size, dispatched without
+        waiting (XLA runs them back to back while Python prepares the next), then one
+        result table (with a ``row_overflow`` column for :meth:`run`)."""
+        s = self.settings(n_pad, width)
+        b = self.batch_size(n_pad, width)
         n = len(sub)
         calls = -(-n // b)
         params = self.params(sub, calls * b)
@@ -264,7 +279,7 @@ class Engine:
         if future is not None:
             runner = future.result()
         else:
-            runner = batched_runner(s, *self.batch_shape(n_pad), self.shares_radii)
+            runner = batched_runner(s, *self.batch_shape(n_pad, width), self.shares_radii)
         radii = self.shared_radii(params, s) if self.shares_radii else None
         compiles = s not in self._compiled
         pending = []
@@ -294,7 +309,9 @@ class Engine:
                 slot[0] += int(count)
                 slot[1] += dt * count / timed
         self.timings.networks += n
-        return self._rows(sub, result, n_pad)
+        out = self._rows(sub, result, s)
+        out["row_overflow"] = np.asarray(result.overflow, bool)
+        return out
 
     def shared_radii(self, params: esn.NetworkParams, s: esn.Settings):
         """``(rho, redraws)`` per network, computed once per distinct raw reservoir (key,
@@ -303,7 +320,7 @@ class Engine:
         ident = np.column_stack([params.key.astype(np.float64), params.n_units,
                                  params.connectivity])
         _, first, inverse = np.unique(ident, axis=0, return_index=True, return_inverse=True)
-        micro = self.batch_shape(s.n_pad)[0]
+        micro = self.batch_shape(s.n_pad, s.row_width)[0]
         fill = np.concatenate([first, np.full(-len(first) % micro, first[0])])
         fn = radius_runner(s, micro)
         rho, redraws = [], []
@@ -316,5 +333,5 @@ class Engine:
         redraws = np.concatenate(redraws)[: len(first)][inverse.reshape(-1)]
         return rho, redraws
 
-    def _rows(self, batch: pd.DataFrame, r: esn.Result, n_pad: int) -> pd.DataFrame:
-        return rows.result_rows(batch, r, self.cfg, self.data, n_pad)
+    def _rows(self, batch: pd.DataFrame, r: esn.Result, s: esn.Settings) -> pd.DataFrame:
+        return rows.result_rows(batch, r, self.cfg, self.data, s.n_pad, s.row_width)

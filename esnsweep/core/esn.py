@@ -52,22 +52,26 @@ class NetworkParams(NamedTuple):
 
 
 class Weights(NamedTuple):
-    """A network's weights: W (n_pad, n_pad), W_fb (n_pad, L), W_in (n_pad, K), the bias
-    W_b (n_pad,)."""
+    """A network's weights: W (n_pad, n_pad), or :class:`esnsweep.core.reservoir.Sparse`
+    rows of ``s.row_width``; W_fb (n_pad, L), W_in (n_pad, K), the bias W_b (n_pad,);
+    ``overflow``: a sparse row had more non-zeros than its width (the network must run
+    dense)."""
 
-    w: jax.Array
+    w: jax.Array | reservoir.Sparse
     w_fb: jax.Array
     w_in: jax.Array
     w_bias: jax.Array
     raw_radius: jax.Array
     redraws: jax.Array
+    overflow: jax.Array
 
 
 def _draw_reservoir(params: NetworkParams, s: Settings):
-    """``(W0, rho, redraws)``: the raw reservoir from sub-key 0, redrawn while nilpotent."""
+    """``(W0, rho, redraws, overflow)``: the raw reservoir from sub-key 0 (dense, or in rows
+    of ``s.row_width``), redrawn while nilpotent."""
     k_res = jax.random.fold_in(jax.random.wrap_key_data(params.key), 0)
     return reservoir.draw_reservoir(k_res, params.n_units, params.connectivity, s.n_pad,
-                                    s.spectral_squarings, s.max_redraws)
+                                    s.spectral_squarings, s.max_redraws, s.row_width)
 
 
 def make_weights(params: NetworkParams, s: Settings, recorded=None) -> Weights:
@@ -82,22 +86,21 @@ def make_weights(params: NetworkParams, s: Settings, recorded=None) -> Weights:
     key = jax.random.wrap_key_data(params.key)
     k_res, k_fb, k_in = (jax.random.fold_in(key, i) for i in range(3))
     if recorded is None:
-        w0, rho, redraws = _draw_reservoir(params, s)
+        w0, rho, redraws, overflow = _draw_reservoir(params, s)
     else:
         rho, redraws = recorded
-        w0 = reservoir.draw_raw_reservoir(
-            jax.random.fold_in(k_res, redraws), params.n_units, params.connectivity, s.n_pad
-        )
+        w0, overflow = reservoir.draw_raw(jax.random.fold_in(k_res, redraws), params.n_units,
+                                          params.connectivity, s.n_pad, s.row_width)
     ok = rho >= reservoir.DEGENERATE_RADIUS
     scale = jnp.where(ok, params.spectral_radius / jnp.where(ok, rho, 1.0), 0.0)
     if not s.recurrent:
         scale = jnp.zeros_like(scale)
-    w = w0 * scale
+    w = reservoir.scaled(w0, scale)
     w_fb = params.feedback_range * reservoir.draw_dense(k_fb, params.n_units, s.n_outputs, s.n_pad)
     w_in = params.input_scaling * reservoir.draw_dense(k_in, params.n_units, s.n_inputs, s.n_pad)
     k_bias = jax.random.fold_in(key, 4)
     w_bias = params.input_bias * reservoir.draw_dense(k_bias, params.n_units, 1, s.n_pad)[:, 0]
-    return Weights(w, w_fb, w_in, w_bias, rho, redraws)
+    return Weights(w, w_fb, w_in, w_bias, rho, redraws, overflow)
 
 
 def noise_key(params: NetworkParams):
@@ -146,7 +149,7 @@ def harvest(weights: Weights, params: NetworkParams, teacher, inputs, s: Setting
 
     def step(x, inp):
         n, d_prev, u = inp
-        x = integrate(x, w @ x + drive(d_prev, u), a, s)
+        x = integrate(x, reservoir.matvec(w, x) + drive(d_prev, u), a, s)
         if s.noise:
             x = x + state_noise(key, n, params.n_units, params.noise_level, s).astype(dt)
         return x, x
@@ -251,7 +254,7 @@ def free_run(weights: Weights, params: NetworkParams, w_out, x_start, inputs, s:
     if s.output_activation == "identity":
 
         def step(x, b):
-            x = integrate(x, w @ x + w_fb @ (w_out_dt @ x) + b, a, s)
+            x = integrate(x, reservoir.matvec(w, x) + w_fb @ (w_out_dt @ x) + b, a, s)
             return x, x
 
         _, xs = jax.lax.scan(step, x_start, drive)
@@ -260,7 +263,7 @@ def free_run(weights: Weights, params: NetworkParams, w_out, x_start, inputs, s:
 
     def step_tanh(carry, b):
         x, y = carry
-        x = integrate(x, w @ x + w_fb @ y + b, a, s)
+        x = integrate(x, reservoir.matvec(w, x) + w_fb @ y + b, a, s)
         y = output(w_out_dt, x, s)
         return (x, y), (y, x)
 
@@ -288,12 +291,13 @@ class Result(NamedTuple):
     train_mse: jax.Array
     window_mse: jax.Array  # (len(s.windows),)
     recovery_steps: jax.Array  # (len(s.recoveries),), -1 = not recovered
+    overflow: jax.Array  # a sparse row overflowed its width: the engine reruns it dense
 
 
 def raw_radius(params: NetworkParams, s: Settings):
     """``(rho, redraws)`` of a network's raw reservoir (the first non-degenerate draw), the
     part of ``make_weights`` that networks sharing a raw reservoir share."""
-    _, rho, redraws = _draw_reservoir(params, s)
+    _, rho, redraws, _ = _draw_reservoir(params, s)
     return rho, redraws
 
 
@@ -342,4 +346,5 @@ def run_network(params: NetworkParams, teacher, inputs, s: Settings, recorded=No
         train_mse=jnp.mean((train_pred - targets) ** 2),
         window_mse=window_mse.reshape(len(s.windows)),
         recovery_steps=recovery.reshape(len(s.recoveries)),
+        overflow=weights.overflow,
     )

@@ -32,11 +32,26 @@ N = 100 draws) goes on squaring up to ``spectral_squarings`` and takes the Gelfa
 Against ``numpy.linalg.eigvals`` on 10,000 study-like draws (N = 10..100, connectivity
 0.1..0.9) the largest relative error was 6e-10, from Gelfand fallbacks (the tests assert
 <= 1e-6); the cost is 10 squarings instead of 32. Unlike ``geev`` this batches on any device.
+
+Large reservoirs (``n_pad > KRYLOV_ABOVE``), where a squaring's ``n^3`` is the cost of a
+whole network, take ``rho`` from restarted Arnoldi instead, which needs only products
+``W0 v`` (so it runs on the sparse form too): ``KRYLOV_DIM`` steps from a fixed start
+(modified Gram-Schmidt, orthogonalised twice), the Ritz pairs of the Hessenberg ``H``, and
+while none has a residual ``|h_(m+1,m) y_m| <= RITZ_TOLERANCE ||A||_F`` a restart from the
+dominant Ritz vector (at most ``KRYLOV_RESTARTS``; then the dominant Ritz value). Against
+``numpy.linalg.eigvals`` on N = 300..2000, connectivity 0.01..0.1, the largest relative error
+was 3e-10 with at most 2 restarts (tests: <= 1e-8).
+
+Sparse reservoirs (``Sparse``): each row's non-zeros in a fixed width ``K`` (ELLPACK: the
+column indices ascending, then padding entries of value 0), the same entries the dense draw
+makes, so that ``W x`` reads ``n K`` entries instead of ``n^2``. A row with more than ``K``
+non-zeros is reported (``overflow``) and the engine runs that network dense.
 """
 
 from __future__ import annotations
 
 import functools
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -75,6 +90,46 @@ def shared_matmul(a, b) -> jax.Array:
     return jnp.sum(a[:, None, :] * b[None, :, :], axis=-1)
 
 
+class Sparse(NamedTuple):
+    """A reservoir matrix in fixed-width rows: ``W[i, index[i, k]] = value[i, k]``, both
+    (n_pad, K); padding entries have value 0 (and any index)."""
+
+    index: jax.Array
+    value: jax.Array
+
+    def astype(self, dtype) -> "Sparse":
+        return Sparse(self.index, self.value.astype(dtype))
+
+
+def scaled(w, c):
+    """``c W`` for a dense or :class:`Sparse` ``w``."""
+    return Sparse(w.index, w.value * c) if isinstance(w, Sparse) else w * c
+
+
+def matvec(w, x) -> jax.Array:
+    """``W x`` for a dense (n, n) or :class:`Sparse` ``w`` and ``x`` (n,)."""
+    if isinstance(w, Sparse):  # indices are in range by construction; unchecked: ~10 % faster
+        x = jnp.asarray(x)
+        return jnp.sum(w.value * x.at[w.index].get(mode="promise_in_bounds"), axis=-1)
+    return w @ x
+
+
+def rows_times(x, w) -> jax.Array:
+    """``X W^T`` for rows ``x`` (S, n) (``x_s -> W x_s``), dense or :class:`Sparse` ``w``."""
+    if isinstance(w, Sparse):
+        gathered = jnp.asarray(x).at[:, w.index].get(mode="promise_in_bounds")
+        return jnp.sum(w.value[None] * gathered, axis=-1)
+    return x @ w.T
+
+
+def densify(w, n_pad: int) -> jax.Array:
+    """The dense (n_pad, n_pad) matrix of ``w`` (itself when dense)."""
+    if not isinstance(w, Sparse):
+        return w
+    rows = jnp.arange(n_pad)[:, None]
+    return jnp.zeros((n_pad, n_pad), w.value.dtype).at[rows, w.index].add(w.value)
+
+
 def unit_mask(n_units, n_pad: int) -> jax.Array:
     """Boolean (n_pad,): True for the first ``n_units`` (real) units."""
     return jnp.arange(n_pad) < n_units
@@ -88,6 +143,32 @@ def draw_raw_reservoir(key, n_units, connectivity, n_pad: int) -> jax.Array:
     keep = (uniform_rows(k_mask, n_pad, n_pad) < connectivity) & active[:, None] & active[None, :]
     values = 2.0 * uniform_rows(k_value, n_pad, n_pad) - 1.0
     return jnp.where(keep, values, 0.0)
+
+
+def draw_raw_sparse(key, n_units, connectivity, n_pad: int, width: int):
+    """The raw reservoir of :func:`draw_raw_reservoir` (the same entries, from the same
+    draws) in fixed-width rows: ``(Sparse, overflow)``, ``overflow`` True when a row has
+    more than ``width`` non-zeros (their excess is dropped, so the caller must not use it).
+    """
+    k_mask, k_value = jax.random.split(key)
+    active = unit_mask(n_units, n_pad)
+
+    def row(i):
+        u = jax.random.uniform(jax.random.fold_in(k_mask, i), (n_pad,), jnp.float64)
+        v = jax.random.uniform(jax.random.fold_in(k_value, i), (n_pad,), jnp.float64)
+        keep = (u < connectivity) & active & active[i]
+        (index,) = jnp.nonzero(keep, size=width, fill_value=0)
+        taken = jnp.arange(width) < jnp.sum(keep)
+        return index.astype(jnp.int32), jnp.where(taken, 2.0 * v[index] - 1.0, 0.0), \
+            jnp.sum(keep) > width
+
+    # Rows in blocks: the dense draws of a whole matrix (2 n^2 values) never exist at once.
+    index, value, over = jax.lax.map(row, jnp.arange(n_pad, dtype=jnp.uint32),
+                                     batch_size=SPARSE_DRAW_ROWS)
+    return Sparse(index, value), jnp.any(over)
+
+
+SPARSE_DRAW_ROWS = 64
 
 
 # Stage 2 of the spectral radius (module docstring): squarings before Rayleigh-Ritz, subspace
@@ -158,28 +239,111 @@ def spectral_radius(a: jax.Array, squarings: int = 32) -> jax.Array:
     return jnp.where(accepted, ritz, jnp.exp(log_rho))
 
 
-def draw_reservoir(key, n_units, connectivity, n_pad: int, squarings: int, max_redraws: int):
+# Restarted Arnoldi for large reservoirs (module docstring): above this padded size, the
+# Krylov dimension, the most restarts.
+KRYLOV_ABOVE = 256
+KRYLOV_DIM = 200
+KRYLOV_RESTARTS = 30
+
+
+def _arnoldi(mv, v0, m: int):
+    """``m`` Arnoldi steps of ``mv`` from ``v0``: ``(Q (m+1, n), H (m+1, m))`` with
+    ``A Q[:m]^T = Q^T H``; classical Gram-Schmidt applied twice (as accurate as modified
+    Gram-Schmidt, and two matrix-vector products per step instead of a loop)."""
+    n = v0.shape[0]
+    q = jnp.zeros((m + 1, n), v0.dtype).at[0].set(v0 / jnp.sqrt(jnp.sum(v0 * v0)))
+    h = jnp.zeros((m + 1, m), v0.dtype)
+
+    def step(j, carry):
+        q, h = carry
+        w = mv(q[j])
+        c1 = q @ w  # rows of q beyond j are still 0, so are their coefficients
+        w = w - c1 @ q
+        c2 = q @ w
+        w = w - c2 @ q
+        beta = jnp.sqrt(jnp.sum(w * w))
+        col = (c1 + c2).at[j + 1].set(beta)
+        q = q.at[j + 1].set(w / jnp.where(beta > 0, beta, 1.0))
+        return q, h.at[:, j].set(col)
+
+    return jax.lax.fori_loop(0, m, step, (q, h))
+
+
+def krylov_radius(mv, start, norm_a, m: int = KRYLOV_DIM, restarts: int = KRYLOV_RESTARTS):
+    """Spectral radius from products ``mv(v) = A v`` by restarted Arnoldi (module
+    docstring); ``start`` (n,) the first start vector, ``norm_a`` = ||A||_F."""
+
+    def ritz(v):
+        q, h = _arnoldi(mv, v, m)
+        lam, y = jnp.linalg.eig(h[:m, :m])
+        residual = jnp.abs(h[m, m - 1] * y[m - 1, :])
+        converged = residual <= RITZ_TOLERANCE * norm_a
+        best = jnp.max(jnp.where(converged, jnp.abs(lam), -1.0))
+        top = jnp.argmax(jnp.abs(lam))
+        vector = q[:m].T.astype(y.dtype) @ y[:, top]
+        return best, jnp.abs(lam[top]), vector.real + vector.imag
+
+    def more(carry):
+        r, _, rho, _ = carry
+        return (rho < 0) & (r <= restarts)
+
+    def attempt(carry):
+        r, v, _, _ = carry
+        best, top, v_next = ritz(v)
+        return r + 1, v_next, best, top
+
+    first = ritz(start)
+    _, _, rho, top = jax.lax.while_loop(more, attempt, (jnp.int32(1), first[2], *first[:2]))
+    # Unconverged after every restart: the dominant Ritz value (to ~1e-6 at the field's sizes).
+    return jnp.where(rho >= 0, rho, top)
+
+
+def radius(w0, n_units, n_pad: int, squarings: int) -> jax.Array:
+    """Spectral radius of a raw reservoir, dense or :class:`Sparse`: Gelfand + Ritz up to
+    ``KRYLOV_ABOVE`` units (densified: that small, it costs little), restarted Arnoldi above
+    (on the matrix as it is stored)."""
+    if n_pad <= KRYLOV_ABOVE:
+        return spectral_radius(densify(w0, n_pad), squarings)
+    values = w0.value if isinstance(w0, Sparse) else w0
+    norm_a = jnp.sqrt(jnp.sum(values * values))
+    start = jnp.where(unit_mask(n_units, n_pad), _ritz_start(n_pad, 1)[:, 0], 0.0)
+    return krylov_radius(lambda v: matvec(w0, v), start, jnp.where(norm_a > 0, norm_a, 1.0))
+
+
+def draw_raw(key, n_units, connectivity, n_pad: int, width: int = 0):
+    """``(W0, overflow)``: the raw reservoir dense (``width`` 0) or :class:`Sparse` in rows
+    of ``width`` (:func:`draw_raw_sparse`; ``overflow`` always False when dense)."""
+    if width:
+        return draw_raw_sparse(key, n_units, connectivity, n_pad, width)
+    return draw_raw_reservoir(key, n_units, connectivity, n_pad), jnp.bool_(False)
+
+
+def draw_reservoir(key, n_units, connectivity, n_pad: int, squarings: int, max_redraws: int,
+                   width: int = 0):
     """Raw reservoir with its spectral radius, redrawn while nilpotent.
 
-    Try ``t`` draws from ``fold_in(key, t)``. Returns ``(W0, rho, redraws)``; when every
-    try is degenerate, ``rho < DEGENERATE_RADIUS`` and ``redraws == max_redraws``.
+    Try ``t`` draws from ``fold_in(key, t)``. Returns ``(W0, rho, redraws, overflow)``
+    (``W0`` dense, or :class:`Sparse` in rows of ``width``); when every try is degenerate,
+    ``rho < DEGENERATE_RADIUS`` and ``redraws == max_redraws``.
     """
 
     def attempt(t):
-        w0 = draw_raw_reservoir(jax.random.fold_in(key, t), n_units, connectivity, n_pad)
-        return w0, spectral_radius(w0, squarings)
+        w0, over = draw_raw(jax.random.fold_in(key, t), n_units, connectivity, n_pad, width)
+        return w0, radius(w0, n_units, n_pad, squarings), over
 
     def cond(carry):
-        _, rho, t = carry
+        _, rho, t, _ = carry
         return (rho < DEGENERATE_RADIUS) & (t < max_redraws)
 
     def body(carry):
-        _, _, t = carry
-        w0, rho = attempt(t + 1)
-        return w0, rho, t + 1
+        _, _, t, _ = carry
+        w0, rho, over = attempt(t + 1)
+        return w0, rho, t + 1, over
 
     # One copy of the drawing code (the loop body) keeps the compiled program small.
-    start = (jnp.zeros((n_pad, n_pad)), jnp.float64(0.0), jnp.int32(-1))
+    empty = (Sparse(jnp.zeros((n_pad, width), jnp.int32), jnp.zeros((n_pad, width)))
+             if width else jnp.zeros((n_pad, n_pad)))
+    start = (empty, jnp.float64(0.0), jnp.int32(-1), jnp.bool_(False))
     return jax.lax.while_loop(cond, body, start)
 
 

@@ -6,7 +6,8 @@ Columns, in order: ``network_id``, ``sweep_name``, ``task``, the swept axes
 ``seed`` and ``pairing``; ``task_config`` (the whole task config as JSON, so that a row
 rebuilds its network alone), the phases ``washout``, ``sampling``, ``test``, the readout
 ``readout``, ``recurrent``, ``dtype``, the estimator's ``spectral_squarings`` and
-``max_redraws``, the compiled ``padded_units``; diagnostics ``raw_spectral_radius``,
+``max_redraws``, the compiled ``padded_units`` and ``reservoir_matrix`` (``dense``, or
+``sparse`` with ``sparse_row_width`` non-zeros per row; 0 when dense); diagnostics ``raw_spectral_radius``,
 ``reservoir_redraws``, ``readout_rank``, ``max_abs_w_out``, ``saturation_fraction``,
 ``amplitude_ratio`` (per output); metrics ``train_nrmse``, ``nrmse`` (eq. 4), ``nrmse_mean``,
 ``nrmse_pooled``, ``nrmse_aligned``, ``nmse_per_output``, ``test_mse``, ``train_mse``,
@@ -41,7 +42,8 @@ SEQUENCE_METRICS = ("nrmse", "mse", "r2", "train_nrmse", "free_run_nrmse", "vali
                     "max_abs_w_out", "saturation_fraction", "readout_rank")
 
 
-def _network_columns(batch: pd.DataFrame, cfg, n_pad: int, phases: dict) -> pd.DataFrame:
+def _network_columns(batch: pd.DataFrame, cfg, n_pad: int, phases: dict,
+                     row_width: int = 0) -> pd.DataFrame:
     """What identifies a network and rebuilds it: its id, axes, stream, the whole task
     config (so that rebuild() needs nothing but the row), phases, readout, padded size."""
     t, e = cfg.task, cfg.esn
@@ -60,11 +62,13 @@ def _network_columns(batch: pd.DataFrame, cfg, n_pad: int, phases: dict) -> pd.D
     df["recurrent"] = bool(e.get("recurrent", True))
     df["dtype"] = e["dtype"]
     df["padded_units"] = np.int64(n_pad)
+    df["reservoir_matrix"] = "sparse" if row_width else "dense"
+    df["sparse_row_width"] = np.int64(row_width)
     return df
 
 
 def sequence_rows(batch: pd.DataFrame, r, cfg, data: SequenceData,
-                  n_pad: int) -> pd.DataFrame:
+                  n_pad: int, row_width: int = 0) -> pd.DataFrame:
     """The rows of an input-driven task (:mod:`esnsweep.core.sequences`): ``washout``,
     ``sampling`` and ``test`` are the task's washout, training and test steps (sequences,
     to classify); the metrics of its objective, NaN for the others; ``nmse_per_output`` and,
@@ -76,7 +80,7 @@ def sequence_rows(batch: pd.DataFrame, r, cfg, data: SequenceData,
               else (len(data.rows(TRAIN)), len(data.rows(TEST))))
     washout = int(((data.role[0] == WASHOUT).cumprod()[1:]).sum())
     df = _network_columns(batch, cfg, n_pad, {"washout": washout, "sampling": counts[0],
-                                              "test": counts[1]})
+                                              "test": counts[1]}, row_width)
     df["objective"] = data.objective
     df["raw_spectral_radius"] = r.raw_radius
     df["reservoir_redraws"] = r.redraws.astype(np.int64)
@@ -114,12 +118,13 @@ def sequence_rows(batch: pd.DataFrame, r, cfg, data: SequenceData,
 
 
 def result_rows(batch: pd.DataFrame, r: esn.Result, cfg, data: TaskData,
-                n_pad: int) -> pd.DataFrame:
-    """The rows of ``batch`` (network table rows) computed with result ``r``."""
+                n_pad: int, row_width: int = 0) -> pd.DataFrame:
+    """The rows of ``batch`` (network table rows) computed with result ``r`` by the
+    bucket's program (``n_pad`` units, ``row_width`` 0 = dense)."""
     if isinstance(data, SequenceData):
-        return sequence_rows(batch, r, cfg, data, n_pad)
+        return sequence_rows(batch, r, cfg, data, n_pad, row_width)
     e = cfg.esn
-    df = _network_columns(batch, cfg, n_pad, e)
+    df = _network_columns(batch, cfg, n_pad, e, row_width)
     df["raw_spectral_radius"] = r.raw_radius
     df["reservoir_redraws"] = r.redraws.astype(np.int64)
     df["readout_rank"] = r.readout_rank.astype(np.int64)

@@ -89,6 +89,7 @@ class Result(NamedTuple):
     train_accuracy: jax.Array
     recall: jax.Array  # (C,)
     saturation_fraction: jax.Array
+    overflow: jax.Array  # a sparse row overflowed its width: the engine reruns it dense
 
 
 def sequence_noise(key, n, s_index, n_units, level, s: Settings):
@@ -119,7 +120,7 @@ def harvest(weights: esn.Weights, params: esn.NetworkParams, sh: Shared, s: Sett
             b = b + reservoir.shared_matmul(fb, weights.w_fb)
         if s.bias:
             b = b + weights.w_bias[None, :]
-        x = esn.integrate(x, x @ w.T + b.astype(dt), a, s)
+        x = esn.integrate(x, reservoir.rows_times(x, w) + b.astype(dt), a, s)
         if s.noise:
             nu = jax.vmap(lambda i: sequence_noise(key, n, i, params.n_units,
                                                    params.noise_level, s))(seq_index)
@@ -169,7 +170,7 @@ def free_run(weights: esn.Weights, params: esn.NetworkParams, w_out, b_out, x0, 
             b = b + reservoir.shared_matmul(y_prev[None, :], weights.w_fb)[0]
         if s.bias:
             b = b + weights.w_bias
-        x = esn.integrate(x, w @ x + b.astype(dt), a, s)
+        x = esn.integrate(x, reservoir.matvec(w, x) + b.astype(dt), a, s)
         return x, x.astype(jnp.float64) @ w_out.T + b_out
 
     _, ys = jax.lax.scan(step, x0, None, length=s.free_run)
@@ -216,7 +217,8 @@ def run_network(params: esn.NetworkParams, sh: Shared, s: Settings, recorded=Non
         return Result(weights.raw_radius, weights.redraws, rank, jnp.max(jnp.abs(w_out)),
                       nan, nan, nan, nan, jnp.full(s.n_outputs, nan),
                       jnp.full(s.n_outputs, nan), nan, jnp.int32(-1), accuracy, train_acc,
-                      recall, jnp.sum(saturated) / (window.shape[0] * params.n_units))
+                      recall, jnp.sum(saturated) / (window.shape[0] * params.n_units),
+                      weights.overflow)
     w_out, b_out, rank = fit(flat[sh.train_rows], sh.train_targets, params.n_units, s,
                              params.ridge)
     train_pred = flat[sh.train_rows].astype(jnp.float64) @ w_out.T + b_out
@@ -251,4 +253,5 @@ def run_network(params: esn.NetworkParams, sh: Shared, s: Settings, recorded=Non
         train_accuracy=nan,
         recall=jnp.zeros(0),
         saturation_fraction=jnp.sum(saturated) / (window.shape[0] * params.n_units),
+        overflow=weights.overflow,
     )

@@ -78,6 +78,9 @@ class Settings:
     # Whether any network of the sweep has output feedback (W_fb != 0): the test part then
     # runs in closed loop on the trained readout.
     feedback: bool = True
+    # The reservoir matrix: 0 = dense (n_pad, n_pad); K > 0 = sparse, K non-zeros per row
+    # (reservoir.Sparse). A function of the network's size and connectivity (row_width).
+    row_width: int = 0
 
     @property
     def steps(self) -> int:
@@ -108,6 +111,56 @@ CPU_MICRO_BATCH_MAX = 64
 GPU_MICRO_BATCH = 2048
 
 
+MATRIX_FORMATS = ("auto", "dense", "sparse")
+# The cost rule of esn.matrix=auto: sparse when n_pad >= SPARSE_COST * row_width, i.e. when
+# reading K gathered non-zeros per row costs less than n_pad dense ones, from SPARSE_FROM
+# padded units. Measured by ``benchmarks/field.py --cost-rule`` (the teacher-forced loop,
+# 2-core x86 VM, XLA CPU, 2026-12-18): a gathered entry costs G = 5-7 dense ones at n_pad
+# 512-1024 and 3-4 at 2048 (the dense matrix no longer fits in cache there), 10-20 at 128-256
+# (where the dense matrix does). Sparse rows made the loop 1.6x (512, c = 0.03), 2.3x (512,
+# 0.01), 3.6x (1024, 0.01), 9.3x (2048, 0.01) and 1.7x (2048, 0.1) faster, and 1.1x slower or
+# worse where this rule keeps dense (1024 at 0.1: 1.10x faster, kept dense as a tie).
+SPARSE_COST = 6.0
+SPARSE_FROM = 512
+
+
+def row_width(n_units: int, connectivity: float) -> int:
+    """The fixed row width of a sparse reservoir: ``n c + 7 sqrt(n c (1 - c)) + 8`` rounded
+    up to a multiple of 8, at most ``n`` rounded up so. A row's count of non-zeros is
+    Binomial(n, c); exceeding this has odds below 1e-11 per row at the field's sizes, and a
+    network where a row does is run dense (``overflow``)."""
+    mean = n_units * connectivity
+    bound = mean + 7.0 * math.sqrt(mean * (1.0 - connectivity)) + 8.0
+    return int(min(math.ceil(bound / 8) * 8, math.ceil(n_units / 8) * 8))
+
+
+def matrix_width(matrix: str, n_units: int, connectivity: float) -> int:
+    """``Settings.row_width`` of a network under ``esn.matrix``: 0 (dense) or its sparse
+    row width (``auto``: where the cost rule says sparse pays)."""
+    if matrix == "dense":
+        return 0
+    width = row_width(n_units, connectivity)
+    if matrix == "sparse":
+        return width
+    n_pad = padded_size(n_units)
+    return width if n_pad >= SPARSE_FROM and n_pad >= SPARSE_COST * width else 0
+
+
+def buckets(table, matrix: str) -> list[tuple[int, int]]:
+    """The compiled bucket ``(n_pad, row_width)`` of every network of ``table`` (its
+    ``n_units`` and ``connectivity`` columns) under ``esn.matrix``."""
+    sizes = table["n_units"].to_numpy()
+    conn = table["connectivity"].to_numpy()
+    memo: dict = {}
+    out = []
+    for n, c in zip(sizes.tolist(), conn.tolist()):
+        key = (n, c)
+        if key not in memo:
+            memo[key] = (padded_size(n), matrix_width(matrix, n, c))
+        out.append(memo[key])
+    return out
+
+
 def padded_size(n_units: int) -> int:
     for rung in PAD_LADDER:
         if n_units <= rung:
@@ -124,24 +177,36 @@ def bytes_per_network(s: Settings) -> int:
         rows = s.seq_steps * s.n_sequences
         states = rows * n * item * (2 if s.feedback else 1)  # the harvest (and closed loop)
         readout = (s.n_train + 1) * (n + 1 + L) * item * 3  # [1 | M | T], its QR, centred
-        weights = n * (n + L + s.n_inputs) * item * 6
-        return states + readout + weights + s.n_test * L * item * 2
+        return states + readout + _weight_bytes(s) + s.n_test * L * item * 2
     states = s.sampling * n * item * 4  # states, float64 copy, [M | T] and its QR
     drive = s.steps * n * item  # the free run's (test, n) input drive, with a margin
     free = s.test * (n + L) * item * 2
-    weights = n * (n + L + s.n_inputs) * item * 6  # W0, W, Gelfand temporaries
-    return states + drive + free + weights + (s.steps + 1) * L * item
+    return states + drive + free + _weight_bytes(s) + (s.steps + 1) * L * item
+
+
+def _weight_bytes(s: Settings) -> int:
+    """W0, W and the spectral radius's temporaries (Gelfand's n^2 products, or Arnoldi's
+    basis), W_fb and W_in."""
+    n, L, item = s.n_pad, max(s.n_outputs, 1), 8
+    from_draw = s.row_width * 12 * 3 if s.row_width else n * 6 * item
+    krylov = 3 * 201 * item if n > 256 else 0
+    return n * (from_draw + krylov + (L + s.n_inputs) * item * 6)
 
 
 def settings_for(esn_cfg: dict, task, n_pad: int, noise: bool = False,
-                 leaky: bool = False, bias: bool = False, feedback: bool = True) -> Settings:
-    """Static settings of one bucket: phases, readout, scoring windows of the task, and the
-    dynamics' switches of the sweep (``esnsweep.core.grid.features``)."""
+                 leaky: bool = False, bias: bool = False, feedback: bool = True,
+                 row_width: int = 0) -> Settings:
+    """Static settings of one bucket: phases, readout, scoring windows of the task, the
+    dynamics' switches of the sweep (``esnsweep.core.grid.features``) and the matrix
+    format (``row_width``, 0 = dense)."""
     if isinstance(task, SequenceData):
-        return _sequence_settings(esn_cfg, task, n_pad, noise, leaky, bias, feedback)
+        return dataclasses.replace(
+            _sequence_settings(esn_cfg, task, n_pad, noise, leaky, bias, feedback),
+            row_width=row_width)
     washout, sampling, score = task.phases or (esn_cfg["washout"], esn_cfg["sampling"],
                                                esn_cfg["test"])
     return Settings(
+        row_width=row_width,
         n_pad=n_pad,
         n_outputs=task.n_outputs,
         n_inputs=task.n_inputs,
@@ -185,16 +250,19 @@ def _sequence_settings(esn_cfg: dict, task: SequenceData, n_pad: int, noise: boo
     )
 
 
-def micro_batch(n_pad: int, backend: str | None = None, fit: int | None = None) -> int:
+def micro_batch(n_pad: int, backend: str | None = None, fit: int | None = None,
+                row_width: int = 0) -> int:
     """Networks per micro-batch.
 
-    CPU: a function of the padded size only (cache-sized), fewer where the memory budget
-    holds fewer (``fit``: large reservoirs over long series). GPU: up to ``GPU_MICRO_BATCH``
+    CPU: a function of the matrix's size only (cache-sized: n_pad^2 entries, or n_pad K
+    sparse), fewer where the memory budget holds fewer (``fit``: large reservoirs over long
+    series). GPU: up to ``GPU_MICRO_BATCH``
     networks, as many as fit the memory budget, so where the budget binds the last bits are
     reproducible for the same ``memory_budget_mb``. Always a power of two.
     """
     if (backend or default_backend()) == "cpu":
-        want = min(max(CPU_CACHE_BYTES // (n_pad * n_pad * 8), 8), CPU_MICRO_BATCH_MAX)
+        matrix = n_pad * row_width * 12 if row_width else n_pad * n_pad * 8
+        want = min(max(CPU_CACHE_BYTES // matrix, 8), CPU_MICRO_BATCH_MAX)
         if fit is not None:
             want = max(1, min(want, fit))
     else:
@@ -209,7 +277,8 @@ def batch_shape(s: Settings, memory_budget_bytes: float, fixed_batch: int | None
     device call (from ``fixed_batch``, the ``batch_size`` key, else 1). Raises MemoryError,
     naming the budget, if one micro-batch does not fit."""
     per = bytes_per_network(s)
-    micro = micro_batch(s.n_pad, backend, fit=int(memory_budget_bytes // per))
+    micro = micro_batch(s.n_pad, backend, fit=int(memory_budget_bytes // per),
+                        row_width=s.row_width)
     fit = int(memory_budget_bytes // (per * micro))
     if fit < 1:
         raise MemoryError(
@@ -224,7 +293,7 @@ def batch_shape(s: Settings, memory_budget_bytes: float, fixed_batch: int | None
 
 def check_budget(cfg, data: TaskData, backend: str | None = None) -> None:
     """Every reservoir size of ``cfg`` fits ``memory_budget_mb`` (MemoryError otherwise)."""
-    # The largest reservoir needs the most memory per network.
+    # The largest reservoir needs the most memory per network (dense: the most of all).
     largest = int(grid.extent(cfg.grid, "n_units")[1])
     s = settings_for(cfg.esn, data, padded_size(largest), **grid.features(cfg.grid))
     batch_shape(s, cfg.memory_budget_mb * 2**20, cfg.batch_size, backend)

@@ -2,8 +2,9 @@
 
 A row carries every parameter and the seed/stream of its network, so nothing else (not the
 config, not the other rows) is needed. The weights are regenerated with the same JAX code
-at the same padded size the engine used (the ``padded_units`` column), then cut to the real
-size, so they are the engine's weights bit for bit; the readout is retrained the same way.
+at the same padded size and matrix format the engine used (the ``padded_units``,
+``sparse_row_width`` columns), then cut to the real size (a sparse matrix densified), so
+they are the engine's weights bit for bit; the readout is retrained the same way.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from esnsweep.core import engine, esn, grid, settings
+from esnsweep.core import engine, esn, grid, reservoir, settings
 from esnsweep.runtime import studies
 
 
@@ -156,7 +157,7 @@ def _rebuild_sequences(row: dict, data, ecfg: dict) -> SequenceNetwork:
         np.asarray, _sequence_builder(s)(params, engine_mod.shared_arrays(data), recorded))
     n = int(_get(row, "n_units"))
     return SequenceNetwork(
-        W=np.asarray(weights.w[:n, :n], np.float64),
+        W=_dense(weights.w, s.n_pad)[:n, :n],
         W_fb=np.asarray(weights.w_fb[:n], np.float64),
         W_in=np.asarray(weights.w_in[:n], np.float64),
         W_bias=np.asarray(weights.w_bias[:n], np.float64),
@@ -167,13 +168,23 @@ def _rebuild_sequences(row: dict, data, ecfg: dict) -> SequenceNetwork:
         reservoir_redraws=int(weights.redraws), row=row)
 
 
+def _dense(w, n_pad: int) -> np.ndarray:
+    """The reservoir matrix as a dense float64 array (a sparse row's entries put back)."""
+    if isinstance(w, reservoir.Sparse):
+        out = np.zeros((n_pad, n_pad))
+        np.add.at(out, (np.arange(n_pad)[:, None], np.asarray(w.index)), np.asarray(w.value))
+        return out
+    return np.asarray(w, np.float64)
+
+
 def _network_of(row: dict, data, ecfg: dict):
     """``(settings, params, recorded)`` of a row's network: its bucket's static settings at
     the padded size it ran at, its per-network parameters and key, its recorded raw
     reservoir (radius, redraws)."""
     n_pad = int(_get(row, "padded_units"))
     values = {a: [_get(row, a)] for a in grid.AXES}
-    s = settings.settings_for(ecfg, data, n_pad, **grid.features(values))
+    width = int(row.get("sparse_row_width", 0) or 0)  # rows from before sparse reservoirs: 0
+    s = settings.settings_for(ecfg, data, n_pad, **grid.features(values), row_width=width)
     key = engine.network_keys(int(_get(row, "seed")), _get(row, "pairing"),
                               [_get(row, "rng_stream")])[0]
     params = esn.NetworkParams(
@@ -212,7 +223,7 @@ def rebuild(row) -> Network:
         np.asarray, _builder(s)(params, d, u, recorded))
     n = n_units
     return Network(
-        W=np.asarray(weights.w[:n, :n], np.float64),
+        W=_dense(weights.w, s.n_pad)[:n, :n],
         W_fb=np.asarray(weights.w_fb[:n], np.float64),
         W_in=np.asarray(weights.w_in[:n], np.float64),
         W_bias=np.asarray(weights.w_bias[:n], np.float64),

@@ -42,6 +42,7 @@ class EsnConfig:
     dtype: str = MISSING
     spectral_squarings: int = MISSING
     max_redraws: int = MISSING
+    matrix: str = MISSING
 
 
 SAMPLERS = ("tpe", "cmaes", "random", "qmc")

@@ -23,20 +23,21 @@ from esnsweep.runtime.progress import Progress, StopAfterChunk
 
 
 def plan_chunks(pending: pd.DataFrame, chunk_size: int, shard_index: int = 0,
-                shard_count: int = 1) -> list[pd.DataFrame]:
-    """Chunks of at most ``chunk_size`` networks, each within one padded-size bucket.
+                shard_count: int = 1, matrix: str = "auto") -> list[pd.DataFrame]:
+    """Chunks of at most ``chunk_size`` networks, each within one compiled bucket (padded
+    size and matrix format, ``settings.buckets``).
 
     Shard ``i`` of ``n`` takes the buckets ``i, i+n, ...`` first and the others after them:
     the parallel workers of a sweep then compile different programs first, and find the
     others in the persistent compilation cache by the time they reach them.
     """
-    pads = pending["n_units"].map(settings_mod.padded_size).to_numpy()
-    buckets = sorted(set(pads))
+    keys = pd.Series(settings_mod.buckets(pending, matrix), index=pending.index, dtype=object)
+    buckets = sorted(set(keys))
     own = buckets[shard_index % max(shard_count, 1) :: max(shard_count, 1)]
     order = own + [b for b in buckets if b not in own]
     chunks = []
-    for n_pad in order:
-        sub = pending[pads == n_pad]
+    for bucket in order:
+        sub = pending[(keys == bucket).to_numpy()]
         chunks += [sub.iloc[i : i + chunk_size] for i in range(0, len(sub), chunk_size)]
     return chunks
 
@@ -117,24 +118,24 @@ def run_local(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=pr
     if done_ids and len(pending) < len(table):
         log(f"esnsweep: resuming {cfg.sweep_name}: {len(table) - len(pending):,} of "
             f"{len(table):,} networks already done in {cfg.output_dir}")
-    chunks = plan_chunks(pending, cfg.chunk_size, cfg.shard_index, cfg.shard_count)
+    chunks = plan_chunks(pending, cfg.chunk_size, cfg.shard_index, cfg.shard_count,
+                         cfg.esn["matrix"])
     prov = provenance.provenance(cfg, argv)
     if progress is None:
         progress = Progress(len(table), len(table) - len(pending), cfg.progress, cfg.sweep_name)
     computed = 0
     write_s = 0.0
     interrupted = False
-    eng.precompile(
-        dict.fromkeys(settings_mod.padded_size(int(c["n_units"].iloc[0])) for c in chunks)
-    )
+    eng.precompile(dict.fromkeys(eng.buckets(c.iloc[:1])[0] for c in chunks))
     with StopAfterChunk() as stop, contextlib.closing(eng):
         for chunk in chunks:
             if stop.requested:
                 interrupted = True
                 break
-            n_pad = settings_mod.padded_size(int(chunk["n_units"].iloc[0]))
-            if eng.settings(n_pad) not in eng._compiled:
-                progress.message(f"compiling for reservoirs padded to {n_pad} units ...")
+            n_pad, width = eng.buckets(chunk.iloc[:1])[0]
+            if eng.settings(n_pad, width) not in eng._compiled:
+                kind = f", sparse rows of {width}" if width else ""
+                progress.message(f"compiling for reservoirs padded to {n_pad} units{kind} ...")
             t0 = time.perf_counter()
             rows = eng.run(chunk, progress=progress)
             note = study.derived_note(cfg.task)

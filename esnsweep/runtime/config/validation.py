@@ -12,6 +12,7 @@ import json
 from pathlib import Path
 
 from esnsweep.core import grid as grid_mod
+from esnsweep.core import settings as settings_mod
 from esnsweep.runtime import schema, studies
 from esnsweep.runtime.checks import (ConfigError, boolean, choice, integer, is_int, number,
                                      number_list, range_text, writable_dir)
@@ -139,6 +140,7 @@ def check_esn(e: dict, g: dict, t: dict) -> dict:
     choice("esn.dtype", e["dtype"], DTYPES)
     integer("esn.spectral_squarings", e["spectral_squarings"], low=8, what="accuracy ~ 2^-m")
     integer("esn.max_redraws", e["max_redraws"], low=0)
+    choice("esn.matrix", e["matrix"], settings_mod.MATRIX_FORMATS)
     return e
 
 
