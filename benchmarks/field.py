@@ -46,7 +46,8 @@ CONNECTIVITIES = (0.1, 0.01)
 FIXED = ["grid.spectral_radius=[0.9]", "grid.leak_rate=[1.0]", "grid.input_scaling=[0.5]",
          "grid.ridge=[1e-6]"]
 # Networks per size for the engine (both cores) and for ReservoirPy (per core), full run.
-ENGINE_NETWORKS = {100: 256, 200: 128, 500: 48, 1000: 24, 2000: 12}
+# Whole micro-batches on both workers (2 x 8 at N >= 500), so no padding copies are timed.
+ENGINE_NETWORKS = {100: 256, 200: 128, 500: 64, 1000: 32, 2000: 16}
 PEER_NETWORKS = {100: 8, 200: 6, 500: 4, 1000: 2, 2000: 1}
 
 
@@ -77,10 +78,8 @@ def engine_run(n_units: int, connectivity: float, networks: int, workdir: Path,
 def _reservoirpy_one(args) -> tuple[float, float]:
     """(seconds, test NRMSE) of one ReservoirPy network on the task's normalised series."""
     sys.path.insert(0, str(HERE.parent / "tests"))
-    import reservoirpy
     from reservoirpy_peer import reservoirpy_nrmse
 
-    reservoirpy.verbosity(0)
     data, n_units, connectivity, seed = args
     t0 = time.perf_counter()
     nrmse = reservoirpy_nrmse(data, n_units, 1.0, 0.9, 0.5, connectivity, 1e-6, seed)
@@ -179,7 +178,7 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         for n in sizes:
             for c in CONNECTIVITIES:
-                eng = engine_run(n, c, max(ENGINE_NETWORKS[n] // scale, 4), Path(tmp))
+                eng = engine_run(n, c, max(ENGINE_NETWORKS[n] // scale, 16), Path(tmp))
                 rec = {"n_units": n, "connectivity": c, **{f"engine_{k}": v for k, v in
                                                            eng.items() if k != "cfg"}}
                 if not args.no_peer:

@@ -64,12 +64,14 @@ esn:
   dtype: float64
   # Spectral radius: 10 Gelfand squarings + Rayleigh-Ritz; a matrix whose Ritz pairs do not
   # converge goes on squaring up to this many times and takes Gelfand's value (2^m-th root).
+  # Above 256 padded units: restarted Arnoldi on the matrix as stored (this key unused).
   spectral_squarings: 32
   # Redraws of a nilpotent (spectral radius < 1e-10) reservoir before it is marked degenerate.
   max_redraws: 100
-  # The reservoir matrix in the loops: dense | sparse (each row's non-zeros in a fixed width,
-  # n*c + 7 sd) | auto: sparse where reading the non-zeros costs less than the dense row (the
-  # measured cost rule of README "Sparse reservoirs"). Results agree to rounding.
+  # The reservoir matrix in the loops: dense | sparse (each row's non-zeros in a fixed width
+  # that at most 1 network in 10,000 outgrows; that one runs dense) | auto: sparse where
+  # reading the non-zeros costs less than the dense rows (README "Sparse reservoirs").
+  # Results agree to rounding.
   matrix: auto
 
 # Results folder; null means results/<sweep_name>/ under the current directory, followed by

@@ -3,8 +3,8 @@
 Networks are grouped in buckets of padded size (``settings.padded_size``) and matrix format
 (``settings.matrix_width``: dense, or sparse rows of a width), so one compiled program
 serves every reservoir size that pads to the same bucket. A sparse network one of whose rows
-has more non-zeros than its width (odds below 1e-11 per row) is run again dense, so every
-row is exact. Within a bucket they run in
+has more non-zeros than its width (at most one network in 10,000,
+``settings.OVERFLOW_ODDS``) is run again dense, so every row is exact. Within a bucket they run in
 *micro-batches* of a fixed size that depends only on the padded size and the backend
 (``settings.micro_batch``): XLA's
 code for a vmapped program (its fusion and the order of its reductions) changes with the

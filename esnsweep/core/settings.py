@@ -9,9 +9,12 @@ and start its worker processes without importing JAX (about a second).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import os
 from pathlib import Path
+
+import numpy as np
 
 from esnsweep.core import grid
 from esnsweep.core.taskdata import TEST, TRAIN, SequenceData, TaskData
@@ -124,14 +127,27 @@ SPARSE_COST = 6.0
 SPARSE_FROM = 512
 
 
+# A sparse network overflows (some row has more non-zeros than its width; it then runs
+# dense) with probability at most this.
+OVERFLOW_ODDS = 1e-4
+
+
+@functools.lru_cache(maxsize=4096)
 def row_width(n_units: int, connectivity: float) -> int:
-    """The fixed row width of a sparse reservoir: ``n c + 7 sqrt(n c (1 - c)) + 8`` rounded
-    up to a multiple of 8, at most ``n`` rounded up so. A row's count of non-zeros is
-    Binomial(n, c); exceeding this has odds below 1e-11 per row at the field's sizes, and a
-    network where a row does is run dense (``overflow``)."""
-    mean = n_units * connectivity
-    bound = mean + 7.0 * math.sqrt(mean * (1.0 - connectivity)) + 8.0
-    return int(min(math.ceil(bound / 8) * 8, math.ceil(n_units / 8) * 8))
+    """The fixed row width of a sparse reservoir: the smallest multiple of 4 (whole AVX2
+    float64 vectors) ``K`` with ``n P(Binomial(n, c) > K) <= OVERFLOW_ODDS`` (a row's count
+    of non-zeros is Binomial(n, c): so at most one network in 10,000 has a row beyond it),
+    at most ``n`` rounded up so. E.g. n = 2,000: K = 48 at c = 0.01 (mean 20), 276 at 0.1."""
+    from scipy.stats import binom
+
+    n, c = int(n_units), float(connectivity)
+    full = int(math.ceil(n / 4) * 4)
+    if c >= 1.0:
+        return full
+    k = np.arange(0, full + 1, 4)
+    tail = binom.sf(k, n, c) * n
+    return int(min(k[np.argmax(tail <= OVERFLOW_ODDS)] if (tail <= OVERFLOW_ODDS).any()
+                   else full, full))
 
 
 def matrix_width(matrix: str, n_units: int, connectivity: float) -> int:
