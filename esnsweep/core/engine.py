@@ -3,10 +3,9 @@
 Networks are grouped in buckets of padded size (``settings.padded_size``) and matrix format
 (``settings.matrix_width``: dense, or sparse rows of a width), so one compiled program
 serves every reservoir size that pads to the same bucket. A sparse network one of whose rows
-has more non-zeros than its width (at most one network in 10,000,
-``settings.OVERFLOW_ODDS``) is run again dense, so every row is exact. Within a bucket they run in
-*micro-batches* of a fixed size that depends only on the padded size and the backend
-(``settings.micro_batch``): XLA's
+has more non-zeros than its width (at most one network in 10,000, ``OVERFLOW_ODDS``) is run
+again dense, so every row is exact. Within a bucket they run in *micro-batches* of a fixed
+size that depends only on the bucket and the backend (``settings.micro_batch``): XLA's
 code for a vmapped program (its fusion and the order of its reductions) changes with the
 batch size, so a network's last bits would otherwise depend on how many networks run beside
 it. A device call is ``lax.map`` over ``k`` micro-batches (``k`` from ``batch_size``, else

@@ -36,11 +36,13 @@ Against ``numpy.linalg.eigvals`` on 10,000 study-like draws (N = 10..100, connec
 Large reservoirs (``n_pad > KRYLOV_ABOVE``), where a squaring's ``n^3`` is the cost of a
 whole network, take ``rho`` from restarted Arnoldi instead, which needs only products
 ``W0 v`` (so it runs on the sparse form too): ``KRYLOV_DIM`` steps from a fixed start
-(modified Gram-Schmidt, orthogonalised twice), the Ritz pairs of the Hessenberg ``H``, and
-while none has a residual ``|h_(m+1,m) y_m| <= RITZ_TOLERANCE ||A||_F`` a restart from the
-dominant Ritz vector (at most ``KRYLOV_RESTARTS``; then the dominant Ritz value). Against
+(classical Gram-Schmidt applied twice), the Ritz pairs of the Hessenberg ``H``, and while
+none has a residual ``|h_(m+1,m) y_m| <= RITZ_TOLERANCE ||A||_F`` a restart from the dominant
+Ritz vector (at most ``KRYLOV_RESTARTS``; then the dominant Ritz value). Against
 ``numpy.linalg.eigvals`` on N = 300..2000, connectivity 0.01..0.1, the largest relative error
-was 3e-10 with at most 2 restarts (tests: <= 1e-8).
+was 3e-10 with at most 2 restarts (tests: <= 1e-8). One limit: a nilpotent matrix of that
+size (a mean degree ``n c`` well below 1, an acyclic graph) may get a radius made of
+rounding instead of being redrawn; the field's reservoirs (``n c`` >= 3) are far from it.
 
 Sparse reservoirs (``Sparse``): each row's non-zeros in a fixed width ``K`` (ELLPACK: the
 column indices ascending, then padding entries of value 0), the same entries the dense draw
@@ -145,6 +147,10 @@ def draw_raw_reservoir(key, n_units, connectivity, n_pad: int) -> jax.Array:
     return jnp.where(keep, values, 0.0)
 
 
+# Rows drawn at once by draw_raw_sparse.
+SPARSE_DRAW_ROWS = 64
+
+
 def draw_raw_sparse(key, n_units, connectivity, n_pad: int, width: int):
     """The raw reservoir of :func:`draw_raw_reservoir` (the same entries, from the same
     draws) in fixed-width rows: ``(Sparse, overflow)``, ``overflow`` True when a row has
@@ -166,9 +172,6 @@ def draw_raw_sparse(key, n_units, connectivity, n_pad: int, width: int):
     index, value, over = jax.lax.map(row, jnp.arange(n_pad, dtype=jnp.uint32),
                                      batch_size=SPARSE_DRAW_ROWS)
     return Sparse(index, value), jnp.any(over)
-
-
-SPARSE_DRAW_ROWS = 64
 
 
 # Stage 2 of the spectral radius (module docstring): squarings before Rayleigh-Ritz, subspace

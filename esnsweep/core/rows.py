@@ -7,8 +7,8 @@ Columns, in order: ``network_id``, ``sweep_name``, ``task``, the swept axes
 rebuilds its network alone), the phases ``washout``, ``sampling``, ``test``, the readout
 ``readout``, ``recurrent``, ``dtype``, the estimator's ``spectral_squarings`` and
 ``max_redraws``, the compiled ``padded_units`` and ``reservoir_matrix`` (``dense``, or
-``sparse`` with ``sparse_row_width`` non-zeros per row; 0 when dense); diagnostics ``raw_spectral_radius``,
-``reservoir_redraws``, ``readout_rank``, ``max_abs_w_out``, ``saturation_fraction``,
+``sparse`` with ``sparse_row_width`` non-zeros per row; 0 when dense); diagnostics
+``raw_spectral_radius``, ``reservoir_redraws``, ``readout_rank``, ``max_abs_w_out``, ``saturation_fraction``,
 ``amplitude_ratio`` (per output); metrics ``train_nrmse``, ``nrmse`` (eq. 4), ``nrmse_mean``,
 ``nrmse_pooled``, ``nrmse_aligned``, ``nmse_per_output``, ``test_mse``, ``train_mse``,
 ``mse_<window>`` and ``recovery_steps_<name>`` of the task's scored windows and recovery tests;
