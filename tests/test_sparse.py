@@ -115,3 +115,15 @@ def test_a_sparse_row_rebuilds_to_its_dense_matrix(dense_rows):
     assert net.W.shape == (300, 300)
     np.testing.assert_allclose(net.W, ref.W, rtol=1e-12, atol=0)
     assert (net.W != 0).mean() == pytest.approx(0.05, abs=0.01)
+
+
+def test_a_rerun_line_names_the_matrix_only_where_auto_would_pick_another():
+    from esnsweep.cli import best
+
+    eng, table = _engine("esn.matrix=sparse")
+    row = eng.run(table.iloc[:1]).iloc[0]
+    base = best._sweep_values(row["sweep_name"])
+    line = best.rerun_line(row, base)
+    assert "esn.matrix=sparse" in line  # auto keeps 300 units at c = 0.05 dense
+    dense = {**row.to_dict(), "reservoir_matrix": "dense", "sparse_row_width": 0}
+    assert "esn.matrix" not in best.rerun_line(dense, base)

@@ -21,6 +21,7 @@ from pathlib import Path
 import pandas as pd
 
 from esnsweep.core import grid as grid_mod
+from esnsweep.core import settings as settings_mod
 
 ESN_KEYS = ("washout", "sampling", "test", "readout", "recurrent", "dtype",
             "spectral_squarings", "max_redraws")
@@ -96,6 +97,13 @@ def rerun_line(row, base=None, config_dirs=(), environment=None) -> str:
         v = row[k].item() if hasattr(row[k], "item") else row[k]
         if base is None or base.esn.get(k) != v:
             args.append(f"esn.{k}={_text(v)}")
+    stored = row.get("reservoir_matrix")  # rows from before sparse reservoirs: none
+    if isinstance(stored, str):
+        chosen = base.esn.get("matrix", "auto") if base is not None else "auto"
+        sparse = settings_mod.matrix_width(chosen, int(row["n_units"]),
+                                           float(row["connectivity"])) > 0
+        if sparse != (stored == "sparse"):  # e.g. forced, or a row that outgrew its width
+            args.append(f"esn.matrix={stored}")
     for a in grid_mod.GRID_AXES:
         v = row[a.name].item() if hasattr(row[a.name], "item") else row[a.name]
         v = int(v) if a.integer else float(v)
