@@ -417,11 +417,21 @@ def test_every_sweep_has_a_dry_run(sweep, tmp_path):
         assert [ln for ln in single.stdout.splitlines() if ln.startswith("job ")] == \
             [ln for ln in r.stdout.splitlines() if ln.startswith("job ")]
     else:
-        # The data task's template needs its data: a benchmark source stands in.
-        data = ["task.source=narma"] if sweep == "series" else []
-        r = esnsweep_cli(f"sweep={sweep}", *data, "dry_run=true", cwd=tmp_path)
+        r = esnsweep_cli(f"sweep={sweep}", "dry_run=true", cwd=tmp_path)
         assert r.returncode == 0, r.stderr
         assert f"sweep {sweep}:" in r.stdout and "total:" in r.stdout
+    if sweep == "series":
+        # The data task's template: its grid, and what a run needs; a run without data is
+        # one line, exit 2; with a benchmark source standing in, what it read.
+        need = "task=series needs exactly one of task.data=PATH"
+        assert f"to run it: {need}" in r.stdout
+        run = esnsweep_cli(f"sweep={sweep}", cwd=tmp_path)
+        assert run.returncode == 2 and run.stderr.strip().splitlines() == [
+            ln for ln in run.stderr.strip().splitlines() if need in ln]
+        for multirun in ([], ["-m"]):
+            r = esnsweep_cli(*multirun, f"sweep={sweep}", "task.source=narma", "dry_run=true",
+                             cwd=tmp_path)
+            assert r.returncode == 0 and "source narma: 1 series" in r.stdout, r.stderr
     assert list(tmp_path.iterdir()) == []
 
 

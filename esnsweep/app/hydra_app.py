@@ -51,8 +51,9 @@ class Checks(Callback):
         try:
             config_mod.no_chdir(config)
             cfg = config_mod.validate(config)
-            jobs.kind_of(cfg).check(cfg, backend=None if resources.may_have_accelerator()
-                                    else "cpu")
+            if cfg.missing_input is None:  # else a dry run with no data to check yet
+                jobs.kind_of(cfg).check(cfg, backend=None if resources.may_have_accelerator()
+                                        else "cpu")
             store.check_folder(cfg.output_dir, cfg.identity(), cfg.overwrite)
         except (config_mod.ConfigError, store.StoreError, MemoryError) as e:
             _fail_early(str(e))

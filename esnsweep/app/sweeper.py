@@ -194,7 +194,8 @@ def sweep(sweeper, arguments: list[str], suite: list[str] | None = None) -> list
     if any(job.cfg.dry_run for job in jobs):
         _check_shards(jobs, shards)
         for job in jobs:
-            kinds.kind_of(job.cfg).check_rows(job.cfg, studies.task_data(job.cfg))
+            if job.cfg.missing_input is None:  # else a template with no data to check yet
+                kinds.kind_of(job.cfg).check_rows(job.cfg, studies.task_data(job.cfg))
         return _dry_run(jobs, shards, kind)
     config_mod.no_chdir(sweeper.config)
     _check(jobs, shards)

@@ -13,6 +13,11 @@ class ConfigError(ValueError):
     """A user mistake in the configuration; the message is one line."""
 
 
+class MissingInput(ConfigError):
+    """A template's input not given yet (the data task's file or source): an error for a
+    run, a note for a dry run, which still shows the grid."""
+
+
 def is_number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 

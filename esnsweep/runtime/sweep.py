@@ -50,7 +50,9 @@ def describe(cfg) -> str:
     label = study.label(cfg.task, cfg.esn)
     what = f"task {cfg.task['name']}" + (f", {study.label_key} {label}" if study.label_key else "")
     lines = [f"sweep {cfg.sweep_name}: {what}, pairing {cfg.grid['pairing']}"]
-    if study.summary is not None:  # what the task read (the data task: its file and split)
+    if cfg.missing_input is not None:  # a template's dry run: the grid, and what it needs
+        lines.append(f"  to run it: {cfg.missing_input}")
+    elif study.summary is not None:  # what the task read (the data task: its file and split)
         lines.append("  " + study.summary(study.build(cfg.task, cfg.esn, cfg.seed)))
     if len(counts) <= 12:
         lines += [f"  n_units={n:>4}: {c:>7,} networks" for n, c in counts.items()]

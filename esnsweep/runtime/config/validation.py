@@ -14,8 +14,8 @@ from pathlib import Path
 from esnsweep.core import grid as grid_mod
 from esnsweep.core import settings as settings_mod
 from esnsweep.runtime import schema, studies
-from esnsweep.runtime.checks import (ConfigError, boolean, choice, integer, is_int, number,
-                                     number_list, range_text, writable_dir)
+from esnsweep.runtime.checks import (ConfigError, MissingInput, boolean, choice, integer,
+                                     is_int, number, number_list, range_text, writable_dir)
 from esnsweep.runtime.config.compose import plain, plain_node
 from esnsweep.runtime.config.errors import first_line, unknown_keys
 from esnsweep.runtime.config.naming import SEARCH_PLACE_KEYS, default_folder, folder_suffix
@@ -50,6 +50,8 @@ class SweepConfig:
     report: bool
     # The overrides the run was composed with (Hydra's task overrides).
     overrides: tuple = ()
+    # A dry run of a template whose input is not given yet: what a run still needs.
+    missing_input: str | None = None
 
     def identity(self) -> str:
         """Hash of everything that determines the results (not where or how they run)."""
@@ -82,7 +84,13 @@ def validate(cfg, overrides: list[str] | None = None) -> SweepConfig:
     choice("task.name", t.get("name"), tuple(studies.names()))
     search = check_search(dict(raw.get("search") or {"name": "none"}))
     g = check_grid(dict(raw["grid"]), searched=search["name"] != "none")
-    e = check_esn(dict(raw["esn"]), g, t)
+    try:
+        e = check_esn(dict(raw["esn"]), g, t)
+        missing = None
+    except MissingInput as err:  # a dry run of a template still shows its grid
+        if not boolean("dry_run", raw.get("dry_run")):
+            raise
+        e, missing = dict(raw["esn"]), str(err)
     si, sn = check_shard(raw.get("shard"), search)
     overwrite = boolean("overwrite", raw.get("overwrite"))
     if overwrite and sn > 1:
@@ -100,7 +108,7 @@ def validate(cfg, overrides: list[str] | None = None) -> SweepConfig:
         dry_run=boolean("dry_run", raw.get("dry_run")), shard_index=si, shard_count=sn,
         memory_budget_mb=budget, workers=workers, batch_size=batch, chunk_size=chunk,
         progress=boolean("progress", raw.get("progress")), report=report,
-        overrides=tuple(overrides),
+        overrides=tuple(overrides), missing_input=missing,
     )
 
 

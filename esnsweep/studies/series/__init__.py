@@ -17,7 +17,8 @@ from typing import Any, List, Optional
 
 from omegaconf import MISSING
 
-from esnsweep.runtime.checks import ConfigError, boolean, choice, integer, number
+from esnsweep.runtime.checks import (ConfigError, MissingInput, boolean, choice, integer,
+                                     number)
 from esnsweep.runtime.studies import Study
 
 SOURCES = ("mackey_glass", "narma", "lorenz", "henon", "mso", "memory", "waveforms")
@@ -130,7 +131,8 @@ def check(t: dict, esn: dict, grid: dict) -> None:
     from esnsweep.studies.series import data as data_mod
 
     if bool(t.get("data")) == bool(t.get("source")):
-        raise ConfigError("task=series needs exactly one of task.data=PATH (a .npy, .npz, .csv "
+        error = ConfigError if t.get("data") else MissingInput
+        raise error("task=series needs exactly one of task.data=PATH (a .npy, .npz, .csv "
                           "or .parquet file) and task.source=NAME (" + ", ".join(SOURCES) + ")"
                           + (f"; both are set (data {t['data']!r}, source {t['source']!r})"
                              if t.get("data") else ""))
