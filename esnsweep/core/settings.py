@@ -121,8 +121,9 @@ MATRIX_FORMATS = ("auto", "dense", "sparse")
 # 2-core x86 VM, XLA CPU, 2026-12-18): a gathered entry costs G = 5-7 dense ones at n_pad
 # 512-1024 and 3-4 at 2048 (the dense matrix no longer fits in cache there), 10-20 at 128-256
 # (where the dense matrix does). Sparse rows made the loop 1.6x (512, c = 0.03), 2.3x (512,
-# 0.01), 3.6x (1024, 0.01), 9.3x (2048, 0.01) and 1.7x (2048, 0.1) faster, and 1.1x slower or
-# worse where this rule keeps dense (1024 at 0.1: 1.10x faster, kept dense as a tie).
+# 0.01), 3.6x (1024, 0.01), 9.3x (2048, 0.01) and 1.7x (2048, 0.1) faster; where this rule
+# keeps dense they were slower (0.2-0.8x) or tied (1024 at 0.1: 1.1x). (Measured with rows
+# 10-30 % wider than row_width gives now, so the rule errs towards dense.)
 SPARSE_COST = 6.0
 SPARSE_FROM = 512
 
