@@ -88,8 +88,7 @@ def _reservoirpy_one(args) -> tuple[float, float]:
 
 def _reservoirpy_share(items) -> tuple[list, float, float]:
     """Runs in a pool process: its networks' NRMSEs, their seconds, and its peak RSS."""
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    out = [_reservoirpy_one(a) for a in items]
+    out = [_reservoirpy_one(a) for a in items]  # one BLAS thread: esnsweep sets it for the pool
     return [r for _, r in out], sum(t for t, _ in out), peak_rss_mib()
 
 
