@@ -156,11 +156,15 @@ def matrix_width(matrix: str, n_units: int, connectivity: float) -> int:
     row width (``auto``: where the cost rule says sparse pays)."""
     if matrix == "dense":
         return 0
+    n_pad = padded_size(n_units)
+    # Below SPARSE_FROM auto is dense whatever the width: the width's binomial tail (and
+    # scipy.stats, 1.5 s to import here) is then not needed.
+    if matrix == "auto" and n_pad < SPARSE_FROM:
+        return 0
     width = row_width(n_units, connectivity)
     if matrix == "sparse":
         return width
-    n_pad = padded_size(n_units)
-    return width if n_pad >= SPARSE_FROM and n_pad >= SPARSE_COST * width else 0
+    return width if n_pad >= SPARSE_COST * width else 0
 
 
 def buckets(table, matrix: str) -> list[tuple[int, int]]:
