@@ -39,11 +39,12 @@ def clip_to_limits(q: np.ndarray) -> tuple[np.ndarray, int]:
     return clipped, int(np.sum(np.any(clipped != q, axis=-1)))
 
 
-def _nearest(points: np.ndarray, reference: np.ndarray, ref_sq: np.ndarray):
-    """Index of and squared distance to the nearest reference point, for each point."""
-    d2 = (points * points).sum(1)[:, None] + ref_sq[None, :] - 2.0 * points @ reference.T
-    idx = np.argmin(d2, axis=1)
-    return idx, np.maximum(d2[np.arange(len(points)), idx], 0.0)
+def _nearest(points: np.ndarray, tree):
+    """Index of and distance to the nearest reference point (a ``cKDTree`` of them), for
+    each point. (The dense points x references distance matrix took 15x longer: the
+    report's posture test spent most of its time there.)"""
+    dist, idx = tree.query(points)
+    return idx, dist
 
 
 def shape_error(path: np.ndarray, reference: np.ndarray, width: float, iterations: int = 20,
@@ -51,29 +52,29 @@ def shape_error(path: np.ndarray, reference: np.ndarray, width: float, iteration
     """Translation-invariant mean closest-point distance of ``path`` to ``reference`` / width.
     ``both_ways``: the mean of that and of the reference's distance to the path (a path that
     stands still or draws part of the figure is then far from it, not at distance 0)."""
+    from scipy.spatial import cKDTree
+
     path = path[np.all(np.isfinite(path), axis=1)]
     if len(path) == 0:
         return float("inf")
     # The translation is fitted against every 8th reference point (coarse is enough to find
     # nearest neighbours for the mean), the final distances against all of them.
     coarse = reference[::8]
-    coarse_sq = (coarse * coarse).sum(1)
-    ref_sq = (reference * reference).sum(1)
+    coarse_tree = cKDTree(coarse)
     tau = path.mean(0) - reference.mean(0)
     for _ in range(iterations):
-        idx, _ = _nearest(path - tau, coarse, coarse_sq)
+        idx, _ = _nearest(path - tau, coarse_tree)
         new = (path - coarse[idx]).mean(0)
         done = np.max(np.abs(new - tau)) < 1e-9 * width
         tau = new
         if done:
             break
-    _, d2 = _nearest(path - tau, reference, ref_sq)
-    forward = float(np.sqrt(d2).mean() / width)
+    _, dist = _nearest(path - tau, cKDTree(reference))
+    forward = float(dist.mean() / width)
     if not both_ways:
         return forward
-    moved = path - tau
-    _, back = _nearest(coarse, moved, (moved * moved).sum(1))
-    return 0.5 * (forward + float(np.sqrt(np.maximum(back, 0.0)).mean() / width))
+    _, back = _nearest(coarse, cKDTree(path - tau))
+    return 0.5 * (forward + float(back.mean() / width))
 
 
 def drift_per_loop(path: np.ndarray, period: int) -> float:
