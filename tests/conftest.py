@@ -42,6 +42,32 @@ def esnsweep_process(args, cwd, fault=None, env=None, **kw):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
 
 
+def in_process(entry, *args, cwd):
+    """``entry(list(args))`` (a command's ``main``) in this process, in folder ``cwd``, as a
+    ``subprocess.CompletedProcess`` (returncode, stdout, stderr): the same function the
+    console script calls, without the second or so a new Python process costs to start.
+    For what the command decides (its plan, its one-line refusals); the tests of what a
+    process does (signals, workers, its environment, warnings at start-up) start one."""
+    import contextlib
+    import io
+    import subprocess
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.chdir(cwd), contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = entry(list(args))
+        except SystemExit as e:  # argparse's --help and refusals
+            code = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
+    return subprocess.CompletedProcess(list(args), code, out.getvalue(), err.getvalue())
+
+
+def esnsweep_in_process(*args, cwd):
+    """``esnsweep ARGS`` in this process (see :func:`in_process`)."""
+    from esnsweep.cli import main
+
+    return in_process(main.main, *args, cwd=cwd)
+
+
 def overrides_of(folder) -> str:
     """The overrides a results folder was made with, from its record (a long folder name
     ends in a digest instead)."""

@@ -6,7 +6,7 @@ import sys
 
 import pandas as pd
 import pytest
-from conftest import FAST
+from conftest import FAST, in_process
 
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
 
@@ -123,12 +123,13 @@ def _one_line(r, prog):
 ])
 def test_result_readers_refuse_bad_input_in_one_line(bad_inputs, tmp_path, prog, what,
                                                      fragment):
-    module = {"esnsweep-best": "esnsweep.cli.best", "esnsweep-report": "esnsweep.cli.main"}[prog]
-    call = ([sys.executable, "-m", module, str(bad_inputs / what)] if prog == "esnsweep-best"
-            else [sys.executable, "-c", "import sys, esnsweep.cli.main as m; "
-                  "sys.exit(m.report_main(sys.argv[1:]))", str(bad_inputs / what),
-                  "--out", str(tmp_path / "rep")])
-    r = subprocess.run(call, cwd=tmp_path, env=ENV, capture_output=True, text=True, timeout=300)
+    from esnsweep.cli import best, main
+
+    if prog == "esnsweep-best":
+        r = in_process(best.main, str(bad_inputs / what), cwd=tmp_path)
+    else:
+        r = in_process(main.report_main, str(bad_inputs / what), "--out", str(tmp_path / "rep"),
+                       cwd=tmp_path)
     assert fragment in _one_line(r, prog)
     assert not (tmp_path / "rep").exists()
 

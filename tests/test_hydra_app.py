@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from conftest import FAST, esnsweep_process, overrides_of, results_in
+from conftest import FAST, esnsweep_in_process, esnsweep_process, overrides_of, results_in
 
 import esnsweep
 from esnsweep.runtime import config, store
@@ -120,7 +120,7 @@ def test_run_records_hydra_files_beside_the_results_and_honours_run_dir(tmp_path
     ("hydra.job.chdir=true", "hydra.job.chdir=true is not supported"),
 ])
 def test_unknown_keys_and_wrong_types_are_one_line(override, fragment, tmp_path):
-    one_line_error(esnsweep_cli(override, cwd=tmp_path), fragment)
+    one_line_error(esnsweep_in_process(override, cwd=tmp_path), fragment)
     assert list(tmp_path.iterdir()) == []
 
 
@@ -408,16 +408,17 @@ def test_version_names_esnsweep(tmp_path):
 @pytest.mark.parametrize("sweep", config.available_sweeps())
 def test_every_sweep_has_a_dry_run(sweep, tmp_path):
     if sweep.startswith("reproduction/"):  # a suite: its jobs' plan, as a multirun
-        r = esnsweep_cli("-m", f"sweep={sweep}", "dry_run=true", cwd=tmp_path)
+        r = esnsweep_in_process("-m", f"sweep={sweep}", "dry_run=true", cwd=tmp_path)
         assert r.returncode == 0, r.stderr
         assert "job 0: sweep=" in r.stdout and "total:" in r.stdout
         assert f"sweep {sweep}:" not in r.stdout  # the suite's lines name what runs
-        single = esnsweep_cli(f"sweep={sweep}", "dry_run=true", cwd=tmp_path)  # the same plan
+        # the same plan
+        single = esnsweep_in_process(f"sweep={sweep}", "dry_run=true", cwd=tmp_path)
         assert single.returncode == 0, single.stderr
         assert [ln for ln in single.stdout.splitlines() if ln.startswith("job ")] == \
             [ln for ln in r.stdout.splitlines() if ln.startswith("job ")]
     else:
-        r = esnsweep_cli(f"sweep={sweep}", "dry_run=true", cwd=tmp_path)
+        r = esnsweep_in_process(f"sweep={sweep}", "dry_run=true", cwd=tmp_path)
         assert r.returncode == 0, r.stderr
         assert f"sweep {sweep}:" in r.stdout and "total:" in r.stdout
     if sweep == "series":
@@ -425,12 +426,12 @@ def test_every_sweep_has_a_dry_run(sweep, tmp_path):
         # one line, exit 2; with a benchmark source standing in, what it read.
         need = "task=series needs exactly one of task.data=PATH"
         assert f"to run it: {need}" in r.stdout
-        run = esnsweep_cli(f"sweep={sweep}", cwd=tmp_path)
+        run = esnsweep_in_process(f"sweep={sweep}", cwd=tmp_path)
         assert run.returncode == 2 and run.stderr.strip().splitlines() == [
             ln for ln in run.stderr.strip().splitlines() if need in ln]
         for multirun in ([], ["-m"]):
-            r = esnsweep_cli(*multirun, f"sweep={sweep}", "task.source=narma", "dry_run=true",
-                             cwd=tmp_path)
+            r = esnsweep_in_process(*multirun, f"sweep={sweep}", "task.source=narma",
+                                    "dry_run=true", cwd=tmp_path)
             assert r.returncode == 0 and "source narma: 1 series" in r.stdout, r.stderr
     assert list(tmp_path.iterdir()) == []
 

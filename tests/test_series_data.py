@@ -2,20 +2,15 @@
 sequences, the splits and the normalisation (fitted on the training part only), and every
 bad-data case one line, exit 2, nothing written."""
 
-import os
-import subprocess
-import sys
-
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import esnsweep_in_process
 
 from esnsweep.core.taskdata import TEST, TRAIN, WASHOUT
 from esnsweep.runtime import config
 from esnsweep.studies.series import data as data_mod
 from esnsweep.studies.series import task as task_mod
-
-ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
 
 
 def _task(**over):
@@ -164,9 +159,8 @@ def test_bad_data_is_one_line_exit_2_nothing_written(bad, args, fragment, tmp_pa
     for f in bad.iterdir():
         shutil.copy(f, tmp_path / f.name)
     before = sorted(p.name for p in tmp_path.iterdir())
-    r = subprocess.run([sys.executable, "-m", "esnsweep", "sweep=series", "grid.replicates=1",
-                        "progress=false", *args], cwd=tmp_path, env=ENV, capture_output=True,
-                       text=True, timeout=300)
+    r = esnsweep_in_process("sweep=series", "grid.replicates=1", "progress=false", *args,
+                            cwd=tmp_path)
     lines = r.stderr.strip().splitlines()
     assert r.returncode == 2 and len(lines) == 1, r.stdout + r.stderr
     assert lines[0].startswith("esnsweep: error: ") and fragment in lines[0], lines[0]
