@@ -6,7 +6,7 @@ import sys
 
 import pandas as pd
 import pytest
-from conftest import FAST, in_process
+from conftest import FAST, esnsweep_in_process, in_process
 
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
 
@@ -39,13 +39,13 @@ def test_bad_input_one_line_exit_2_nothing_written(args, fragment, tmp_path):
 
 def test_output_dir_that_is_a_file(tmp_path):
     (tmp_path / "f").write_text("x")
-    r = esnsweep("output_dir=f", cwd=tmp_path)
+    r = esnsweep_in_process("output_dir=f", cwd=tmp_path)
     assert r.returncode == 2 and "output_dir='f' is a file" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
 
 
 def test_dry_run_prints_counts_and_writes_nothing(tmp_path):
-    r = esnsweep("sweep=motor_primitives/set3", "dry_run=true", cwd=tmp_path)
+    r = esnsweep_in_process("sweep=motor_primitives/set3", "dry_run=true", cwd=tmp_path)
     assert r.returncode == 0
     assert "total: 19,600 networks" in r.stdout and "n_units= 100:   2,800 networks" in r.stdout
     assert list(tmp_path.iterdir()) == []
@@ -54,15 +54,15 @@ def test_dry_run_prints_counts_and_writes_nothing(tmp_path):
 def test_run_then_refuse_other_sweep_then_overwrite(tmp_path):
     base = [*FAST, "grid.spectral_radius=[0.8]", "grid.feedback_range=[0.01,1.0]", "grid.n_units=[20]",
             "grid.replicates=3", "output_dir=out"]
-    r = esnsweep(*base, "report=true", "report_dir=rep", cwd=tmp_path)
+    r = esnsweep_in_process(*base, "report=true", "report_dir=rep", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     df = pd.read_parquet(tmp_path / "out")
     assert len(df) == 6 and set(df["status"]) <= {"ok", "diverged"}
     assert (df["status"] == "ok").sum() >= 3  # the sweep learned, it did not just diverge
     assert (tmp_path / "rep" / "index.html").exists()
-    r = esnsweep(*base, "seed=5", cwd=tmp_path)
+    r = esnsweep_in_process(*base, "seed=5", cwd=tmp_path)
     assert r.returncode == 2 and "holds another sweep" in r.stderr and "overwrite=true" in r.stderr
-    r = esnsweep(*base, "seed=5", "overwrite=true", cwd=tmp_path)
+    r = esnsweep_in_process(*base, "seed=5", "overwrite=true", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert (pd.read_parquet(tmp_path / "out")["seed"] == 5).all()
 
@@ -98,8 +98,9 @@ def bad_inputs(tmp_path_factory):
     (root / "empty").mkdir()
     (root / "foreign").mkdir()
     pd.DataFrame({"x": [1, 2]}).to_parquet(root / "foreign" / "part-00000-1a2b.parquet")
-    r = esnsweep(*FAST, "grid.spectral_radius=[0.8]", "grid.feedback_range=[0.01]",
-                 "grid.n_units=[8]", "grid.replicates=2", "output_dir=truncated", cwd=root)
+    r = esnsweep_in_process(*FAST, "grid.spectral_radius=[0.8]", "grid.feedback_range=[0.01]",
+                            "grid.n_units=[8]", "grid.replicates=2", "output_dir=truncated",
+                            cwd=root)
     assert r.returncode == 0, r.stderr
     (part,) = (root / "truncated").glob("part-*.parquet")
     part.write_bytes(part.read_bytes()[:300])
@@ -146,8 +147,9 @@ def test_the_sweep_command_on_the_same_inputs(bad_inputs, tmp_path, what, outcom
     target = tmp_path / what
     src = bad_inputs / what
     shutil.copytree(src, target) if src.is_dir() else shutil.copy(src, target)
-    r = esnsweep(*FAST, "grid.spectral_radius=[0.8]", "grid.feedback_range=[0.01]",
-                 "grid.n_units=[8]", "grid.replicates=2", f"output_dir={target}", cwd=tmp_path)
+    r = esnsweep_in_process(*FAST, "grid.spectral_radius=[0.8]", "grid.feedback_range=[0.01]",
+                            "grid.n_units=[8]", "grid.replicates=2", f"output_dir={target}",
+                            cwd=tmp_path)
     if outcome is None:
         assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr
         assert len(pd.read_parquet(target)) == 2
@@ -172,10 +174,9 @@ def test_the_matrix_command_refuses_bad_input_in_one_line(bad_inputs, tmp_path, 
             shutil.copy(p, out / "matrix.parquet")
     else:
         shutil.copy(src, out)
-    r = subprocess.run([sys.executable, "-c", "import sys, esnsweep.cli.main as m; "
-                        "sys.exit(m.matrix_main(sys.argv[1:]))", "--render-only", "--out",
-                        str(out)], cwd=tmp_path, env=ENV, capture_output=True, text=True,
-                       timeout=300)
+    from esnsweep.cli import main
+
+    r = in_process(main.matrix_main, "--render-only", "--out", str(out), cwd=tmp_path)
     assert fragment in _one_line(r, "esnsweep-matrix")
 
 

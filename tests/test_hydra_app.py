@@ -47,20 +47,21 @@ def test_help_lists_sweeps_and_groups_then_hydra_flags(tmp_path):
 
 
 def test_cfg_package_info_completion(tmp_path):
-    r = esnsweep_cli("--cfg", "job", "sweep=motor_primitives/set1", cwd=tmp_path)
+    r = esnsweep_in_process("--cfg", "job", "sweep=motor_primitives/set1", cwd=tmp_path)
     assert r.returncode == 0 and "sweep_name: motor_primitives/set1" in r.stdout
     assert "hydra:" not in r.stdout
-    r = esnsweep_cli("--cfg", "hydra", cwd=tmp_path)
+    r = esnsweep_in_process("--cfg", "hydra", cwd=tmp_path)
     assert r.returncode == 0 and "sweeper:" in r.stdout and "EsnsweepSweeper" in r.stdout
-    r = esnsweep_cli("--cfg", "all", cwd=tmp_path)
+    r = esnsweep_in_process("--cfg", "all", cwd=tmp_path)
     assert r.returncode == 0 and "sweep_name: demo" in r.stdout and "hydra:" in r.stdout
-    r = esnsweep_cli("--cfg", "job", "--package", "grid", "grid.n_units=[7]", cwd=tmp_path)
+    r = esnsweep_in_process("--cfg", "job", "--package", "grid", "grid.n_units=[7]",
+                            cwd=tmp_path)
     assert r.returncode == 0 and "n_units:\n- 7" in r.stdout and "sweep_name" not in r.stdout
-    r = esnsweep_cli("--info", "searchpath", cwd=tmp_path)
+    r = esnsweep_in_process("--info", "searchpath", cwd=tmp_path)
     assert r.returncode == 0 and "configs" in r.stdout
-    r = esnsweep_cli("--info", "defaults", "sweep=sine/warmup", cwd=tmp_path)
+    r = esnsweep_in_process("--info", "defaults", "sweep=sine/warmup", cwd=tmp_path)
     assert r.returncode == 0 and "sweep/sine/warmup" in r.stdout
-    r = esnsweep_cli("--shell-completion", "install=bash", cwd=tmp_path)
+    r = esnsweep_in_process("--shell-completion", "install=bash", cwd=tmp_path)
     assert r.returncode == 0 and "complete" in r.stdout
     assert list(tmp_path.iterdir()) == []
 
@@ -70,13 +71,14 @@ def test_config_dir_and_config_name(tmp_path):
     extra.mkdir(parents=True)
     (extra / "mine.yaml").write_text("# @package _global_\nsweep_name: mine\n"
                                      "grid:\n  n_units: [5, 7]\n  replicates: 3\n")
-    r = esnsweep_cli("--config-dir", str(tmp_path / "extra"), "sweep=mine", "dry_run=true",
-                     cwd=tmp_path)
+    r = esnsweep_in_process("--config-dir", str(tmp_path / "extra"), "sweep=mine", "dry_run=true",
+                            cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert "sweep mine" in r.stdout and "n_units=   7" in r.stdout
-    r = esnsweep_cli("-cn", "config", "-cp", str(config.CONFIG_DIR), "dry_run=true", cwd=tmp_path)
+    r = esnsweep_in_process("-cn", "config", "-cp", str(config.CONFIG_DIR), "dry_run=true",
+                            cwd=tmp_path)
     assert r.returncode == 0 and "total: 1,400 networks" in r.stdout, r.stderr
-    r = esnsweep_cli("-cn", "nope", "dry_run=true", cwd=tmp_path)
+    r = esnsweep_in_process("-cn", "nope", "dry_run=true", cwd=tmp_path)
     one_line_error(r, "nope")
 
 
@@ -167,8 +169,8 @@ def test_distinct_runs_get_distinct_folders(tmp_path, monkeypatch):
 
 def test_variant_run_does_not_collide_with_plain_run(tmp_path):
     base = [a for a in SMALL if not a.startswith("report")]
-    assert esnsweep_cli(*base, cwd=tmp_path).returncode == 0
-    r = esnsweep_cli(*base, "grid.replicates=1", "task.scheme=joint_abs", cwd=tmp_path)
+    assert esnsweep_in_process(*base, cwd=tmp_path).returncode == 0
+    r = esnsweep_in_process(*base, "grid.replicates=1", "task.scheme=joint_abs", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     folders = [p.name for p in results_in(tmp_path / "results")]
     assert len(folders) == 2 and all(len(pd.read_parquet(tmp_path / "results" / f)) > 0
@@ -177,8 +179,8 @@ def test_variant_run_does_not_collide_with_plain_run(tmp_path):
 
 def test_unwritable_report_dir_is_refused_before_compute(tmp_path):
     (tmp_path / "f").write_text("x")
-    r = esnsweep_cli(*[a for a in SMALL if a != "report=false"], "report=true",
-                     "report_dir=f/rep", "output_dir=out", cwd=tmp_path)
+    r = esnsweep_in_process(*[a for a in SMALL if a != "report=false"], "report=true",
+                            "report_dir=f/rep", "output_dir=out", cwd=tmp_path)
     one_line_error(r, "report_dir='f/rep' is not writable")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["f"]
 
@@ -186,12 +188,12 @@ def test_unwritable_report_dir_is_refused_before_compute(tmp_path):
 # -- multirun --------------------------------------------------------------------------------
 def test_multirun_is_one_batched_job_equal_to_the_list_run(tmp_path):
     base = [*FAST, "grid.feedback_range=[1e-15,0.05]", "grid.replicates=2"]
-    r = esnsweep_cli("-m", *base, "grid.spectral_radius=0.5,0.9", "grid.n_units=6,12",
-                     "output_dir=multi", cwd=tmp_path)
+    r = esnsweep_in_process("-m", *base, "grid.spectral_radius=0.5,0.9", "grid.n_units=6,12",
+                            "output_dir=multi", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert "1 batched job(s), 1 shard job(s)" in r.stdout + r.stderr
-    r = esnsweep_cli(*base, "grid.spectral_radius=[0.5,0.9]", "grid.n_units=[6,12]",
-                     "output_dir=single", cwd=tmp_path)
+    r = esnsweep_in_process(*base, "grid.spectral_radius=[0.5,0.9]", "grid.n_units=[6,12]",
+                            "output_dir=single", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     multi, single = (esnsweep.load_results(tmp_path / d) for d in ("multi", "single"))
     assert len(multi) == 16
@@ -202,8 +204,8 @@ def test_multirun_is_one_batched_job_equal_to_the_list_run(tmp_path):
 
 
 def test_multirun_over_static_keys_one_job_each_and_one_report(tmp_path):
-    r = esnsweep_cli("-m", *[a for a in SMALL if a != "report=false"], "report=true",
-                     "task.scheme=task_rel,joint_abs", "hydra.sweep.dir=mr", cwd=tmp_path)
+    r = esnsweep_in_process("-m", *[a for a in SMALL if a != "report=false"], "report=true",
+                            "task.scheme=task_rel,joint_abs", "hydra.sweep.dir=mr", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert "2 batched job(s)" in r.stdout + r.stderr
     results = results_in(tmp_path / "results")  # task_rel is the demo's own scheme
@@ -217,13 +219,14 @@ def test_multirun_over_static_keys_one_job_each_and_one_report(tmp_path):
 
 
 def test_multirun_mistakes_write_nothing(tmp_path):
-    one_line_error(esnsweep_cli("-m", "grid.connectivity=0.5,1.5", cwd=tmp_path),
+    one_line_error(esnsweep_in_process("-m", "grid.connectivity=0.5,1.5", cwd=tmp_path),
                    "grid.connectivity value 1.5")
-    one_line_error(esnsweep_cli("-m", "grid.spectral_radius=interval(0.1,1)", cwd=tmp_path),
+    one_line_error(esnsweep_in_process("-m", "grid.spectral_radius=interval(0.1,1)",
+                                       cwd=tmp_path),
                    "takes values, not intervals")
-    one_line_error(esnsweep_cli("-m", "seed=1,2", "output_dir=same", cwd=tmp_path),
+    one_line_error(esnsweep_in_process("-m", "seed=1,2", "output_dir=same", cwd=tmp_path),
                    "would write different sweeps into output_dir='same'")
-    one_line_error(esnsweep_cli("-m", "hydra.sweeper.shards=0", cwd=tmp_path),
+    one_line_error(esnsweep_in_process("-m", "hydra.sweeper.shards=0", cwd=tmp_path),
                    "hydra.sweeper.shards=0")
     assert list(tmp_path.iterdir()) == []
 
@@ -240,8 +243,8 @@ def test_missing_launcher_names_the_extra(launcher, extra):
 
 
 def test_multirun_dry_run_shows_jobs_and_shards(tmp_path):
-    r = esnsweep_cli("-m", "sweep=motor_primitives/set1,motor_primitives/set2", "dry_run=true",
-                     "hydra.sweeper.shards=3", cwd=tmp_path)
+    r = esnsweep_in_process("-m", "sweep=motor_primitives/set1,motor_primitives/set2",
+                            "dry_run=true", "hydra.sweeper.shards=3", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert "total: 11,340 networks" in r.stdout and "total: 30,800 networks" in r.stdout
     assert "3 shard jobs of 10,266-10,267 networks" in r.stdout
@@ -249,8 +252,8 @@ def test_multirun_dry_run_shows_jobs_and_shards(tmp_path):
 
 
 def test_basic_sweeper_gives_one_job_per_point(tmp_path):
-    r = esnsweep_cli("-m", *SMALL, "hydra/sweeper=basic", "grid.spectral_radius=0.6,0.9",
-                     cwd=tmp_path)
+    r = esnsweep_in_process("-m", *SMALL, "hydra/sweeper=basic", "grid.spectral_radius=0.6,0.9",
+                            cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     folders = [p.name for p in results_in(tmp_path / "results")]
     radii = [o for f in folders for o in overrides_of(tmp_path / "results" / f).split()
@@ -287,12 +290,12 @@ def test_lost_index_and_header_are_rebuilt_from_the_parts(cfg_factory):
 
 def test_deleted_part_is_recomputed_and_counted(tmp_path):
     args = [*SMALL, "chunk_size=4", "output_dir=out", "progress=true"]
-    assert esnsweep_cli(*args, cwd=tmp_path).returncode == 0
+    assert esnsweep_in_process(*args, cwd=tmp_path).returncode == 0
     ref = esnsweep.load_results(tmp_path / "out")
     victim = sorted((tmp_path / "out").glob("part-*.parquet"))[1]
     n = len(pd.read_parquet(victim))
     victim.unlink()
-    r = esnsweep_cli(*args, cwd=tmp_path)
+    r = esnsweep_in_process(*args, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert f"esnsweep: {n} networks in" in r.stdout and "ETA inf" not in r.stderr
     pd.testing.assert_frame_equal(esnsweep.load_results(tmp_path / "out"), ref, check_exact=True)
@@ -384,7 +387,7 @@ def test_multirun_ctrl_c_then_same_command_completes(tmp_path, workers):
 def test_sweep_file_without_package_header_gets_the_fix(tmp_path):
     (tmp_path / "my" / "sweep").mkdir(parents=True)
     (tmp_path / "my" / "sweep" / "mine.yaml").write_text("grid:\n  n_units: [5]\n")
-    r = esnsweep_cli("--config-dir", "my", "sweep=mine", "dry_run=true", cwd=tmp_path)
+    r = esnsweep_in_process("--config-dir", "my", "sweep=mine", "dry_run=true", cwd=tmp_path)
     one_line_error(r, "a sweep file starts with the line '# @package _global_'")
 
 
@@ -438,11 +441,11 @@ def test_every_sweep_has_a_dry_run(sweep, tmp_path):
 
 def test_finished_rerun_is_quick_and_overwrite_starts_afresh(tmp_path):
     args = [*[a for a in SMALL if a != "report=false"], "output_dir=out", "report_dir=rep"]
-    assert esnsweep_cli(*args, cwd=tmp_path).returncode == 0
-    r = esnsweep_cli(*args, cwd=tmp_path)
+    assert esnsweep_in_process(*args, cwd=tmp_path).returncode == 0
+    r = esnsweep_in_process(*args, cwd=tmp_path)
     assert r.returncode == 0 and "is complete; nothing to compute" in r.stdout
     assert "(up to date)" in r.stdout and "rendering the report" not in r.stderr
-    r = esnsweep_cli(*args, "overwrite=true", cwd=tmp_path)
+    r = esnsweep_in_process(*args, "overwrite=true", cwd=tmp_path)
     assert r.returncode == 0 and "esnsweep: 16 networks in" in r.stdout, r.stdout
 
 
