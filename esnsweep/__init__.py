@@ -10,6 +10,7 @@ The command lines are ``esnsweep`` (run a sweep) and ``esnsweep-report`` (render
 """
 
 import os
+import sys
 
 # OpenBLAS (the LAPACK behind jaxlib's QR/SVD on CPU) threading on the many small per-network
 # factorisations costs more than it gains: measured 1.4x faster single-threaded on set 3.
@@ -26,6 +27,21 @@ os.environ.setdefault("JAX_ENABLE_X64", "1")
 _PIN = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
 if "xla_cpu_multi_thread_eigen" not in os.environ.get("XLA_FLAGS", ""):
     os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + _PIN).strip()
+# Compiled programs persist across processes (a rerun, a resume, each worker, a report skip
+# most compile time) in $ESNSWEEP_CACHE_DIR/jax (esnsweep.core.settings.cache_dir), for every
+# module that compiles, whichever imports JAX first: JAX reads these variables when it is
+# imported, and is told directly where it came before esnsweep. A user's own JAX_* wins;
+# ESNSWEEP_COMPILATION_CACHE=0 turns it off.
+if os.environ.get("ESNSWEEP_COMPILATION_CACHE", "1") != "0":
+    os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.path.join(os.environ.get(
+        "ESNSWEEP_CACHE_DIR", os.path.expanduser("~/.cache/esnsweep")), "jax"))
+    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.5")
+    if "jax" in sys.modules:
+        sys.modules["jax"].config.update("jax_compilation_cache_dir",
+                                         os.environ["JAX_COMPILATION_CACHE_DIR"])
+        sys.modules["jax"].config.update(
+            "jax_persistent_cache_min_compile_time_secs",
+            float(os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"]))
 
 from esnsweep.runtime.checks import ConfigError as ConfigError  # noqa: E402
 from esnsweep.runtime.store import load_results as load_results  # noqa: E402

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import os
 import time
 
 import jax
@@ -28,16 +27,13 @@ import numpy as np
 import pandas as pd
 
 from esnsweep.core import esn, grid, rows, sequences
-from esnsweep.core.settings import batch_shape, buckets, cache_dir, settings_for
+from esnsweep.core.settings import batch_shape, buckets, settings_for
 from esnsweep.core.taskdata import SequenceData, TaskData
 
 jax.config.update("jax_enable_x64", True)
 # Pinned: the per-row 1-D draws of reservoir.uniform_rows rely on partitionable threefry.
 jax.config.update("jax_threefry_partitionable", True)
-# Compiled programs persist across runs (a rerun or resume skips most compile time).
-if os.environ.get("ESNSWEEP_COMPILATION_CACHE", "1") != "0":
-    jax.config.update("jax_compilation_cache_dir", str(cache_dir() / "jax"))
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+# The persistent compilation cache is set up by esnsweep/__init__.py.
 
 
 @dataclasses.dataclass

@@ -100,6 +100,35 @@ def record(key, world: arena.State):
             "rgb": rgb.reshape(-1), "hsv": vec, "x": x, "visible": visible}
 
 
+def _teacher_step(carry: TeacherState, k):
+    ks = jax.random.split(k, 5)
+    glitch_start = (carry.glitch == 0) & (jax.random.uniform(ks[0]) < GLITCH_P)
+    glitch = jnp.where(glitch_start, GLITCH_STEPS, carry.glitch)
+    gcmd = jnp.where(glitch_start,
+                     jnp.asarray(GLITCHES)[jax.random.randint(ks[1], (), 0, len(GLITCHES))],
+                     carry.glitch_command)
+    cmd = teacher_command(carry.seen, carry.stop, glitch, gcmd)
+    obs = record(ks[2], carry.world)
+    world = arena.drive(ks[3], carry.world, cmd)
+    # Contact (seen with the teacher's latency) starts a 1 s stop; then a new episode.
+    reached = (carry.stop < 0) & (carry.seen[0, 2] <= 0.01)
+    stop = jnp.where(reached, STOP_STEPS, jnp.where(carry.stop >= 0, carry.stop - 1, -1))
+    relocate = stop == 0
+    placed, teleported = place_ball(ks[4], world)
+    world = jax.tree_util.tree_map(lambda a, b: jnp.where(relocate, a, b), placed, world)
+    stop = jnp.where(relocate, -1, stop)
+    seen = jnp.concatenate([carry.seen[1:], observe(world)[None]], 0)
+    out = {**obs, "command": cmd, "glitch": glitch > 0, "episode_end": relocate,
+           "teleported": relocate & teleported}
+    return TeacherState(world, seen, stop, jnp.maximum(glitch - 1, 0), gcmd), out
+
+
+# The start state is an argument, not a constant of the program: one program per log length
+# serves every seed (in this process and from the persistent compilation cache), where a
+# program per seed took ~8 s to compile each time.
+_teacher_run = jax.jit(lambda init, ks: jax.lax.scan(_teacher_step, init, ks))
+
+
 def demonstration(seed: int, steps: int) -> dict[str, np.ndarray]:
     """One demonstration log of ``steps`` control steps (NumPy arrays keyed by field)."""
     key = jax.random.PRNGKey(seed)
@@ -110,30 +139,7 @@ def demonstration(seed: int, steps: int) -> dict[str, np.ndarray]:
     world, _ = place_ball(k1, start)
     seen = jnp.tile(observe(world), (LATENCY, 1))
     init = TeacherState(world, seen, jnp.int32(-1), jnp.int32(0), jnp.zeros(2))
-
-    def step(carry: TeacherState, k):
-        ks = jax.random.split(k, 5)
-        glitch_start = (carry.glitch == 0) & (jax.random.uniform(ks[0]) < GLITCH_P)
-        glitch = jnp.where(glitch_start, GLITCH_STEPS, carry.glitch)
-        gcmd = jnp.where(glitch_start,
-                         jnp.asarray(GLITCHES)[jax.random.randint(ks[1], (), 0, len(GLITCHES))],
-                         carry.glitch_command)
-        cmd = teacher_command(carry.seen, carry.stop, glitch, gcmd)
-        obs = record(ks[2], carry.world)
-        world = arena.drive(ks[3], carry.world, cmd)
-        # Contact (seen with the teacher's latency) starts a 1 s stop; then a new episode.
-        reached = (carry.stop < 0) & (carry.seen[0, 2] <= 0.01)
-        stop = jnp.where(reached, STOP_STEPS, jnp.where(carry.stop >= 0, carry.stop - 1, -1))
-        relocate = stop == 0
-        placed, teleported = place_ball(ks[4], world)
-        world = jax.tree_util.tree_map(lambda a, b: jnp.where(relocate, a, b), placed, world)
-        stop = jnp.where(relocate, -1, stop)
-        seen = jnp.concatenate([carry.seen[1:], observe(world)[None]], 0)
-        out = {**obs, "command": cmd, "glitch": glitch > 0, "episode_end": relocate,
-               "teleported": relocate & teleported}
-        return TeacherState(world, seen, stop, jnp.maximum(glitch - 1, 0), gcmd), out
-
-    _, log = jax.jit(lambda ks: jax.lax.scan(step, init, ks))(jax.random.split(key, steps))
+    _, log = _teacher_run(init, jax.random.split(key, steps))
     log = {k: np.asarray(v) for k, v in log.items()}
     log["step"] = np.arange(steps)
     log["time"] = log["step"] * arena.DT
