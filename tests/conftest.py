@@ -9,6 +9,29 @@ import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
+
+def pytest_configure(config):
+    """With pytest-xdist (the README's ``-n 2``), tests are handed out one at a time as
+    workers free up (``--maxschedchunk=1`` unless given), so the long tests sorted first
+    below are shared between the workers; by default the first worker takes a chunk of 50
+    consecutive tests, all the long ones among them."""
+    if getattr(config.option, "maxschedchunk", False) is None:
+        config.option.maxschedchunk = 1
+
+
+def pytest_collection_modifyitems(config, items):
+    """Tests marked ``long(seconds)`` (processes for half a minute or more: the tutorials,
+    shard jobs, kills; ``seconds`` as measured on 2 cores, default 20) run first, longest
+    first: pytest-xdist hands tests out in this order, so the suite's workers end on short
+    tests together instead of one waiting for the other's long last one."""
+
+    def seconds(item):
+        mark = item.get_closest_marker("long")
+        return 0 if mark is None else (mark.args[0] if mark.args else 20)
+
+    items.sort(key=lambda item: -seconds(item))
+
+
 # Short phases keep compile and run times of the suite small; the physics is the same.
 FAST = [
     "esn.washout=20",

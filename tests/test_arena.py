@@ -141,6 +141,7 @@ def test_esn_controller_runs_batched():
     assert outcome.shape == seconds.shape == (2, 1) and set(outcome.ravel()) <= {1, 0, -1, -2}
 
 
+@pytest.mark.long(35)
 def test_navigation_online_is_a_sweep_with_rows_report_and_resume(tmp_path, monkeypatch):
     """``sweep=navigation/online`` is a sweep like the others: one row per trained network
     with its closed-loop tries, honoured overrides, the same tries whatever the chunks, a

@@ -301,6 +301,7 @@ def test_deleted_part_is_recomputed_and_counted(tmp_path):
     pd.testing.assert_frame_equal(esnsweep.load_results(tmp_path / "out"), ref, check_exact=True)
 
 
+@pytest.mark.long(45)
 def test_four_shard_processes_lose_and_duplicate_nothing(tmp_path):
     args = [*FAST, "grid.spectral_radius=[0.5,0.7,0.9]", "grid.feedback_range=[1e-15,0.05]",
             "grid.n_units=[6,12]", "grid.replicates=3", "chunk_size=3"]
@@ -360,6 +361,7 @@ def test_auto_workers_follow_the_cpus_this_job_may_use(monkeypatch):
     assert resources.resolve_workers(cfg) == 3
 
 
+@pytest.mark.long(30)
 @pytest.mark.parametrize("workers", ["1", "2"])
 def test_multirun_ctrl_c_then_same_command_completes(tmp_path, workers):
     args = ["-m", *[a for a in FAST if not a.startswith("workers=")], f"workers={workers}",
@@ -449,6 +451,7 @@ def test_finished_rerun_is_quick_and_overwrite_starts_afresh(tmp_path):
     assert r.returncode == 0 and "esnsweep: 16 networks in" in r.stdout, r.stdout
 
 
+@pytest.mark.long
 def test_report_names_the_users_command_and_config_once(tmp_path):
     args = [*[a for a in SMALL if a not in ("report=false", "workers=1")], "workers=2",
             "output_dir=out", "report_dir=rep"]

@@ -35,6 +35,7 @@ def one_process(tmp_path_factory):
     return esnsweep.load_results(d / "ref")
 
 
+@pytest.mark.long(30)
 def test_submitit_local_three_shards_equal_one_process(one_process, tmp_path):
     pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
     r = _run(["-m", *ARGS, "hydra/launcher=submitit_local", "hydra.sweeper.shards=3",
@@ -56,6 +57,7 @@ def test_submitit_local_three_shards_equal_one_process(one_process, tmp_path):
     assert "networks computed" not in r.stdout
 
 
+@pytest.mark.long(35)
 def test_submitit_shard_killed_then_same_command_completes(one_process, tmp_path):
     pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
     # The first shard job to write its first part is killed right after it (the others go on).
@@ -75,6 +77,7 @@ def test_submitit_shard_killed_then_same_command_completes(one_process, tmp_path
     pd.testing.assert_frame_equal(esnsweep.load_results(out), one_process, check_exact=True)
 
 
+@pytest.mark.long(35)
 def test_ray_cluster_two_shards_equal_one_process(one_process, tmp_path):
     pytest.importorskip("hydra_plugins.hydra_ray_launcher")
     ray_dir = Path(tempfile.mkdtemp(prefix="ray-", dir="/tmp"))  # AF_UNIX paths are short
@@ -129,6 +132,7 @@ def _loopback(address: str) -> bool:
                               and ip.ipv4_mapped.is_loopback)
 
 
+@pytest.mark.long(55)
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="network namespaces: Linux")
 def test_local_ray_cluster_listens_on_loopback_only(one_process, tmp_path):
     """The README's local Ray run: every socket its cluster listens on is on loopback (the

@@ -104,6 +104,7 @@ def test_single_run_of_a_suite_is_refused(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.long
 def test_matrix_end_to_end_from_a_suites_results(tmp_path):
     r = run("-m", "sweep=reproduction/sine/proposal", "progress=false", cwd=tmp_path)
     assert r.returncode == 0, r.stderr

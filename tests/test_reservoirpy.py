@@ -34,30 +34,28 @@ def _median_interval(values, rng, resamples=2000):
     return np.quantile(np.median(boot, axis=1), [0.025, 0.975])
 
 
-@pytest.fixture(scope="module")
-def both():
-    out = {}
-    for name, task in TASKS.items():
-        cfg = config.validate(config.compose(["sweep=series", *(
-            f"task.{k}={v}" for k, v in task.items())]))
-        data = task_mod.build(cfg.task, 0)
-        for lr, sr, scale in CELLS:
-            rows = esnsweep.sweep(source=task["source"], task=task, grid={
-                "n_units": [100], "leak_rate": [lr], "spectral_radius": [sr],
-                "input_scaling": [scale], "connectivity": [0.1], "ridge": [1e-6],
-                "input_bias": [0.0],
-                "replicates": REPLICATES})
-            ours = rows["nrmse"].to_numpy()
-            theirs = np.array([reservoirpy_nrmse(data, 100, lr, sr, scale, 0.1, 1e-6, seed)
-                               for seed in range(REPLICATES)])
-            out[(name, lr, sr, scale)] = (ours, theirs)
-    return out
+def both_nrmse(name: str, lr: float, sr: float, scale: float):
+    """esnsweep's and ReservoirPy's test NRMSE of ``REPLICATES`` networks of one cell of one
+    task. Each test computes its own cell, so the suite's workers do not each compute all."""
+    task = TASKS[name]
+    cfg = config.validate(config.compose(["sweep=series", *(
+        f"task.{k}={v}" for k, v in task.items())]))
+    data = task_mod.build(cfg.task, 0)
+    rows = esnsweep.sweep(source=task["source"], task=task, grid={
+        "n_units": [100], "leak_rate": [lr], "spectral_radius": [sr],
+        "input_scaling": [scale], "connectivity": [0.1], "ridge": [1e-6],
+        "input_bias": [0.0],
+        "replicates": REPLICATES})
+    ours = rows["nrmse"].to_numpy()
+    theirs = np.array([reservoirpy_nrmse(data, 100, lr, sr, scale, 0.1, 1e-6, seed)
+                       for seed in range(REPLICATES)])
+    return ours, theirs
 
 
 @pytest.mark.parametrize("task", list(TASKS))
 @pytest.mark.parametrize("cell", CELLS)
-def test_test_nrmse_agrees_with_reservoirpy_in_distribution(both, task, cell):
-    ours, theirs = both[(task, *cell)]
+def test_test_nrmse_agrees_with_reservoirpy_in_distribution(task, cell):
+    ours, theirs = both_nrmse(task, *cell)
     assert np.isfinite(ours).all() and np.isfinite(theirs).all()
     rng = np.random.default_rng(0)
     lo, hi = _median_interval(theirs, rng)

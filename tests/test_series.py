@@ -111,6 +111,7 @@ def test_classification_of_a_separable_set_and_of_shuffled_labels(tmp_path):
     assert abs(shuf["accuracy"].mean() - 1 / 3) < 0.17  # about chance
 
 
+@pytest.mark.long
 def test_sigkill_then_the_same_command_is_bit_identical(tmp_path):
     args = ["sweep=series", "task.source=narma", "task.washout=50", "task.train=600",
             "task.test=200", "task.length=850", "grid.replicates=3", "grid.n_units=[20,40]",

@@ -113,6 +113,7 @@ def uninterrupted(tmp_path_factory):
     return esnsweep.load_results(d / "ref")
 
 
+@pytest.mark.long
 @pytest.mark.parametrize("after_parts", [1, 5])
 def test_sigkill_then_resume_equals_uninterrupted(uninterrupted, tmp_path, after_parts):
     p = _cli([*KILL_ARGS, "output_dir=out"], tmp_path, fault=f"KILL@{after_parts}")
@@ -127,6 +128,7 @@ def test_sigkill_then_resume_equals_uninterrupted(uninterrupted, tmp_path, after
     assert not [f for f in os.listdir(tmp_path / "out") if not f.startswith("part-")]
 
 
+@pytest.mark.long
 @pytest.mark.parametrize("workers", ["1", "2"])
 def test_sigint_stops_after_chunk_and_says_how_to_resume(uninterrupted, tmp_path, workers):
     args = [*[a for a in KILL_ARGS if not a.startswith("workers=")], f"workers={workers}"]
@@ -176,6 +178,7 @@ def _processes_of(parent_pid: int) -> list[int]:
     return found
 
 
+@pytest.mark.long
 def test_workers_give_identical_rows_and_die_with_parent(uninterrupted, tmp_path):
     args = [a for a in KILL_ARGS if not a.startswith("workers=")]
     p = _cli([*args, "output_dir=out", "workers=2"], tmp_path, fault="KILL@1:parent")
@@ -213,6 +216,7 @@ def _every_reader(folder) -> dict[str, tuple[int, int]]:
     }
 
 
+@pytest.mark.long(35)
 def test_every_reader_sees_one_row_per_network(tmp_path):
     """A folder that was resumed and reported on, and a search's folder: each holds only
     its parts, so every reader's plain call gives one row per network."""

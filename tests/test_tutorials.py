@@ -13,6 +13,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 INSTALL = ("git clone", "python3 -m venv", "pip install")
+pytestmark = pytest.mark.long(70)
 
 
 # Sections that need nothing from the page above them: run as tests of their own, so that
