@@ -28,13 +28,13 @@ _PIN = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
 if "xla_cpu_multi_thread_eigen" not in os.environ.get("XLA_FLAGS", ""):
     os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + _PIN).strip()
 # Compiled programs persist across processes (a rerun, a resume, each worker, a report skip
-# most compile time) in $ESNSWEEP_CACHE_DIR/jax (esnsweep.core.settings.cache_dir), for every
-# module that compiles, whichever imports JAX first: JAX reads these variables when it is
-# imported, and is told directly where it came before esnsweep. A user's own JAX_* wins;
-# ESNSWEEP_COMPILATION_CACHE=0 turns it off.
+# most compile time) in cache_dir()/jax, for every module that compiles, whichever imports
+# JAX first: JAX reads these variables when it is imported, and is told directly where it
+# came before esnsweep. A user's own JAX_* wins; ESNSWEEP_COMPILATION_CACHE=0 turns it off.
 if os.environ.get("ESNSWEEP_COMPILATION_CACHE", "1") != "0":
-    os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.path.join(os.environ.get(
-        "ESNSWEEP_CACHE_DIR", os.path.expanduser("~/.cache/esnsweep")), "jax"))
+    from esnsweep.core.settings import cache_dir as _cache_dir  # noqa: E402 (imports no JAX)
+
+    os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(_cache_dir() / "jax"))
     os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.5")
     if "jax" in sys.modules:
         sys.modules["jax"].config.update("jax_compilation_cache_dir",
