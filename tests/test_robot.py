@@ -85,7 +85,7 @@ def test_clean_preset_reproduces_the_stand_in_bit_for_bit(monkeypatch):
     params = jax.tree_util.tree_map(lambda x: x[0], ctrl.params)
     cstate = jax.tree_util.tree_map(lambda x: x[0], ctrl.init)
     world = arena.State(jnp.array([0.5, 0.6, 0.3]), jnp.array([0.55, 0.8]), jnp.zeros(2))
-    episode = jax.jit(lambda k, w: online._episode(ctrl, params, cstate, w, k, 60,
+    episode = jax.jit(lambda k, w: online._episode(ctrl.step, params, cstate, w, k, 60,
                                                     robot=robots.CLEAN))
     _, end, _, outcome, steps = episode(jax.random.PRNGKey(3), world)
     assert [float(v).hex() for v in np.asarray(end.robot)] == [

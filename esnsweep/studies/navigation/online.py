@@ -31,6 +31,7 @@ tries are the same whatever ran beside it.
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import jax
@@ -51,7 +52,11 @@ POSITIONS = {"rear": np.pi, "left": np.pi / 2, "right": -np.pi / 2}
 
 
 class Controller(NamedTuple):
-    """A batch of controllers of one kind: ``step(params, state, obs) -> (state, command)``."""
+    """A batch of controllers of one kind: ``step(params, state, obs) -> (state, command)``.
+
+    ``step`` is a module-level function (one object per kind), so the compiled closed-loop
+    programs, which take it as a static argument, are traced once per kind and shape in a
+    process, not once per batch of controllers."""
 
     name: str
     params: object  # pytree with a leading controller axis
@@ -59,40 +64,39 @@ class Controller(NamedTuple):
     step: object
 
 
+def _esn_step(p, state, obs):
+    from esnsweep.core.esn import readout, reservoir_step
+
+    w, w_in, w_fb, w_out, w_bias, a = p
+    x, y = state
+    h = reservoir_step(x, obs["hsv"], y, w, w_in, w_fb, w_bias=w_bias)
+    x = (1.0 - a) * x + a * h
+    y = readout(w_out, x, "tanh")
+    return (x, y), y
+
+
 def esn_controller(name, nets) -> Controller:
     """Trained ESNs in closed loop with the robot: the camera as input, their own last
     command fed back through W_fb, tanh outputs (the reservoir step of the engine)."""
-    from esnsweep.core.esn import readout, reservoir_step
-
     stack = [jnp.asarray(np.stack([getattr(n, k) for n in nets]))
              for k in ("W", "W_in", "W_fb", "W_out", "W_bias", "leak_rate")]
     init = (jnp.zeros((len(nets), nets[0].W.shape[0])), jnp.zeros((len(nets), 2)))
+    return Controller(name, tuple(stack), init, _esn_step)
 
-    def step(p, state, obs):
-        w, w_in, w_fb, w_out, w_bias, a = p
-        x, y = state
-        h = reservoir_step(x, obs["hsv"], y, w, w_in, w_fb, w_bias=w_bias)
-        x = (1.0 - a) * x + a * h
-        y = readout(w_out, x, "tanh")
-        return (x, y), y
 
-    return Controller(name, tuple(stack), init, step)
+def _perceptron_step(p, s, obs):
+    from esnsweep.studies.navigation.offline import perceptron_forward
+
+    return s, perceptron_forward(p, obs["hsv"])
 
 
 def perceptron_controller(params_list) -> Controller:
-    from esnsweep.studies.navigation.offline import perceptron_forward
-
     params = jax.tree_util.tree_map(lambda *a: jnp.stack(a), *params_list)
-
-    def step(p, s, obs):
-        return s, perceptron_forward(p, obs["hsv"])
-
-    return Controller("perceptron", params, jnp.zeros(len(params_list)), step)
+    return Controller("perceptron", params, jnp.zeros(len(params_list)), _perceptron_step)
 
 
-def mpl_controller(rules_list, sigma=0.1) -> Controller:
-    params = jax.tree_util.tree_map(lambda *a: jnp.stack([jnp.asarray(x) for x in a]), *rules_list)
-
+@functools.lru_cache(maxsize=None)
+def _mpl_step(sigma: float):
     def step(p, s, obs):
         feat, proto, w, d = p
         z = obs["hsv"][feat]
@@ -101,19 +105,24 @@ def mpl_controller(rules_list, sigma=0.1) -> Controller:
         y = act @ d / (tot + 1e-12)
         return s, jnp.where(tot < 1e-9, d.mean(0), y)
 
-    return Controller("mpl-approx", params, jnp.zeros(len(rules_list)), step)
+    return step
+
+
+def mpl_controller(rules_list, sigma=0.1) -> Controller:
+    params = jax.tree_util.tree_map(lambda *a: jnp.stack([jnp.asarray(x) for x in a]), *rules_list)
+    return Controller("mpl-approx", params, jnp.zeros(len(rules_list)), _mpl_step(float(sigma)))
+
+
+def _teacher_step(p, seen, obs):
+    cmd = demonstrations.teacher_command(seen, jnp.int32(-1), jnp.int32(0), jnp.zeros(2))
+    seen = jnp.concatenate([seen[1:], obs["seen"][None]], 0)
+    return seen, cmd
 
 
 def teacher_controller(count: int) -> Controller:
     """The scripted teacher as a controller (its 2-step latency included; no glitches)."""
     init = jnp.zeros((count, demonstrations.LATENCY, 3))
-
-    def step(p, seen, obs):
-        cmd = demonstrations.teacher_command(seen, jnp.int32(-1), jnp.int32(0), jnp.zeros(2))
-        seen = jnp.concatenate([seen[1:], obs["seen"][None]], 0)
-        return seen, cmd
-
-    return Controller("teacher", jnp.zeros(count), init, step)
+    return Controller("teacher", jnp.zeros(count), init, _teacher_step)
 
 
 def _observe(key, world, robot: Robot = CLEAN, cond=robots.Conditions(None, None)):
@@ -121,10 +130,10 @@ def _observe(key, world, robot: Robot = CLEAN, cond=robots.Conditions(None, None
     return robots.observe(key, world, robot, cond)
 
 
-def _episode(ctrl: Controller, params, cstate, world, key, steps, still_ok=False,
+def _episode(step, params, cstate, world, key, steps, still_ok=False,
              robot: Robot = CLEAN, frames=None, cond=robots.Conditions(None, None)):
-    """Run one try until success/failure; returns (cstate, world, frames, outcome, steps
-    taken). ``robot``: the imperfections; ``frames``: the camera's frame pipeline
+    """Run one try of a controller (``step``, ``params``, state ``cstate``) until
+    success/failure; returns (cstate, world, frames, outcome, steps taken). ``robot``: the imperfections; ``frames``: the camera's frame pipeline
     (:func:`robot.frames_init`; None = filled with this try's first capture); ``cond``: the
     try's light and slipping wheel (:func:`robot.conditions`).
 
@@ -140,7 +149,7 @@ def _episode(ctrl: Controller, params, cstate, world, key, steps, still_ok=False
         # the motors draw what they did without them (the clean preset, bit for bit).
         new_f, obs = robots.deliver(jax.random.fold_in(k, 1), frames,
                                     _observe(k1, world, robot, cond), robot)
-        new_c, cmd = ctrl.step(params, cstate, obs)
+        new_c, cmd = step(params, cstate, obs)
         cmd = jnp.clip(cmd, -1.0, 1.0)
         new_w = arena.drive(k2, world, cmd, noise=robot.motor_noise, offset=robot.motor_offset,
                             wheels=cond.wheels)
@@ -174,7 +183,13 @@ def find_and_reach(ctrl: Controller, keys, tries: int, robot: Robot = CLEAN):
     """Exp. 1 for every controller of ``ctrl`` (``keys``: one PRNG key each) with the
     imperfections ``robot``: outcomes and seconds, each (controllers, tries). The camera's
     frame pipeline runs on from one try to the next (the ball is moved while it does)."""
+    outcome, t = _find_and_reach(ctrl.step, ctrl.params, ctrl.init, jnp.asarray(keys), tries,
+                                 robot, TRY_STEPS)
+    return np.asarray(outcome), np.asarray(t) * arena.DT
 
+
+@functools.partial(jax.jit, static_argnums=(0, 4, 5, 6))
+def _find_and_reach(step, params, init, keys, tries, robot, steps):
     def one(params, cstate, k):
         k0, k = jax.random.split(k)
         world = arena.State(jnp.array([arena.SIZE / 2, arena.SIZE / 2,
@@ -187,24 +202,35 @@ def find_and_reach(ctrl: Controller, keys, tries: int, robot: Robot = CLEAN):
             ka, kb = jax.random.split(kk)
             world = robots.place_left(ka, world, robot)
             cond = robots.conditions(jax.random.fold_in(kk, 1), robot)
-            cstate, world, frames, outcome, t = _episode(ctrl, params, cstate, world, kb,
-                                                         TRY_STEPS, robot=robot, frames=frames,
-                                                         cond=cond)
+            cstate, world, frames, outcome, t = _episode(step, params, cstate, world, kb, steps,
+                                                         robot=robot, frames=frames, cond=cond)
             return (cstate, world, frames), (outcome, t)
 
         _, (outcome, t) = jax.lax.scan(attempt, (cstate, world, frames),
                                        jax.random.split(k, tries))
         return outcome, t
 
-    outcome, t = jax.jit(jax.vmap(one))(ctrl.params, ctrl.init, keys)
-    return np.asarray(outcome), np.asarray(t) * arena.DT
+    return jax.vmap(one)(params, init, keys)
 
 
 def time_to_reach(ctrl: Controller, keys, repeats: int, robot: Robot = CLEAN) -> dict:
     """Exp. 2 for every controller (``keys``: one each) with the imperfections ``robot``:
-    position -> (outcomes, seconds), each (controllers, repeats)."""
+    position -> (outcomes, seconds), each (controllers, repeats); the run ``r`` from position
+    number ``p`` draws from ``fold_in(key, 10 p + r)``."""
+    keys = jnp.asarray(keys)
+    out = {}
+    for p, (pos, angle) in enumerate(POSITIONS.items()):
+        runs = [_time_to_reach(ctrl.step, ctrl.params, ctrl.init, keys, angle, 10 * p + r,
+                               robot, REACH_STEPS) for r in range(repeats)]
+        out[pos] = (np.stack([np.asarray(o) for o, _ in runs], 1),
+                    np.stack([np.asarray(t) for _, t in runs], 1) * arena.DT)
+    return out
 
-    def one(params, cstate, k, angle):
+
+@functools.partial(jax.jit, static_argnums=(0, 6, 7))
+def _time_to_reach(step, params, init, keys, angle, salt, robot, steps):
+    def one(params, cstate, k):
+        k = jax.random.fold_in(k, salt)
         k0, k1, k2 = jax.random.split(k, 3)
         heading = jax.random.uniform(k0, minval=-np.pi, maxval=np.pi)
         pose = jnp.array([arena.SIZE / 2, arena.SIZE / 2, heading])
@@ -220,23 +246,15 @@ def time_to_reach(ctrl: Controller, keys, repeats: int, robot: Robot = CLEAN) ->
             cs, frames = carry
             frames, obs = robots.deliver(jax.random.fold_in(kk, 1), frames,
                                          _observe(kk, world, robot, cond), robot)
-            cs, _ = ctrl.step(params, cs, obs)
+            cs, _ = step(params, cs, obs)
             return (cs, frames), None
 
         (cstate, frames), _ = jax.lax.scan(still, (cstate, frames), jax.random.split(k1, WARMUP))
-        _, _, _, outcome, t = _episode(ctrl, params, cstate, world, k2, REACH_STEPS,
+        _, _, _, outcome, t = _episode(step, params, cstate, world, k2, steps,
                                        still_ok=True, robot=robot, frames=frames, cond=cond)
         return outcome, t
 
-    run = jax.jit(jax.vmap(one, in_axes=(0, 0, 0, None)))
-    out = {}
-    for p, (pos, angle) in enumerate(POSITIONS.items()):
-        runs = [run(ctrl.params, ctrl.init,
-                    jax.vmap(lambda k: jax.random.fold_in(k, 10 * p + r))(keys), angle)
-                for r in range(repeats)]
-        out[pos] = (np.stack([np.asarray(o) for o, _ in runs], 1),
-                    np.stack([np.asarray(t) for _, t in runs], 1) * arena.DT)
-    return out
+    return jax.vmap(one)(params, init, keys)
 
 
 def tries_table(method: str, outcome, seconds, reach: dict) -> pd.DataFrame:
