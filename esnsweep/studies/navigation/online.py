@@ -133,9 +133,10 @@ def _observe(key, world, robot: Robot = CLEAN, cond=robots.Conditions(None, None
 def _episode(step, params, cstate, world, key, steps, still_ok=False,
              robot: Robot = CLEAN, frames=None, cond=robots.Conditions(None, None)):
     """Run one try of a controller (``step``, ``params``, state ``cstate``) until
-    success/failure; returns (cstate, world, frames, outcome, steps taken). ``robot``: the imperfections; ``frames``: the camera's frame pipeline
-    (:func:`robot.frames_init`; None = filled with this try's first capture); ``cond``: the
-    try's light and slipping wheel (:func:`robot.conditions`).
+    success/failure; returns (cstate, world, frames, outcome, steps taken). ``robot``: the
+    imperfections; ``frames``: the camera's frame pipeline (:func:`robot.frames_init`; None =
+    filled with this try's first capture); ``cond``: the try's light and slipping wheel
+    (:func:`robot.conditions`).
 
     outcome: 1 reached, 0 timeout, -1 stood still, -2 wall contact."""
     if frames is None:
