@@ -31,11 +31,14 @@ if "xla_cpu_multi_thread_eigen" not in os.environ.get("XLA_FLAGS", ""):
 # most compile time) in cache_dir()/jax, for every module that compiles, whichever imports
 # JAX first: JAX reads these variables when it is imported, and is told directly where it
 # came before esnsweep. A user's own JAX_* wins; ESNSWEEP_COMPILATION_CACHE=0 turns it off.
+# Every program is kept, however quick to compile: the closed loop and the report run many
+# small operations outside jit, and loading each (a few ms) beats compiling it afresh in
+# every process (20-40 ms; the on-line navigation test went from 24-29 s to 19 s).
 if os.environ.get("ESNSWEEP_COMPILATION_CACHE", "1") != "0":
     from esnsweep.core.settings import cache_dir as _cache_dir  # noqa: E402 (imports no JAX)
 
     os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(_cache_dir() / "jax"))
-    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.5")
+    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
     if "jax" in sys.modules:
         sys.modules["jax"].config.update("jax_compilation_cache_dir",
                                          os.environ["JAX_COMPILATION_CACHE_DIR"])

@@ -8,7 +8,7 @@ import time
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
-from conftest import FAST, esnsweep_process
+from conftest import FAST, esnsweep_in_process, esnsweep_process
 
 import esnsweep
 from esnsweep.runtime import store, sweep
@@ -219,19 +219,20 @@ def _every_reader(folder) -> dict[str, tuple[int, int]]:
 @pytest.mark.long(35)
 def test_every_reader_sees_one_row_per_network(tmp_path):
     """A folder that was resumed and reported on, and a search's folder: each holds only
-    its parts, so every reader's plain call gives one row per network."""
+    its parts, so every reader's plain call gives one row per network. (The runs are in
+    this process: their subject is the folder they leave.)"""
     grid = [*KILL_ARGS[:-2], "grid.replicates=2", "chunk_size=8", "output_dir=grid",
             "report=true", "report_dir=rep"]
-    r = _cli(grid, tmp_path)
-    assert r.wait(300) == 0, r.stderr.read()
+    r = esnsweep_in_process(*grid, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
     sorted((tmp_path / "grid").glob("part-*.parquet"))[1].unlink()  # a run that died
-    r = _cli(grid, tmp_path)
-    assert r.wait(300) == 0, r.stderr.read()
+    r = esnsweep_in_process(*grid, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
     search = [*FAST, "search=optuna", "search.trials=8", "search.batch=4",
               "grid.replicates=2", "grid.spectral_radius={low: 0.5, high: 1.0}",
               "output_dir=search", "report=true", "report_dir=srep"]
-    r = _cli(search, tmp_path)
-    assert r.wait(300) == 0, r.stderr.read()
+    r = esnsweep_in_process(*search, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
     for folder, total in (("grid", 36), ("search", 16)):
         names = [p.name for p in (tmp_path / folder).iterdir()]
         assert all(n.startswith("part-") and n.endswith(".parquet") for n in names), names
