@@ -1,3 +1,4 @@
+import pandas as pd
 import pytest
 
 from esnsweep.runtime import config
@@ -28,6 +29,21 @@ def test_shards_partition_the_grid(cfg_factory):
     shards = [grid.shard(table, i, 3) for i in range(3)]
     ids = sorted(i for s in shards for i in s["network_id"])
     assert ids == list(table["network_id"])
+
+
+@pytest.mark.parametrize("pairing", ["common", "independent"])
+def test_a_shard_built_alone_is_that_shard_of_the_whole_grid(cfg_factory, pairing):
+    """A shard job builds only its own rows (a 1,000-shard job of a 6-million-network grid
+    would otherwise build all 6 million in each job); a design is drawn whole."""
+    for extra in ([], ["grid.design=sobol", "grid.samples=16",
+                       "grid.spectral_radius={low: 0.5, high: 1.0}"]):
+        cfg = cfg_factory("grid.n_units=[5,7]", "grid.replicates=3", f"grid.pairing={pairing}",
+                          *extra)
+        whole = grid.build(cfg.grid, cfg.seed)
+        for i, n in ((0, 1), (0, 4), (3, 4), (5, 7), (40, 50)):
+            pd.testing.assert_frame_equal(
+                grid.build_shard(cfg.grid, cfg.seed, i, n),
+                grid.shard(whole, i, n).reset_index(drop=True))
 
 
 def test_network_ids_follow_canonical_order(cfg_factory):

@@ -116,22 +116,37 @@ def build(grid: dict, seed: int | None = None) -> pd.DataFrame:
         table = _design_table(grid, seed)
         table["rng_stream"] += grid.get("stream_offset", 0)
         return table
+    return _grid_rows(grid, np.arange(n_networks(grid), dtype=np.int64))
+
+
+def _grid_rows(grid: dict, ids: np.ndarray) -> pd.DataFrame:
+    """The rows of the full grid's networks ``ids`` (network_id = the row-major index over
+    the axes in ``AXES`` order, then the replicate), computed from the ids alone."""
     sizes = [len(grid[a]) for a in AXES] + [grid["replicates"]]
-    idx = np.indices(sizes).reshape(len(sizes), -1)
-    table = pd.DataFrame({"network_id": np.arange(idx.shape[1], dtype=np.int64)})
+    idx = np.unravel_index(ids, sizes)
+    table = pd.DataFrame({"network_id": ids})
     for k, axis in enumerate(AXES):
         values = np.asarray(grid[axis], dtype=np.int64 if axis == "n_units" else np.float64)
         table[axis] = values[idx[k]]
     rep = len(AXES)
-    table["replicate"] = idx[rep].astype(np.int64)
+    table["replicate"] = np.asarray(idx[rep], dtype=np.int64)
     table["design_point"] = table["network_id"] // grid["replicates"]
     if grid["pairing"] == "independent":
         table["rng_stream"] = table["network_id"]
     else:
         group = (idx[0] * sizes[1] + idx[1]) * sizes[rep] + idx[rep]
-        table["rng_stream"] = group.astype(np.int64)
+        table["rng_stream"] = np.asarray(group, dtype=np.int64)
     table["rng_stream"] += grid.get("stream_offset", 0)
     return table
+
+
+def build_shard(grid: dict, seed: int | None, index: int, count: int) -> pd.DataFrame:
+    """``shard(build(grid, seed), index, count)`` (reindexed from 0) without the whole table
+    for a full grid: shard ``i`` of 1,000 of a 6-million-network grid builds its 6,000 rows,
+    not 6 million. A sampled design is drawn whole (its points depend on each other)."""
+    if grid.get("design", "grid") != "grid":
+        return shard(build(grid, seed), index, count).reset_index(drop=True)
+    return _grid_rows(grid, np.arange(index, n_networks(grid), count, dtype=np.int64))
 
 
 def sample_unit(design: str, n: int, d: int, seed: int) -> np.ndarray:

@@ -106,7 +106,7 @@ def workers_for(cfg, done_ids: set, most: int) -> int:
     ``WORKER_START_S`` of estimated compute, at least 1, at most ``most`` (a study whose
     rows take long beyond the engine, the closed loop of the navigation study, keeps
     ``most``)."""
-    table = grid_mod.shard(grid_mod.build(cfg.grid, cfg.seed), cfg.shard_index, cfg.shard_count)
+    table = grid_mod.build_shard(cfg.grid, cfg.seed, cfg.shard_index, cfg.shard_count)
     pending = table[~table["network_id"].isin(done_ids)]
     steps = (cfg.esn["washout"] + cfg.esn["sampling"] + cfg.esn["test"]) / 1400
     pads = pending["n_units"].map(settings_mod.padded_size)

@@ -108,7 +108,7 @@ def run_local(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=pr
     from esnsweep.core import engine as engine_mod
 
     t_start = time.perf_counter()
-    table = grid_mod.shard(grid_mod.build(cfg.grid, cfg.seed), cfg.shard_index, cfg.shard_count)
+    table = grid_mod.build_shard(cfg.grid, cfg.seed, cfg.shard_index, cfg.shard_count)
     study = studies.get(cfg.task["name"])
     data = study.build(cfg.task, cfg.esn, cfg.seed)
     eng = engine_mod.Engine(cfg, data)
