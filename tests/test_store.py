@@ -267,3 +267,40 @@ def test_a_folder_of_the_earlier_layout_is_read_then_migrated(tmp_path):
     assert (record / "sweep.json").is_file() and (record / ".hydra-before-migration").is_dir()
     assert set(_every_reader(folder).values()) == {(36, 36)}
     assert_same(esnsweep.load_results(folder), ref)
+
+
+def test_a_shard_reads_only_the_files_that_may_hold_its_networks(tmp_path):
+    """Part and index names carry their writer's shard: shard i/n's scan opens only the
+    files whose ids (j mod m) can meet its own (i mod n), so a 1,000-shard folder does not
+    cost every job all the earlier jobs' parts; the whole sweep's scan still checks all."""
+    for m in (1, 2, 3, 4, 6):
+        for j in range(m):
+            name = store.part_name(j, 100 + j, (j, m))
+            for n in (1, 2, 4, 5, 6):
+                for i in range(n):
+                    meet = any(x % n == i for x in range(j, 200, m))
+                    assert store.may_hold(name, (i, n)) == meet, (name, i, n)
+    folder = tmp_path / "r"
+    header = {"sweep_name": "t", "total_networks": 40}
+    for j in range(4):
+        w = store.ResultStore.open(folder, "abc", header, log=lambda *a: None, shard=(j, 4))
+        for start in (0, 20):
+            ids = list(range(start + j, start + 20, 4))
+            w.write_part(pd.DataFrame({"network_id": ids, "x": [0.5] * len(ids)}), {})
+    names = sorted(p.name for p in folder.iterdir())
+    assert len(names) == 8 and all(n.endswith(f"-s{int(n.split('-s')[1][0])}of4.parquet")
+                                   for n in names)
+    index = store.record_dir(folder) / store.INDEX_DIR
+    assert sorted(store.shard_of(p.name) for p in index.iterdir()) == [(j, 4) for j in range(4)]
+    victim = next(p for p in folder.iterdir() if "-s2of4" in p.name)
+    victim.write_bytes(b"truncated")
+    scan = store.ResultStore(folder, "abc", header, (1, 4)).scan(log=lambda *a: None)
+    assert sorted(scan) == sorted(n for n in names if "-s1of4" in n)
+    assert {i % 4 for ids in scan.values() for i in ids} == {1}
+    assert victim.exists()  # not its shard's: not even opened
+    said = []
+    whole = store.ResultStore(folder, "abc", header).scan(log=said.append)
+    assert len(whole) == 7 and not victim.exists() and "corrupt" in said[0]
+    halves = store.ResultStore(folder, "abc", header, (0, 2)).scan(log=lambda *a: None)
+    # Shard 0/2 is shards 0/4 and 2/4: both parts of the one, the untouched part of the other.
+    assert len(halves) == 3 and {i % 4 for ids in halves.values() for i in ids} == {0, 2}

@@ -73,4 +73,4 @@ def open_results(cfg, total: int, log=print) -> store_mod.ResultStore:
         "environment": studies.rerun_environment(cfg.task["name"]),
     }
     return store_mod.ResultStore.open(cfg.output_dir, cfg.identity(), header, cfg.overwrite,
-                                      log=log)
+                                      log=log, shard=(cfg.shard_index, cfg.shard_count))

@@ -9,9 +9,11 @@ same name with ``.esnsweep`` appended::
 
     results/demo/
         part-0000000-0002047.parquet   rows of network ids 0..2047 (first-last id of the chunk)
+        part-0000003-0006003-s3of1000.parquet  ... written by a job of shard=3/1000
     results/demo.esnsweep/
         sweep.json                     sweep identity and header; created once, never updated
-        index/<host>-<pid>-<token>.json  one per writing process: its parts (rows, sha256), runs
+        index/<host>-<pid>-<token>[-s3of1000].json  one per writing process: its parts
+                                       (rows, sha256), runs
         tmp/                           parts being written (renamed into the folder when done)
         cache/                         the report's expensive sections (posture replays, ...)
         optuna.sqlite3                 a search's default Optuna storage
@@ -37,7 +39,9 @@ import contextlib
 import errno
 import hashlib
 import json
+import math
 import os
+import re
 import shutil
 import socket
 import uuid
@@ -152,8 +156,34 @@ def _create_once(path: Path, data: bytes) -> bool:
             tmp.unlink()
 
 
-def part_name(first_id: int, last_id: int) -> str:
-    return f"part-{first_id:07d}-{last_id:07d}.parquet"
+def shard_tag(shard: tuple[int, int]) -> str:
+    """``-s3of1000`` for a writer of shard 3/1000 (its network ids are 3 modulo 1000), ``""``
+    for an unsharded one: part and index file names carry it, so a shard job's scan opens
+    only the files that may hold its networks (a 1,000-shard folder's scan per job would
+    otherwise read every earlier job's parts: quadratic in the shards)."""
+    i, n = shard
+    return f"-s{i}of{n}" if n > 1 else ""
+
+
+_TAG = re.compile(r"-s(\d+)of(\d+)\.(?:parquet|json)$")
+
+
+def shard_of(name: str) -> tuple[int, int]:
+    """The writer's shard a part or index file name carries; (0, 1) for untagged names
+    (unsharded writers, and folders written before the tags)."""
+    m = _TAG.search(name)
+    return (int(m.group(1)), int(m.group(2))) if m else (0, 1)
+
+
+def may_hold(name: str, shard: tuple[int, int]) -> bool:
+    """Whether the file ``name`` may hold networks of ``shard``: ids ``j`` mod ``m`` (the
+    name's) and ``i`` mod ``n`` meet exactly when ``i = j`` modulo gcd(m, n)."""
+    (j, m), (i, n) = shard_of(name), shard
+    return (j - i) % math.gcd(m, n) == 0
+
+
+def part_name(first_id: int, last_id: int, shard: tuple[int, int] = (0, 1)) -> str:
+    return f"part-{first_id:07d}-{last_id:07d}{shard_tag(shard)}.parquet"
 
 
 def _io_error(e: OSError, what: str) -> StoreError:
@@ -200,14 +230,15 @@ def read_header(folder: Path) -> dict | None:
     return None
 
 
-def _index_sources(folder: Path) -> list[tuple[Path, dict | None]]:
+def _index_sources(folder: Path, shard: tuple[int, int] = (0, 1)) -> list[tuple[Path, dict | None]]:
     """Every index file of a folder (the record's, and an earlier layout's inside the
-    folder), oldest first, with its content (None: unreadable)."""
+    folder) that may list parts of ``shard`` (all, for the whole sweep), oldest first, with
+    its content (None: unreadable)."""
     folder = Path(folder)
     paths = []
     for d in (record_dir(folder) / INDEX_DIR, folder / LEGACY_INDEX_DIR):
         if d.is_dir():
-            paths += list(d.glob("*.json"))
+            paths += [p for p in d.glob("*.json") if may_hold(p.name, shard)]
     for manifest in (folder / LEGACY_MANIFEST, record_dir(folder) / LEGACY_NAMES[LEGACY_MANIFEST]):
         if manifest.is_file():
             paths.append(manifest)
@@ -372,12 +403,14 @@ def _fault(record: Path, written: int) -> None:
 class ResultStore:
     """A results folder for one sweep identity, opened by one writing process."""
 
-    def __init__(self, folder: Path, identity: str, header: dict):
+    def __init__(self, folder: Path, identity: str, header: dict,
+                 shard: tuple[int, int] = (0, 1)):
         self.folder = Path(folder)
         self.record = record_dir(self.folder)
         self.identity = identity
         self.header = header
-        self.writer = f"{HOST}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+        self.shard = shard  # this writer's (index, count): the networks it computes
+        self.writer = f"{HOST}-{os.getpid()}-{uuid.uuid4().hex[:8]}{shard_tag(shard)}"
         self._own = {"writer": self.writer, "parts": {}, "runs": []}
         self.reindexed: list[str] = []  # parts this writer found unindexed and recorded
         self.written = 0  # parts this writer wrote
@@ -385,10 +418,10 @@ class ResultStore:
     # -- opening ---------------------------------------------------------------------------
     @classmethod
     def open(cls, folder: Path, identity: str, header: dict, overwrite: bool = False,
-             log=print):
-        """Create or reopen a results folder and its record (migrating an earlier layout);
-        refuse one that holds another sweep (unless ``overwrite``: then its results are
-        removed first)."""
+             log=print, shard: tuple[int, int] = (0, 1)):
+        """Create or reopen a results folder and its record (migrating an earlier layout)
+        for a writer of ``shard``; refuse one that holds another sweep (unless
+        ``overwrite``: then its results are removed first)."""
         folder = Path(folder)
         check_folder(folder, identity, overwrite)
         record = record_dir(folder)
@@ -404,7 +437,7 @@ class ResultStore:
             clear_folder(folder)
             (record / INDEX_DIR).mkdir(exist_ok=True)
             (record / TMP_DIR).mkdir(exist_ok=True)
-        store = cls(folder, identity, header)
+        store = cls(folder, identity, header, shard)
         data = json.dumps({"format": FORMAT_VERSION, "identity": identity, **header},
                           indent=1, sort_keys=True, default=str).encode()
         try:
@@ -448,11 +481,13 @@ class ResultStore:
 
     # -- parts -----------------------------------------------------------------------------
     def scan(self, log=print) -> dict[str, set[int]]:
-        """Valid parts on disk -> their network ids. Removes stale temporaries and corrupt
-        parts; records valid parts that no index lists (the parts are the truth), saying
-        in one line how many."""
+        """Valid parts on disk that may hold this writer's shard's networks (every part,
+        unsharded) -> their network ids. Removes stale temporaries and corrupt parts;
+        records valid parts that no index lists (the parts are the truth), saying in one
+        line how many. Reads only the index files and parts whose names may hold the
+        shard's networks, so a shard job's scan costs its own parts, not the folder's."""
         known: dict[str, list[dict]] = {}
-        for path, src in _index_sources(self.folder):
+        for path, src in _index_sources(self.folder, self.shard):
             if src is None:
                 log(f"esnsweep: {path} is unreadable; its parts are verified from their "
                     f"metadata and indexed again")
@@ -466,6 +501,8 @@ class ResultStore:
         valid: dict[str, set[int]] = {}
         reindexed = []
         for p in _parts(self.folder):
+            if not may_hold(p.name, self.shard):
+                continue
             ids = self._check_part(p, known.get(p.name, []))
             if ids is None:
                 log(f"esnsweep: part {p.name} is corrupt or truncated; recomputing it")
@@ -518,7 +555,7 @@ class ResultStore:
         """Write one chunk's rows atomically (a temporary in the record, renamed into the
         folder) and record it in this writer's index."""
         ids = df["network_id"]
-        name = part_name(int(ids.min()), int(ids.max()))
+        name = part_name(int(ids.min()), int(ids.max()), self.shard)
         path = self.folder / name
         table = pa.Table.from_pandas(df, preserve_index=False)
         meta = dict(table.schema.metadata or {})

@@ -98,7 +98,7 @@ def run(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=print) -
             workers = resources.workers_for(cfg, set().union(*done.values()) if done else set(),
                                             workers)
         if workers > 1:
-            return workers_mod.run_sharded(cfg, store, workers, t_start, argv, log)
+            return workers_mod.run_sharded(cfg, store, done, workers, t_start, argv, log)
     return run_local(cfg, argv, log)
 
 

@@ -196,12 +196,15 @@ def acquire(n: int) -> Pool:
     return _shared
 
 
-def run_sharded(cfg, store, n_workers: int, t_start: float, argv=None, log=print) -> dict:
+def run_sharded(cfg, store, done: dict, n_workers: int, t_start: float, argv=None,
+                log=print) -> dict:
     """Compute ``cfg`` (its shard) with ``n_workers`` worker processes writing into
-    ``store``'s folder; a summary as :func:`esnsweep.runtime.sweep.run_local` gives."""
+    ``store``'s folder (``done``: its scan, part name -> network ids); a summary as
+    :func:`esnsweep.runtime.sweep.run_local` gives."""
     table_total = grid_mod.n_networks(cfg.grid)
     mine = len(range(cfg.shard_index, table_total, cfg.shard_count))
-    done_before = _rows_of_shard(store, cfg)
+    done_before = sum(1 for ids in done.values() for i in ids
+                      if i % cfg.shard_count == cfg.shard_index)
     if 0 < done_before < mine:
         log(f"esnsweep: resuming {cfg.sweep_name}: {done_before:,} of {mine:,} networks "
             f"already done in {cfg.output_dir}")
@@ -249,16 +252,3 @@ def run_sharded(cfg, store, n_workers: int, t_start: float, argv=None, log=print
                           "command": argv, "finished_unix": time.time(),
                           "environment": studies.rerun_environment(cfg.task["name"])})
     return summary
-
-
-def _rows_of_shard(store, cfg) -> int:
-    """Networks of ``cfg``'s shard already in the folder (by the parts' own ids)."""
-    if cfg.shard_count == 1:
-        return store.index()["rows"]
-    import pyarrow.parquet as pq
-
-    n = 0
-    for name in store.index()["parts"]:
-        ids = pq.read_table(store.folder / name, columns=["network_id"]).column("network_id")
-        n += sum(1 for i in ids.to_pylist() if i % cfg.shard_count == cfg.shard_index)
-    return n
