@@ -143,7 +143,10 @@ print(len(df), len(df.columns), time.perf_counter() - t0,
 
 def timed_open(folder: Path, columns: str) -> dict:
     r = subprocess.run([sys.executable, "-c", OPEN, str(folder), columns], capture_output=True,
-                       text=True, check=True)
+                       text=True)
+    if r.returncode != 0:  # e.g. killed for memory: that is the figure
+        return {"rows": 0, "columns": 0, "seconds": float("nan"), "peak_rss_mb": float("nan"),
+                "error": f"exit {r.returncode}: {r.stderr.strip()[-300:]}"}
     rows, cols, seconds, peak_mb = r.stdout.split()
     return {"rows": int(rows), "columns": int(cols), "seconds": float(seconds),
             "peak_rss_mb": float(peak_mb)}
@@ -170,10 +173,11 @@ def checkpoint(folder: Path, done: int, count: int, job_seconds: list[float]) ->
 # -- the processes: killed jobs and the burst ---------------------------------------------------
 def killed_jobs(args, shards, count, cwd, rng, longest: float) -> list[dict]:
     """Each job of ``shards`` as its own process, SIGKILLed after a random time within
-    ``longest`` seconds (start-up, computing or writing a part)."""
+    ``longest`` seconds (what one job's process takes: the kill lands in its start-up, its
+    compute or a part's write)."""
     out = []
     for i in shards:
-        delay = rng.uniform(0.2, longest)
+        delay = rng.uniform(0.1 * longest, 0.95 * longest)
         p = subprocess.Popen(command([*args, f"shard={i}/{count}"]), cwd=cwd,
                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         try:
@@ -255,11 +259,16 @@ def main(argv=None) -> int:
         print(f"  {len(todo)} jobs in {time.perf_counter() - t0:.1f} s", flush=True)
         report["checkpoints"].append(checkpoint(folder, upto, n, seconds))
     t0 = time.perf_counter()
-    seconds += run_drivers(args, rest, n, a.drivers)
+    seconds += run_drivers(args, rest[:-1], n, a.drivers)
     report["drivers_rest_s"] = time.perf_counter() - t0
-    print(f"  {len(rest)} jobs in {report['drivers_rest_s']:.1f} s", flush=True)
-    longest = 2.0 * max(seconds) + startup_s
-    report["killed"] = killed_jobs(args, killed, n, work, rng, longest)
+    print(f"  {len(rest) - 1} jobs in {report['drivers_rest_s']:.1f} s", flush=True)
+    one = rest.pop()  # one job as its own process: how long a job's process takes
+    t0 = time.perf_counter()
+    subprocess.run(command([*args, f"shard={one}/{n}"]), cwd=work, check=True,
+                   capture_output=True)
+    report["one_job_process_s"] = time.perf_counter() - t0
+    print(f"  one job as its own process: {report['one_job_process_s']:.1f} s", flush=True)
+    report["killed"] = killed_jobs(args, killed, n, work, rng, report["one_job_process_s"])
     print(f"  {sum(k['state'] == 'killed' for k in report['killed'])} of {len(killed)} jobs "
           f"killed", flush=True)
     report["burst_s"] = burst(args, bursting, n, work)
