@@ -304,3 +304,35 @@ def test_a_shard_reads_only_the_files_that_may_hold_its_networks(tmp_path):
     halves = store.ResultStore(folder, "abc", header, (0, 2)).scan(log=lambda *a: None)
     # Shard 0/2 is shards 0/4 and 2/4: both parts of the one, the untouched part of the other.
     assert len(halves) == 3 and {i % 4 for ids in halves.values() for i in ids} == {0, 2}
+
+
+def test_a_small_rehearsal_of_killed_shard_jobs_then_their_commands_loses_nothing(tmp_path):
+    """benchmarks/scale.py in small: 12 shard jobs into one folder, two of them killed right
+    after a part (their first, their third), the others run in this process; then the
+    killed jobs' same commands, and the unsharded command: every network exactly once."""
+    args = [*FAST, "grid.n_units=[4]", "grid.spectral_radius=[0.5,0.7,0.9]",
+            "grid.feedback_range=[1e-15,0.05]", "grid.replicates=16", "chunk_size=2",
+            "output_dir=out"]
+    fired = store.record_dir(tmp_path / "out") / store.TMP_DIR / "fault-fired"
+    for i in range(12):
+        if i in (3, 7):
+            p = esnsweep_process([*args, f"shard={i}/12"], tmp_path,
+                                 fault="KILL@1" if i == 3 else "KILL@3")
+            p.communicate(timeout=300)
+            assert p.returncode == -signal.SIGKILL
+            fired.unlink()  # the fault fires once per folder: arm it for the next job
+        else:
+            r = esnsweep_in_process(*args, f"shard={i}/12", cwd=tmp_path)
+            assert r.returncode == 0, r.stderr
+    have = sorted(esnsweep.load_results(tmp_path / "out")["network_id"])
+    assert have == sorted(set(range(96)) - {i for i in range(96) if i % 12 in (3, 7)}
+                          | {3, 15, 7, 19, 31, 43, 55, 67})  # the parts before the kills
+    for i in (3, 7):
+        r = esnsweep_in_process(*args, f"shard={i}/12", cwd=tmp_path)
+        assert r.returncode == 0 and "resuming" in r.stdout + r.stderr, r.stderr
+    r = esnsweep_in_process(*args, cwd=tmp_path)
+    assert r.returncode == 0 and "nothing to compute" in r.stdout + r.stderr, r.stderr
+    df = esnsweep.load_results(tmp_path / "out")
+    assert list(df["network_id"]) == list(range(96))
+    index = store.read_index(tmp_path / "out")
+    assert index["complete"] and index["rows"] == 96 and len(index["parts"]) == 48

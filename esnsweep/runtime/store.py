@@ -204,10 +204,14 @@ def part_metadata(path: Path) -> dict | None:
     """The esnsweep metadata a part carries (identity, config, provenance), or None if the
     file is not a readable esnsweep part."""
     try:
-        meta = pq.read_schema(path).metadata or {}
-        return json.loads(meta[b"esnsweep"]) if b"esnsweep" in meta else {}
+        return _metadata_of(pq.read_schema(path))
     except (OSError, pa.ArrowException, ValueError, KeyError):
         return None
+
+
+def _metadata_of(schema: pa.Schema) -> dict:
+    meta = schema.metadata or {}
+    return json.loads(meta[b"esnsweep"]) if b"esnsweep" in meta else {}
 
 
 def _parts(folder: Path) -> list[Path]:
@@ -531,22 +535,27 @@ class ResultStore:
                 p.unlink()
 
     def _check_part(self, path: Path, entries: list[dict]):
+        """The network ids of a valid part (None: corrupt, truncated, or another sweep's).
+        The file is read once: its bytes are hashed and its ids read from them (a
+        4,000-part folder's scan took 10.5 s reading each file twice, 6.3 s of it in
+        pyarrow's dataset machinery)."""
         try:
+            data = path.read_bytes()
+            sha = hashlib.sha256(data).hexdigest()
             if entries:
-                sha = _sha256(path)
                 entry = next((e for e in entries if e.get("sha256") == sha), None)
                 if entry is None:
                     return None
-            else:
-                meta = part_metadata(path)
+            part = pq.ParquetFile(pa.BufferReader(data))
+            if not entries:
+                meta = _metadata_of(part.schema_arrow)
                 if not meta or meta.get("identity") != self.identity:
                     return None
-            ids = set(pq.read_table(path, columns=["network_id"])
-                      .column("network_id").to_pylist())
+            ids = set(part.read(columns=["network_id"]).column("network_id").to_pylist())
             if entries and len(ids) != entry.get("rows"):
                 return None
             if not entries:
-                self._own["parts"][path.name] = {"rows": len(ids), "sha256": _sha256(path)}
+                self._own["parts"][path.name] = {"rows": len(ids), "sha256": sha}
             return ids
         except (OSError, pa.ArrowException, ValueError):
             return None
