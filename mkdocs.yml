@@ -49,6 +49,7 @@ nav:
       - The data task: data.md
   - Sweeps and Hydra: sweeps.md
   - On a cluster: cluster.md
+  - At scale: at-scale.md
   - Results and notebooks: results.md
   - Reports: reports.md
   - Reliability: reliability.md
