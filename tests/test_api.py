@@ -106,3 +106,41 @@ def test_report_of_a_design_has_scatter_and_heat_maps(tmp_path, monkeypatch):
     assert "scatter_task_rel.png" in text and "heatmaps_task_rel.png" in text
     assert "boxplots" not in text  # no box per sampled value
     assert (tmp_path / "rep" / "heatmaps_task_rel.png").stat().st_size > 10_000
+
+
+def test_esnsweep_best_streams_and_ranks_as_on_the_whole_table(tmp_path, monkeypatch):
+    """esnsweep-best reads a few columns a block of parts at a time and the printed rows
+    whole (store.rows_of): the same networks, in the same order, ties included, as best()
+    on the whole table; rows_of gives exactly the rows load_results holds."""
+    import numpy as np
+    import pandas as pd
+
+    from esnsweep.runtime import store
+
+    rng = np.random.default_rng(5)
+    header = {"sweep_name": "t", "total_networks": 600}
+    for j in range(3):  # three shard writers, parts of 50 rows
+        w = store.ResultStore.open(tmp_path / "r", "abc", header, log=lambda *a: None,
+                                   shard=(j, 3))
+        ids = np.arange(j, 600, 3)
+        for k in range(0, len(ids), 50):
+            part = ids[k : k + 50]
+            w.write_part(pd.DataFrame({
+                "network_id": part, "n_units": 10 + 10 * (part % 4),
+                "spectral_radius": 0.5 + 0.1 * (part % 5), "connectivity": 0.9,
+                "nrmse": rng.choice([0.1, 0.2, 0.3, np.nan, 5.0], size=len(part)),
+                "status": np.where(part % 7 == 0, "diverged", "ok"), "blob": "x" * 100}), {})
+    files = store.result_files(tmp_path / "r")
+    whole = store.load_results(files)
+    monkeypatch.setattr(best, "PARTS_AT_ONCE", 2)
+    for by, top, maximize in (((), 7, False), (("n_units",), 3, False),
+                              (("n_units", "spectral_radius"), 2, True)):
+        got, axes = best.streamed_best(files, "nrmse", list(by), top, maximize,
+                                       ["n_units", "spectral_radius", "connectivity"])
+        want = best.best(whole, "nrmse", list(by), top, maximize)
+        assert list(got["network_id"]) == list(want["network_id"]), (by, top)
+        assert axes == ["n_units", "spectral_radius"]
+    picked = [3, 4, 299, 598, 0]
+    pd.testing.assert_frame_equal(store.rows_of(files, picked),
+                                  whole[whole["network_id"].isin(picked)].reset_index(drop=True))
+    assert len(store.rows_of(files, [10_000])) == 0

@@ -35,6 +35,7 @@ read as they are and migrated into the record when a sweep next writes to them.
 
 from __future__ import annotations
 
+import bisect
 import contextlib
 import errno
 import hashlib
@@ -626,13 +627,19 @@ def result_files(path) -> list[Path]:
     return files
 
 
+def _files(path) -> list[Path]:
+    """``result_files(path)``, or ``path`` itself where it is such a list already (a reader
+    making several passes checks the parts once)."""
+    return list(path) if isinstance(path, list) else result_files(path)
+
+
 def load_results(path, columns=None) -> pd.DataFrame:
-    """All result rows of a results folder (or one part file), sorted by ``network_id``
-    (``columns``: only these). Errors as :func:`result_files`."""
+    """All result rows of a results folder (or one part file, or :func:`result_files`' list),
+    sorted by ``network_id`` (``columns``: only these). Errors as :func:`result_files`."""
     frames = []
-    for f in result_files(path):
+    for f in _files(path):
         try:
-            frames.append(pq.read_table(f, columns=columns).to_pandas())
+            frames.append(pq.ParquetFile(f).read(columns=columns).to_pandas())
         except (OSError, pa.ArrowException, ValueError) as e:
             reason = str(e).splitlines()[0] if str(e) else type(e).__name__
             raise StoreError(f"{f} cannot be read ({reason}); rerun the sweep's command to "
@@ -640,6 +647,47 @@ def load_results(path, columns=None) -> pd.DataFrame:
     df = pd.concat(frames, ignore_index=True)
     if "network_id" not in df.columns:
         return df.reset_index(drop=True)
+    return df.sort_values("network_id", kind="stable").reset_index(drop=True)
+
+
+def column_names(path) -> list[str]:
+    """The columns of a results folder's rows (its first part's schema; no rows read)."""
+    return list(pq.read_schema(_files(path)[0]).names)
+
+
+def first_rows(path, n: int = 1) -> pd.DataFrame:
+    """The first ``n`` rows (every column) of a results folder's first part: what a reader
+    needs of the columns every row shares (the task, its config)."""
+    return pq.ParquetFile(_files(path)[0]).read_row_group(0).slice(0, n).to_pandas()
+
+
+_RANGE = re.compile(r"^part-(\d+)-(\d+)")
+
+
+def rows_of(path, network_ids) -> pd.DataFrame:
+    """Every column of the networks ``network_ids``, sorted by ``network_id``: only the
+    parts whose id range (in their names) may hold them are opened, and only their matching
+    rows are kept, so a few rows of a 6-million-row folder cost their parts, not the folder."""
+    import pyarrow.compute as pc
+
+    wanted = sorted({int(i) for i in network_ids})
+    frames = []
+    files = _files(path)
+    for f in files:
+        m = _RANGE.match(f.name)
+        if m:  # ids lo..hi that are j modulo n (the writer's shard j/n)
+            lo, hi = int(m.group(1)), int(m.group(2))
+            j, n = shard_of(f.name)
+            k = bisect.bisect_left(wanted, lo)
+            if not any((i - j) % n == 0 for i in wanted[k : bisect.bisect_right(wanted, hi)]):
+                continue
+        table = pq.read_table(f)
+        keep = pc.is_in(table.column("network_id"), value_set=pa.array(wanted, pa.int64()))
+        if pc.any(keep).as_py():
+            frames.append(table.filter(keep).to_pandas())
+    if not frames:
+        return first_rows(files, 0)
+    df = pd.concat(frames, ignore_index=True)
     return df.sort_values("network_id", kind="stable").reset_index(drop=True)
 
 
