@@ -207,9 +207,11 @@ def burst(args, shards, count, cwd) -> float:
 def every_network_once(folder: Path, total: int) -> dict:
     import pyarrow.dataset as ds
 
+    import numpy as np
+
     ids = ds.dataset(folder, format="parquet").to_table(columns=["network_id"])
     ids = ids.column("network_id").to_numpy()
-    unique = len(set(ids.tolist()))
+    unique = len(np.unique(ids))
     return {"rows": int(len(ids)), "distinct": unique, "expected": total,
             "ok": bool(len(ids) == unique == total)}
 
@@ -273,7 +275,6 @@ def main(argv=None) -> int:
           f"killed", flush=True)
     report["burst_s"] = burst(args, bursting, n, work)
     print(f"  a burst of {len(bursting)} concurrent jobs: {report['burst_s']:.1f} s", flush=True)
-    t0 = time.perf_counter()
     report["killed_rerun_s"] = burst(args, killed, n, work)
     print(f"  the killed jobs' commands again: {report['killed_rerun_s']:.1f} s", flush=True)
     t0 = time.perf_counter()

@@ -681,7 +681,7 @@ def rows_of(path, network_ids) -> pd.DataFrame:
             k = bisect.bisect_left(wanted, lo)
             if not any((i - j) % n == 0 for i in wanted[k : bisect.bisect_right(wanted, hi)]):
                 continue
-        table = pq.read_table(f)
+        table = pq.ParquetFile(f).read()
         keep = pc.is_in(table.column("network_id"), value_set=pa.array(wanted, pa.int64()))
         if pc.any(keep).as_py():
             frames.append(table.filter(keep).to_pandas())

@@ -203,8 +203,10 @@ def run_sharded(cfg, store, done: dict, n_workers: int, t_start: float, argv=Non
     :func:`esnsweep.runtime.sweep.run_local` gives."""
     table_total = grid_mod.n_networks(cfg.grid)
     mine = len(range(cfg.shard_index, table_total, cfg.shard_count))
-    done_before = sum(1 for ids in done.values() for i in ids
-                      if i % cfg.shard_count == cfg.shard_index)
+    # A scan for shard i/n may list parts of a coarser split, with other shards' ids too.
+    done_before = (sum(map(len, done.values())) if cfg.shard_count == 1 else
+                   sum(1 for ids in done.values() for i in ids
+                       if i % cfg.shard_count == cfg.shard_index))
     if 0 < done_before < mine:
         log(f"esnsweep: resuming {cfg.sweep_name}: {done_before:,} of {mine:,} networks "
             f"already done in {cfg.output_dir}")
