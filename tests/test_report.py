@@ -128,3 +128,56 @@ def test_tick_labels_of_an_axis_share_one_notation():
     assert format_levels([0.4, 0.5, 1.0]) == ["0.4", "0.5", "1"]
     assert format_levels([0.0, 1e-4]) == ["0", "1e-4"]
     assert format_levels([10, 20]) == ["10", "20"]
+
+
+def test_the_report_reads_a_few_columns_of_every_row_and_whole_rows_of_few(cfg_factory,
+                                                                           tmp_path,
+                                                                           monkeypatch):
+    """A report of millions of rows holds the columns it draws from (text shared by the rows)
+    and reads whole rows only for the networks it lists or replays (esnsweep.report.source)."""
+    import esnsweep
+    from esnsweep.report.source import SOURCE, Results
+    from esnsweep.runtime import store
+
+    grid = ("grid.spectral_radius=[0.6,0.9]", "grid.feedback_range=[1e-15,0.05]",
+            "grid.replicates=3")
+    for i in range(2):  # two shard jobs into one folder: their ids interleave across parts
+        sweep.run(cfg_factory(*grid, f"shard={i}/2", "chunk_size=2"), log=lambda *_: None)
+    folder = cfg_factory(*grid).output_dir
+    full = esnsweep.load_results(folder)
+    assert len(list(folder.glob("part-*.parquet"))) > 2
+    columns = ["task_config", "status", "nrmse", "feedback_range", "amplitude_ratio"]
+    lean = store.read_columns([folder], columns)
+    assert list(lean.columns) == ["network_id", *columns]
+    n = len(full)
+    assert lean["network_id"].tolist() == full["network_id"].tolist() == list(range(n))
+    for c in columns:
+        assert lean[c].astype(str).tolist() == full[c].astype(str).tolist(), c
+    assert lean["task_config"].dtype == object
+    assert lean["task_config"].iloc[0] is lean["task_config"].iloc[-1]  # one string object
+
+    other = cfg_factory(*grid, "task.scheme=joint_rel", f"output_dir={tmp_path}/b")
+    sweep.run(other, log=lambda *_: None)
+    both = Results([folder, other.output_dir])
+    table = both.table(["scheme", "nrmse"])
+    assert table[SOURCE].tolist() == [0] * n + [1] * n
+    picked = table.iloc[[n + 8, 3, n + 3]]  # network 8 of b, 3 of a, 3 of b
+    whole = both.whole(picked)
+    assert whole.index.tolist() == picked.index.tolist()
+    assert whole["network_id"].tolist() == [8, 3, 3]
+    assert whole["scheme"].tolist() == ["joint_rel", "task_rel", "joint_rel"]
+    assert whole["nrmse"].tolist() == picked["nrmse"].tolist()
+    assert "amplitude_ratio" in whole.columns and "amplitude_ratio" not in table.columns
+
+    read = []
+    real = store.read_columns
+    monkeypatch.setattr(store, "read_columns",
+                        lambda paths, cols, source=None: read.append(list(cols))
+                        or real(paths, cols, source))
+    html = render.render_report(folder, tmp_path / "rep", generalisation_sample=2).read_text()
+    assert read and set(read[0]) <= {*render.REPORT_COLUMNS, "nrmse"}
+    best = full.sort_values(["nrmse", "network_id"]).head(10)
+    table_html = html.split("<h2>Best networks")[1].split("</table>")[0]
+    order = [int(c.split("<td>")[1].split("</td>")[0])
+             for c in table_html.split("<tr>")[1:]]  # the header row has a style
+    assert order == best["network_id"].tolist()  # ties by network_id

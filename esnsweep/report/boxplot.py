@@ -107,6 +107,23 @@ def _auto_limits(stats: list[BoxStats], decades: float | None,
     return lo, max(hi, lo * 10)
 
 
+# Markers beyond this many are drawn once per 1/DISTINCT of the axis height (a tenth of a
+# pixel at the report's size): a box of millions of networks has hundreds of thousands of
+# outliers, and matplotlib draws each marker (32 s for the 6.2-million-row folder's PNGs).
+DISTINCT = 4000
+
+
+def _distinct(v: np.ndarray, lo: float, hi: float, log: bool) -> np.ndarray:
+    """The positions of the markers of values ``v`` (all within [lo, hi]) that differ on
+    the figure: ``v`` itself when few, else one per 1/DISTINCT of the axis."""
+    if v.size <= DISTINCT:
+        return v
+    a, b = (np.log10(lo), np.log10(hi)) if log else (lo, hi)
+    step = (b - a) / DISTINCT
+    t = a + np.unique(np.round(((np.log10(v) if log else v) - a) / step)) * step
+    return 10**t if log else t
+
+
 def draw_boxes(ax, stats: list[BoxStats], labels: list[str], *, decades: float | None = None,
                ylim: tuple[float, float] | None = None, width: float = 0.6,
                log: bool = True) -> tuple[float, float]:
@@ -135,13 +152,14 @@ def draw_boxes(ax, stats: list[BoxStats], labels: list[str], *, decades: float |
             if lo <= b <= hi:
                 ax.plot([x - width / 4, x + width / 4], [b, b], color="black", lw=0.8, zorder=1)
         out = s.outliers
-        out = out[(out >= lo) & (out <= hi) & ((out > 0) | (not log))]
+        out = _distinct(out[(out >= lo) & (out <= hi) & ((out > 0) | (not log))], lo, hi, log)
         ax.scatter(np.full(out.size, x), out, marker="o", facecolors="none", edgecolors="black",
                    s=14, linewidths=0.6, zorder=4)
         ext = s.extremes
         lo_fence, hi_fence = s.fences
-        up_in = ext[(ext > hi_fence) & (ext <= hi)]
-        down_in = ext[(ext < lo_fence) & (ext >= lo) & ((ext > 0) | (not log))]
+        up_in = _distinct(ext[(ext > hi_fence) & (ext <= hi)], lo, hi, log)
+        down_in = _distinct(ext[(ext < lo_fence) & (ext >= lo) & ((ext > 0) | (not log))],
+                            lo, hi, log)
         ax.scatter(np.full(up_in.size, x), up_in, marker="^", facecolors="none",
                    edgecolors="black", s=18, linewidths=0.6, zorder=4)
         ax.scatter(np.full(down_in.size, x), down_in, marker="v", facecolors="none",

@@ -70,12 +70,18 @@ def _plain(v):
     return v
 
 
+def sample(df: pd.DataFrame) -> pd.DataFrame:
+    """The rows a page shows: all of them, or a seeded uniform sample of ``MAX_ROWS``."""
+    return df.sample(MAX_ROWS, random_state=0).sort_index() if len(df) > MAX_ROWS else df
+
+
 def payload(df: pd.DataFrame, value: str, metric_title: str, higher: bool, axes: list[str],
-            config_dirs=(), environment=None, title: str = "") -> dict:
-    """The page's data for the rows of ``df`` (see the module docstring)."""
-    total = len(df)
-    shown = (df.sample(MAX_ROWS, random_state=0).sort_index() if total > MAX_ROWS
-             else df).reset_index(drop=True)
+            config_dirs=(), environment=None, title: str = "", total: int | None = None) -> dict:
+    """The page's data for the rows of ``df`` (see the module docstring); ``total``: the
+    networks of the results, where ``df`` is :func:`sample` of them already. ``df`` needs
+    the axes, the metric, ``status`` and the columns of ``esnsweep.report.rerun.COLUMNS``."""
+    total = len(df) if total is None else total
+    shown = sample(df).reset_index(drop=True)
     axes = [a for a in axes if a in shown.columns]
     groups = [c for c in ("sweep_name", "scheme") if c in shown.columns
               and shown[c].nunique() > 1]

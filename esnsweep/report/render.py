@@ -19,12 +19,17 @@ import pandas as pd
 from esnsweep.report import boxplot as bp
 from esnsweep.report import explorer
 from esnsweep.report import interactions
+from esnsweep.report import rerun
 
 # Box-plot panels in the paper's order (every axis of esnsweep.core.grid.AXES).
 SWEPT_AXES = ("spectral_radius", "connectivity", "feedback_range", "n_units", "input_scaling",
               "noise_level", "leak_rate", "ridge", "input_bias")
 PARAM_COLUMNS = ("network_id", "scheme", *SWEPT_AXES, "replicate", "design_point", "seed",
                  "pairing", "rng_stream")
+# What every report reads of every row (esnsweep.report.source): besides these, the headline
+# metric and its study's ``report_columns``; whole rows only for the networks it lists.
+REPORT_COLUMNS = ("network_id", "sweep_name", "task", "scheme", "task_config", "status",
+                  "diverged", "seed", "rng_stream", *SWEPT_AXES)
 # The keys that determine a sweep's results (esnsweep.runtime.config.SweepConfig.identity).
 IDENTITY_KEYS = ("sweep_name", "seed", "task", "grid", "esn", "search")
 METRIC_COLUMNS = ("nrmse", "nrmse_aligned", "nrmse_pooled", "train_nrmse", "test_mse", "mse",
@@ -50,17 +55,6 @@ def _matrix_link(study, out: Path) -> str:
     return (f"<p>{what} (<code>esnsweep -m sweep=reproduction/{html.escape(study.name)}/"
             f"&lt;choice&gt;</code> for each suite in <code>sweeps/reproduction/"
             f"{html.escape(study.name)}/</code>, then <code>esnsweep-matrix</code>).</p>")
-
-
-def _load(results) -> tuple[pd.DataFrame, dict]:
-    """One results folder, or several (a list) rendered together: each sweep keeps its own
-    box plots, and the generalisation test compares the schemes side by side."""
-    from esnsweep.runtime.store import load_results, read_provenance
-
-    paths = list(results) if isinstance(results, (list, tuple)) else [results]
-    frames = [load_results(p) for p in paths]
-    df = pd.concat(frames, ignore_index=True) if len(frames) > 1 else frames[0]
-    return df, read_provenance(paths[0])
 
 
 def png(fig, path: Path) -> str:
@@ -96,6 +90,16 @@ def _commands(runs: list[dict]) -> dict:
         slot["wall_time_s"] = max(slot["wall_time_s"], float(r.get("wall_time_s", 0.0)))
         slot["jobs"] += 1
     return out
+
+
+def _groups(df: pd.DataFrame, keys: list[str], columns: list[str]):
+    """``(key values, rows)`` per group of ``keys`` in the order they first appear, the rows
+    holding only ``columns``: a group of millions of rows copies a few columns, not the
+    table (a group that is the whole table copies none)."""
+    lean = df[list(dict.fromkeys(columns))]
+    groups = df.groupby(keys, sort=False).indices
+    for group, at in sorted(groups.items(), key=lambda item: item[1][0]):
+        yield group, (lean if len(at) == len(df) else lean.iloc[at])
 
 
 def _cell_table(df: pd.DataFrame, axes: list[str], metric: str,
@@ -151,12 +155,20 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
     from esnsweep.report.expectations import table as expectation_table
     from esnsweep.runtime import studies
 
-    df, prov = _load(results)
-    paths = list(results) if isinstance(results, (list, tuple)) else [results]
+    from esnsweep.report.source import Results
+    from esnsweep.runtime.store import read_provenance
+
+    source = Results(results)
+    paths = source.paths
+    prov = read_provenance(paths[0])
     key = inputs_key(results, generalisation_sample)
-    first = Path(paths[0]) if Path(paths[0]).is_dir() else Path(paths[0]).parent
-    study = studies.get(str(df["task"].iloc[0]))
-    names = list(dict.fromkeys(df["sweep_name"].astype(str)))
+    first = paths[0] if paths[0].is_dir() else paths[0].parent
+    study = studies.get(str(source.first["task"].iloc[0]))
+    value, metric_title, higher = study.headline_of(
+        json.loads(str(source.first["task_config"].iloc[0])), source.first)
+    df = source.table(None if study.report_columns is None else
+                      [*REPORT_COLUMNS, value, *study.report_columns])
+    names = [str(n) for n in df["sweep_name"].unique()]  # in order of appearance
     sweep_name = names[0] if len(names) == 1 else " + ".join(names)
     if out is None:
         out = Path("reports") / ("+".join(n.replace("/", "_") for n in names)
@@ -169,8 +181,6 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
     status_counts = df["status"].value_counts().rename_axis("status").reset_index(name="networks")
     n_ok = int((df["status"] == "ok").sum())
 
-    value, metric_title, higher = study.headline_of(json.loads(str(df["task_config"].iloc[0])),
-                                                    df)
     log = not higher  # an error on a log scale; accuracies and capacities on a linear one
     word = "highest" if higher else "lowest"
     identity = (prov.get("manifest", {}).get("config") or prov.get("config") or {})
@@ -178,7 +188,8 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
     # maps instead of a box per value.
     sampled = (identity.get("grid", {}).get("design", "grid") != "grid"
                or identity.get("search", {}).get("name", "none") != "none")
-    for (name_of_sweep, scheme), sub in df.groupby(["sweep_name", "scheme"], sort=False):
+    for (name_of_sweep, scheme), sub in _groups(df, ["sweep_name", "scheme"],
+                                                [*axes, value]):
         stem = f"{name_of_sweep.replace('/', '_')}_" if len(names) > 1 else ""
         label = f"{name_of_sweep} — {scheme}"
         if sampled:
@@ -212,8 +223,9 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
             name = (f"fig{lower}_" if lower else "") + f"{stem}boxplots_{scheme}_range1e5.png"
             figures.append((name, ttl, png(fig, out / name), "box"))
 
-    best = df.sort_values(value, ascending=not higher).head(10)
-    best_cols = [c for c in PARAM_COLUMNS + METRIC_COLUMNS if c in df.columns]
+    ranked = df[value].sort_values(ascending=not higher, kind="stable", na_position="last")
+    best = source.whole(df.loc[ranked.index[:10]])
+    best_cols = [c for c in PARAM_COLUMNS + METRIC_COLUMNS if c in best.columns]
     manifest = prov.get("manifest", {})
     runs = manifest.get("runs", [])
     parts = []
@@ -254,7 +266,8 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
         from esnsweep.runtime.store import cache_dir_of
 
         parts += study.sections(df, out, cache_dir_of(first),
-                                {"generalisation_sample": generalisation_sample, "key": key})
+                                {"generalisation_sample": generalisation_sample, "key": key,
+                                 "whole_rows": source.whole})
     # The papers' claims are about grid cells: a design's or search's values are no levels;
     # and about the papers' own sweeps: the study says which rows those are.
     judged, why_not = (study.applies(df) if study.expectations is not None and not sampled
@@ -295,9 +308,14 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
     from esnsweep.runtime.store import read_header
 
     header = read_header(first) or {}
+    shown = explorer.sample(df)
+    missing = [c for c in rerun.COLUMNS if c not in shown.columns]
+    if missing:
+        shown = pd.concat([shown, source.whole(shown, missing)[[c for c in missing if c in
+                                                                   source.columns]]], axis=1)
     explorer.write(out, explorer.payload(
-        df, value, metric_title, higher, axes, list(header.get("config_dirs") or []),
-        header.get("environment") or {}, sweep_name))
+        shown, value, metric_title, higher, axes, list(header.get("config_dirs") or []),
+        header.get("environment") or {}, sweep_name, total=len(df)))
     (out / "index.html").write_text(page, encoding="utf-8")
     (out / ".inputs.json").write_text(json.dumps({"key": key}))
     return out / "index.html"

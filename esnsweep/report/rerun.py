@@ -77,6 +77,9 @@ def _matrix_override(row, base) -> str | None:
     return stored if sparse != (stored == "sparse") else None  # e.g. forced, or outgrown
 
 
+# The columns a rerun line reads from its row.
+COLUMNS = ("sweep_name", "task_config", "data_path", "pairing", *ESN_KEYS, "reservoir_matrix",
+           *(a.name for a in grid_mod.GRID_AXES), "rng_stream", "seed")
 # The per-network values a template leaves open (besides the axes it is given).
 PER_NETWORK = ("rng_stream", "seed")
 

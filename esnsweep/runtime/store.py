@@ -664,13 +664,16 @@ def first_rows(path, n: int = 1) -> pd.DataFrame:
 _RANGE = re.compile(r"^part-(\d+)-(\d+)")
 
 
-def rows_of(path, network_ids) -> pd.DataFrame:
-    """Every column of the networks ``network_ids``, sorted by ``network_id``: only the
-    parts whose id range (in their names) may hold them are opened, and only their matching
-    rows are kept, so a few rows of a 6-million-row folder cost their parts, not the folder."""
-    import pyarrow.compute as pc
+def rows_of(path, network_ids, columns=None) -> pd.DataFrame:
+    """The rows of the networks ``network_ids`` (every column, or ``columns`` and
+    ``network_id``), sorted by ``network_id``: only the parts whose id range (in their
+    names) may hold them are opened, and only their matching rows are kept, so a few rows of
+    a 6-million-row folder cost their parts, not the folder."""
+    import numpy as np
 
-    wanted = sorted({int(i) for i in network_ids})
+    wanted = np.unique(np.asarray([int(i) for i in network_ids], dtype=np.int64))
+    if columns is not None:
+        columns = list(dict.fromkeys(["network_id", *columns]))
     frames = []
     files = _files(path)
     for f in files:
@@ -678,17 +681,91 @@ def rows_of(path, network_ids) -> pd.DataFrame:
         if m:  # ids lo..hi that are j modulo n (the writer's shard j/n)
             lo, hi = int(m.group(1)), int(m.group(2))
             j, n = shard_of(f.name)
-            k = bisect.bisect_left(wanted, lo)
-            if not any((i - j) % n == 0 for i in wanted[k : bisect.bisect_right(wanted, hi)]):
+            near = wanted[np.searchsorted(wanted, lo) : np.searchsorted(wanted, hi, "right")]
+            if not np.any((near - j) % n == 0):
                 continue
-        table = pq.ParquetFile(f).read()
-        keep = pc.is_in(table.column("network_id"), value_set=pa.array(wanted, pa.int64()))
-        if pc.any(keep).as_py():
-            frames.append(table.filter(keep).to_pandas())
+        part = pq.ParquetFile(f)
+        ids = part.read(columns=["network_id"]).column(0).to_numpy()
+        at = np.minimum(np.searchsorted(wanted, ids), len(wanted) - 1)
+        keep = wanted[at] == ids if len(wanted) else np.zeros(len(ids), bool)
+        if keep.any():
+            names = part.schema_arrow.names
+            own = None if columns is None else [c for c in columns if c in names]
+            frames.append(part.read(columns=own).filter(pa.array(keep)).to_pandas())
     if not frames:
-        return first_rows(files, 0)
+        empty = first_rows(files, 0)
+        return empty if columns is None else empty[[c for c in columns if c in empty]]
     df = pd.concat(frames, ignore_index=True)
     return df.sort_values("network_id", kind="stable").reset_index(drop=True)
+
+
+def _part_values(column: pa.ChunkedArray, strings: dict) -> "np.ndarray":
+    """One part's column as a NumPy array; text as Python strings, each value one object
+    shared by every row and part that holds it (``strings``: the column's values so far)."""
+    import numpy as np
+
+    if pa.types.is_dictionary(column.type):
+        pieces = []
+        for chunk in column.chunks:
+            words = np.empty(len(chunk.dictionary) + 1, dtype=object)  # the last: a null
+            words[:-1] = [strings.setdefault(w, w) for w in chunk.dictionary.to_pylist()]
+            pieces.append(words[chunk.indices.fill_null(-1).to_numpy(zero_copy_only=False)])
+        return np.concatenate(pieces) if pieces else np.empty(0, dtype=object)
+    return column.to_pandas().to_numpy()
+
+
+def read_columns(paths: list, columns, source: str | None = None) -> pd.DataFrame:
+    """``columns`` (and ``network_id``; those a folder's rows have) of every row of the
+    results folders ``paths`` (each a path or :func:`result_files`' list), sorted by folder
+    and ``network_id``, in about the memory the values take: one part at a time is read
+    into arrays of every row, text as Python strings shared by the rows of the same value
+    (8 bytes a row, however long the text: a row's ``task_config`` is about 250 bytes), then
+    each column put in order. ``source``: a column of that name holding each row's folder
+    (its position in ``paths``). What a report of 6 million rows reads (docs/at-scale.md:
+    19 columns of 6.2 million rows in 1.2 GB, where every column took 15.7 GB)."""
+    import numpy as np
+
+    wanted = list(dict.fromkeys(["network_id", *columns]))
+    folders = [_files(p) for p in paths]
+    total = sum(pq.ParquetFile(f).metadata.num_rows for files in folders for f in files)
+    out: dict[str, np.ndarray] = {}
+    strings: dict[str, dict] = {c: {} for c in wanted}
+    at = 0
+    for k, files in enumerate(folders):
+        schema = pq.read_schema(files[0])
+        text = [f.name for f in schema if f.name in wanted
+                and (pa.types.is_string(f.type) or pa.types.is_large_string(f.type))]
+        for f in files:
+            part = pq.ParquetFile(f, read_dictionary=text)
+            names = part.schema_arrow.names
+            table = part.read(columns=[c for c in wanted if c in names])
+            n = len(table)
+            for name in wanted:
+                values = (_part_values(table.column(name), strings[name])
+                          if name in table.column_names else np.full(n, np.nan))
+                have = out.get(name)
+                if have is None:
+                    have = out[name] = np.empty(total, dtype=values.dtype)
+                elif not np.can_cast(values.dtype, have.dtype, "safe"):
+                    kind = (np.result_type(values.dtype, have.dtype)
+                            if values.dtype != object and have.dtype != object else object)
+                    have = out[name] = have.astype(kind)  # e.g. a part whose ints hold a null
+                have[at : at + n] = values
+            if source is not None:
+                out.setdefault(source, np.empty(total, dtype=np.int16))[at : at + n] = k
+            at += n
+    keys = (out["network_id"],) if source is None else (out["network_id"], out[source])
+    order = np.lexsort(keys)
+    if np.array_equal(order, np.arange(total)):
+        order = None  # already in order (an unsharded folder's parts)
+    frame = {}
+    for name in list(out):
+        values = out.pop(name)
+        # dtype=object kept: pandas would otherwise copy text into its own string type.
+        frame[name] = pd.Series(values if order is None else values[order], copy=False,
+                                dtype=object if values.dtype == object else None)
+        del values
+    return pd.DataFrame(frame, copy=False)
 
 
 def read_provenance(path) -> dict:

@@ -87,6 +87,13 @@ class Study:
     own_phases: bool = False
     figures: dict = dataclasses.field(default_factory=dict)
     sections: Callable[[pd.DataFrame, Path, Path, dict], list[str]] | None = None
+    # ``report_columns``: the columns that ``sections``, ``expectations``, ``applies`` and
+    # ``headline`` read from the report's table, besides those every report reads
+    # (esnsweep.report.render.REPORT_COLUMNS: the axes, the status, the headline metric,
+    # ...); None: every column. The table holds these for every row; whole rows of the
+    # networks a section replays come from ``options["whole_rows"](rows)``. A report of
+    # millions of rows fits in memory only with the columns named (docs/at-scale.md).
+    report_columns: tuple | None = None
     expectations: Callable[[pd.DataFrame, Path], list] | None = None
     reproduction: object | None = None
     # ``identity_task(task)``: the part of the task config that determines the results (the

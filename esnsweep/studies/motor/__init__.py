@@ -119,19 +119,21 @@ def applies(df):
     """The rows of the paper's sets (``sweep_name`` a set, or its regularised variant, with
     the set's values of every swept axis) and a note naming the sweeps that are none."""
     keep, others = [], []
-    for name, sub in df.groupby("sweep_name", sort=True):
+    names = df["sweep_name"]
+    for name in sorted(names.unique()):
         paper = str(name).replace("/regularised/", "/")
         grid = _paper_grid(paper) if paper in PAPER_SETS else None
         if grid is None:
             others.append(f"{name} is none of the paper's three sets")
             continue
-        off = [a for a in PAPER_AXES
-               if sorted(set(sub[a].tolist())) != sorted(set(map(float, grid[a])))]
+        mine = names == name
+        off = [a for a in PAPER_AXES if sorted(df.loc[mine, a].unique().tolist())
+               != sorted(set(map(float, grid[a])))]
         if off:
             others.append(f"{name} sweeps other values of {', '.join(off)} than the paper's "
                           f"{paper.rsplit('/', 1)[1]}")
             continue
-        keep.append(sub)
+        keep.append(name)
     note = None
     if others:
         note = ("The motor paper's expectations (E-A1 to E-A13) are about its three sets: "
@@ -140,9 +142,9 @@ def applies(df):
                 + "; ".join(others) + ", so " + ("its rows are" if len(others) == 1 and
                                                  not keep else "those rows are")
                 + " not judged here.")
-    import pandas as pd
-
-    return (pd.concat(keep) if keep else df.iloc[:0]), note
+    kept = names.isin(keep)
+    # All of them: the table itself (a report of millions of rows copies nothing here).
+    return (df if kept.all() else df[kept]), note
 
 
 def _reproduction():
@@ -173,5 +175,8 @@ STUDY = Study(
     },
     sections=sections,
     expectations=expectations,
+    # The verdicts and sections read the rows' NRMSE, status, scheme and axes; the replays
+    # read whole rows (options["whole_rows"]).
+    report_columns=("nrmse",),
     reproduction=_reproduction,
 )

@@ -164,21 +164,26 @@ def kinematic_floor(net, magnitudes=MAGNITUDES, directions=DIRECTIONS) -> pd.Dat
     return evaluate(net, outputs, magnitudes, directions)
 
 
-def study(df: pd.DataFrame, sample: int = 100, seed: int = 0) -> pd.DataFrame:
+def study(df: pd.DataFrame, sample: int = 100, seed: int = 0, whole=None) -> pd.DataFrame:
     """§A8 on a results table: per scheme, the best network, ``sample`` random networks with
     NRMSE below the scheme's median, and the kinematic floor. One row per (scheme, group,
-    network, magnitude, direction). Rebuilds networks, so it imports JAX via ``rebuild``."""
+    network, magnitude, direction). Rebuilds networks, so it imports JAX via ``rebuild``.
+    ``whole(rows)``: the whole rows of the networks replayed, where ``df`` holds only some
+    columns (``network_id``, ``scheme``, ``status``, ``nrmse``: a report's table)."""
     from esnsweep.runtime.rebuilding import free_run
     from esnsweep.runtime.rebuilding import rebuild
 
     rng = np.random.default_rng(seed)
     frames = []
-    for scheme, sub in df[df["status"] == "ok"].groupby("scheme"):
-        best = sub.loc[sub["nrmse"].idxmin()]
-        below = sub[sub["nrmse"] < sub["nrmse"].median()]
-        pick = below.iloc[rng.choice(len(below), size=min(sample, len(below)), replace=False)]
+    ok = df["status"] == "ok"
+    for scheme, nrmse in df.loc[ok, "nrmse"].groupby(df.loc[ok, "scheme"], sort=True):
+        below = nrmse[nrmse < nrmse.median()]
+        pick = below.index[rng.choice(len(below), size=min(sample, len(below)), replace=False)]
+        chosen = df.loc[[nrmse.idxmin(), *pick]]
+        chosen = chosen if whole is None else whole(chosen)
+        best, picked = chosen.iloc[0], [r for _, r in chosen.iloc[1:].iterrows()]
         net = None
-        for group, rows in (("best", [best]), ("below-median sample", [r for _, r in pick.iterrows()])):
+        for group, rows in (("best", [best]), ("below-median sample", picked)):
             for row in rows:
                 net = rebuild(row)
                 e = evaluate(net, free_run(net))

@@ -12,15 +12,21 @@ import pandas as pd
 from esnsweep.report.render import html_table, png
 
 
-def trajectory_figures(df: pd.DataFrame, out: Path) -> list[tuple[str, str, str]]:
-    """Best ok network per scheme, rebuilt and replayed on the arm (Figs. 4 and 7)."""
+def _whole(rows: pd.DataFrame) -> pd.DataFrame:
+    return rows
+
+
+def trajectory_figures(df: pd.DataFrame, out: Path, whole=_whole) -> list[tuple[str, str, str]]:
+    """Best ok network per scheme, rebuilt and replayed on the arm (Figs. 4 and 7);
+    ``whole(rows)``: their whole rows (``df`` may hold a few columns)."""
     from esnsweep.runtime.rebuilding import free_run, rebuild
     from esnsweep.studies.motor import reproduce
     from esnsweep.studies.motor.figures import trajectory_figure
 
     figs = []
-    for scheme, sub in df[df["status"] == "ok"].groupby("scheme"):
-        row = sub.loc[sub["nrmse"].idxmin()]
+    ok = df["status"] == "ok"
+    for scheme, nrmse in df.loc[ok, "nrmse"].groupby(df.loc[ok, "scheme"], sort=True):
+        row = whole(df.loc[[nrmse.idxmin()]]).iloc[0]
         net = rebuild(row)
         ys = free_run(net)
         start = net.washout + net.sampling + 1
@@ -36,7 +42,8 @@ def trajectory_figures(df: pd.DataFrame, out: Path) -> list[tuple[str, str, str]
     return figs
 
 
-def posture_test(df: pd.DataFrame, out: Path, sample: int, cache: Path | None = None):
+def posture_test(df: pd.DataFrame, out: Path, sample: int, cache: Path | None = None,
+                 whole=_whole):
     """§A8: E_shape under displaced start postures, as a figure and a table. The replays (the
     report's most expensive part) are cached in ``cache`` (beside the results, keyed by the
     inputs), so a report of the same results is drawn again without them."""
@@ -50,7 +57,7 @@ def posture_test(df: pd.DataFrame, out: Path, sample: int, cache: Path | None = 
     if cache is not None and cache.is_file():
         res = pd.read_parquet(cache)
     else:
-        res = generalisation.study(df, sample)
+        res = generalisation.study(df, sample, whole=whole)
         if cache is not None:
             from esnsweep.runtime.store import atomic_write
 
@@ -67,14 +74,16 @@ def sections(df: pd.DataFrame, out: Path, cache: Path, options: dict) -> list[st
     """The arm replays and the posture test (``options["generalisation_sample"]`` networks
     per coding below its median; 0 skips it; the replays are cached in ``cache``)."""
     parts = []
-    for name, title, data in trajectory_figures(df, out):
+    whole = options.get("whole_rows", _whole)
+    for name, title, data in trajectory_figures(df, out, whole):
         parts.append(f"<h2>{html.escape(title)}</h2>"
                      f"<img alt='{html.escape(name)}' src='data:image/png;base64,{data}'>"
                      "<p class='cap'>Left: the target figure eight (grey) and the path the arm "
                      "draws from the network's free-running outputs (black), started from the "
                      "trained posture. Right: outputs (thin) against the teacher (thick).</p>")
     sample = int(options.get("generalisation_sample", 100))
-    gen = posture_test(df, out, sample, cache / f"generalisation-{options.get('key', 'x')}.parquet")
+    gen = posture_test(df, out, sample, cache / f"generalisation-{options.get('key', 'x')}.parquet",
+                       whole)
     if gen is not None:
         name, data, summary = gen
         parts.append("<h2>Generalisation to a changed initial arm posture (§A8)</h2>"

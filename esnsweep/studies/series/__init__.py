@@ -293,7 +293,11 @@ STUDY = Study(name="series", schema=SeriesTask, build=build, check=check,
               label=lambda task, esn: task.get("source") or _stem(task.get("data")),
               columns=columns, own_phases=True, metric="nrmse", metric_title="test NRMSE",
               headline=headline, sections=sections, identity_task=identity_task,
-              folder_text=folder_text, summary=summary)
+              folder_text=folder_text, summary=summary,
+              # What its sections plot for every network; the replays read whole rows.
+              report_columns=("objective", "accuracy", "class_recall", "memory_capacity",
+                              "memory_curve", "nrmse", "valid_steps",
+                              "valid_lyapunov_times", "free_run_nrmse"))
 
 
 def _stem(path) -> str:

@@ -104,6 +104,7 @@ def confusion_figure(pred: np.ndarray, labels: np.ndarray, classes: list[str], t
 def sections(df: pd.DataFrame, out: Path, cache: Path, options: dict) -> list[str]:
     from esnsweep.runtime.rebuilding import rebuild, replay
 
+    whole = options.get("whole_rows", lambda rows: rows)
     parts: list[str] = []
     ok = df[df["status"] == "ok"]
     if ok.empty:
@@ -113,7 +114,7 @@ def sections(df: pd.DataFrame, out: Path, cache: Path, options: dict) -> list[st
         objective = str(sub["objective"].iloc[0])
         stem = str(scheme).replace("/", "_")
         if objective == "classify":
-            row = sub.loc[sub["accuracy"].idxmax()]
+            row = whole(sub.loc[[sub["accuracy"].idxmax()]]).iloc[0]
             net = rebuild(row)
             run = replay(net)
             classes = (net.data.extra or {}).get("class_names") or [
@@ -137,7 +138,7 @@ def sections(df: pd.DataFrame, out: Path, cache: Path, options: dict) -> list[st
             parts.append(_figure(title, name, png(memory_figure(sub), out / name),
                                  "memory capacity MC = the sum over the delays of r²; "
                                  "MC <= N for i.i.d. input (Jaeger 2001)."))
-        best = sub.nsmallest(BEST, "nrmse")
+        best = whole(sub.nsmallest(BEST, "nrmse"))
         runs, names = [], []
         for _, row in best.iterrows():
             net = rebuild(row)
@@ -154,6 +155,7 @@ def sections(df: pd.DataFrame, out: Path, cache: Path, options: dict) -> list[st
         if task.get("free_run"):
             by_valid = sub.sort_values(["valid_steps", "free_run_nrmse"],
                                        ascending=[False, True]).head(BEST)
+            by_valid = whole(by_valid)
             free = []
             for _, row in by_valid.iterrows():
                 run = replay(rebuild(row))

@@ -79,4 +79,7 @@ def _reproduction():
 
 
 STUDY = Study(name="sine", schema=SineTask, build=build, check=check, derived=derived,
-              sections=sections, expectations=expectations, reproduction=_reproduction)
+              sections=sections, expectations=expectations, reproduction=_reproduction,
+              # Its sections' tables and verdicts; the replay reads a whole row.
+              report_columns=("test_mse", "recovered", "recovery_steps_noise",
+                              "recovery_steps_jump"))

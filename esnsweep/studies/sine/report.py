@@ -154,8 +154,9 @@ def sections(df: pd.DataFrame, out: Path, cache: Path, options: dict) -> list[st
                  " The paper: 96/100.</p>" + html_table(recovery_table(df)))
     ok = df[(df["status"] == "ok") & (df["feedback_range"] > 0)]
     if len(ok):
-        row = ok.loc[ok["test_mse"].idxmin()] if not ok["recovered"].any() else \
-            ok[ok["recovered"]].iloc[0]
+        at = ok["test_mse"].idxmin() if not ok["recovered"].any() else \
+            ok.index[ok["recovered"].to_numpy(bool)][0]
+        row = options.get("whole_rows", lambda rows: rows)(ok.loc[[at]]).iloc[0]
         task = json.loads(row["task_config"])
         y, d, u, start = replay(row)
         title = (f"network #{int(row['network_id'])} (feedback {row['feedback_range']:g}, noise "
