@@ -22,7 +22,9 @@ After 1 %, 10 % and 100 % of the jobs it prints the folder's part files, index f
 their entries, bytes, the time of a resume scan (what the unsharded command does first) and
 of an index rebuild from the parts alone, and the time and peak memory of opening the
 dataset (every column into pandas; and only ``network_id`` and ``nrmse``). Last it checks
-that the folder holds every network exactly once. Writes ``benchmarks/out/scale.json``.
+that the folder holds every network exactly once, and times the report (box plots, heat
+maps, the study's replays, the explorer) and ``esnsweep-best`` on the whole folder, each
+with its peak RSS, in a process of its own. Writes ``benchmarks/out/scale.json``.
 """
 
 from __future__ import annotations
@@ -150,6 +152,33 @@ def timed_open(folder: Path, columns: str) -> dict:
     rows, cols, seconds, peak_mb = r.stdout.split()
     return {"rows": int(rows), "columns": int(cols), "seconds": float(seconds),
             "peak_rss_mb": float(peak_mb)}
+
+
+READER = """
+import resource, sys, time
+t0 = time.perf_counter()
+if sys.argv[2] == "report":
+    from esnsweep.report import render
+    render.render_report(sys.argv[1], sys.argv[3])
+else:
+    import contextlib, io
+    from esnsweep.cli import best
+    with contextlib.redirect_stdout(io.StringIO()):
+        best.main([sys.argv[1]])
+print(time.perf_counter() - t0, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+"""
+
+
+def timed_reader(folder: Path, which: str, out: Path) -> dict:
+    """The report's (``report``) or esnsweep-best's (``best``) wall time and peak RSS on the
+    whole folder, each in a process of its own."""
+    r = subprocess.run([sys.executable, "-c", READER, str(folder), which, str(out)],
+                       capture_output=True, text=True)
+    if r.returncode != 0:
+        return {"seconds": float("nan"), "peak_rss_mb": float("nan"),
+                "error": f"exit {r.returncode}: {r.stderr.strip()[-300:]}"}
+    seconds, peak_mb = r.stdout.split()[-2:]
+    return {"seconds": float(seconds), "peak_rss_mb": float(peak_mb)}
 
 
 def checkpoint(folder: Path, done: int, count: int, job_seconds: list[float]) -> dict:
@@ -285,6 +314,10 @@ def main(argv=None) -> int:
           f"({report['unsharded_rerun_says']})", flush=True)
     report["checkpoints"].append(checkpoint(folder, n, n, seconds))
     report["every_network_once"] = every_network_once(folder, a.networks)
+    for which in ("report", "best"):
+        report[f"{which}_whole_folder"] = r = timed_reader(folder, which, work / "report")
+        print(f"  {'the report' if which == 'report' else 'esnsweep-best'} of the whole "
+              f"folder: {r['seconds']:.1f} s, peak RSS {r['peak_rss_mb']:.0f} MB", flush=True)
     report["total_s"] = time.perf_counter() - t_all
     report["peak_rss_mb_this_process"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"every network once: {report['every_network_once']}; {report['total_s'] / 60:.1f} min "

@@ -68,6 +68,9 @@ def test_a_large_folder_is_a_seeded_sample_and_the_page_says_so(results, tmp_pat
     data = _page_data(pages[0])
     assert (data["rows"], data["total"]) == (10, 24)
     assert "24 networks: this page shows a uniform random sample of 10" in pages[0]
+    ok = df.loc[df["status"] == "ok", "nrmse"]
+    assert (f"<b>All 24 networks</b>: ok {len(ok)}" in pages[0]
+            and f"median {ok.median():.4g}" in pages[0])  # of every network, not the sample's
     ids = [data["columns"]["network_id"]["levels"][c]
            for c in data["columns"]["network_id"]["codes"]]
     assert len(set(ids)) == 10 and set(ids) <= set(df["network_id"].tolist())

@@ -75,12 +75,28 @@ def sample(df: pd.DataFrame) -> pd.DataFrame:
     return df.sample(MAX_ROWS, random_state=0).sort_index() if len(df) > MAX_ROWS else df
 
 
+def summary(df: pd.DataFrame, value: str) -> dict:
+    """What a sampled page says of every network: the count per status and the metric's
+    quantiles over the ok ones."""
+    ok = df.loc[df["status"] == "ok", value].to_numpy(dtype=float)
+    ok = ok[np.isfinite(ok)]
+    quantiles = dict(zip(("min", "5 %", "median", "95 %", "max"),
+                         (np.quantile(ok, [0, 0.05, 0.5, 0.95, 1]).tolist() if len(ok)
+                          else [None] * 5)))
+    return {"networks": len(df), "status": {str(k): int(v) for k, v in
+                                            df["status"].value_counts().items()},
+            "metric": quantiles}
+
+
 def payload(df: pd.DataFrame, value: str, metric_title: str, higher: bool, axes: list[str],
-            config_dirs=(), environment=None, title: str = "", total: int | None = None) -> dict:
-    """The page's data for the rows of ``df`` (see the module docstring); ``total``: the
-    networks of the results, where ``df`` is :func:`sample` of them already. ``df`` needs
-    the axes, the metric, ``status`` and the columns of ``esnsweep.report.rerun.COLUMNS``."""
+            config_dirs=(), environment=None, title: str = "", total: int | None = None,
+            of_all: dict | None = None) -> dict:
+    """The page's data for the rows of ``df`` (see the module docstring); ``total`` and
+    ``of_all`` (:func:`summary`): those of every network of the results, where ``df`` is
+    :func:`sample` of them already. ``df`` needs the axes, the metric, ``status`` and the
+    columns of ``esnsweep.report.rerun.COLUMNS``."""
     total = len(df) if total is None else total
+    of_all = summary(df, value) if of_all is None else of_all
     shown = sample(df).reset_index(drop=True)
     axes = [a for a in axes if a in shown.columns]
     groups = [c for c in ("sweep_name", "scheme") if c in shown.columns
@@ -109,7 +125,7 @@ def payload(df: pd.DataFrame, value: str, metric_title: str, higher: bool, axes:
         rng = np.random.default_rng(0)
         drawn = np.sort(rng.choice(len(shown), DRAWN_LINES, replace=False)).tolist()
     return {
-        "title": title, "rows": len(shown), "total": total, "drawn": drawn,
+        "title": title, "rows": len(shown), "total": total, "drawn": drawn, "summary": of_all,
         "metric": {"column": value, "title": metric_title, "higher": bool(higher),
                    "log": not higher},
         "dims": dims, "columns": columns, "boxes": boxes, "templates": lines,
@@ -133,6 +149,14 @@ def write(out: Path, data: dict) -> Path:
         note = (f"<p class='warn'>{data['total']:,} networks: this page shows a uniform "
                 f"random sample of {data['rows']:,} of them (seeded; the counts below are "
                 "the sample's). The report's figures and tables use every network.</p>")
+        of_all = data.get("summary") or {}
+        if of_all:
+            status = ", ".join(f"{k} {v:,}" for k, v in of_all["status"].items())
+            metric = ", ".join(f"{k} {v:.4g}" for k, v in of_all["metric"].items()
+                               if v is not None)
+            note += (f"<p id='summary'><b>All {of_all['networks']:,} networks</b>: {status}. "
+                     f"{html.escape(data['metric']['title'])} of the ok ones: "
+                     f"{metric or 'none'}.</p>")
     if data.get("drawn"):
         note += (f"<p class='help'>The plot draws {len(data['drawn']):,} of the "
                  f"{data['rows']:,} networks' lines (a seeded sample: drawing costs per "

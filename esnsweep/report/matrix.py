@@ -150,9 +150,12 @@ def load(reading: Reading) -> pd.DataFrame | None:
         folder = Path(job.folder)
         if not folder.is_dir():
             return None
-        df = store.load_results(folder) if store.read_index(folder)["rows"] else None
-        if df is None:
+        if not store.read_index(folder)["rows"]:
             return None
+        # Every column (the study's verdicts, replays and derived readings read whole rows),
+        # text shared by the rows (store.read_columns): a row's task_config once per value.
+        files = store.result_files(folder)
+        df = store.read_columns([files], store.column_names(files))
         for column, value in job.select.items():
             df = df[np.isclose(df[column].to_numpy(float), value)]
         if len(df) < job.networks:

@@ -315,7 +315,8 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
                                                                    source.columns]]], axis=1)
     explorer.write(out, explorer.payload(
         shown, value, metric_title, higher, axes, list(header.get("config_dirs") or []),
-        header.get("environment") or {}, sweep_name, total=len(df)))
+        header.get("environment") or {}, sweep_name, total=len(df),
+        of_all=explorer.summary(df, value)))
     (out / "index.html").write_text(page, encoding="utf-8")
     (out / ".inputs.json").write_text(json.dumps({"key": key}))
     return out / "index.html"
