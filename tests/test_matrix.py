@@ -215,3 +215,27 @@ def test_what_decides_a_row_is_computed_from_the_matrix_figures():
     m = pd.DataFrame([cell("proposal", True, 3e-9), cell("noise=1e-3", True, 5e-8)])
     text = matrix.decides(m, "E-C1", {"E-C1": lambda sub: f"{len(sub)} readings."})
     assert "fails" not in text and text.endswith("2 readings.")
+
+
+def test_motor_replays_from_a_few_columns_and_whole_rows_equal_those_from_every_column(
+        cfg_factory, tmp_path):
+    """The matrix reads ``row_columns`` of every row; the posture test and the probes read
+    the whole rows of the networks they replay, and find what they found on every column."""
+    import esnsweep
+    from esnsweep.report.source import Results
+    from esnsweep.runtime import sweep
+    from esnsweep.studies.motor import matrix as motor
+
+    cfg = cfg_factory("sweep_name=motor_primitives/set2", "task.scheme=joint_rel",
+                      "grid.spectral_radius=[0.6,0.9]", "grid.feedback_range=[1e-15,0.05]",
+                      "grid.replicates=3")
+    sweep.run(cfg, log=lambda *_: None)
+    results = Results(cfg.output_dir)
+    lean = results.table(motor.REPRODUCTION.row_columns)
+    assert "task_config" not in lean.columns and "nmse_per_output" not in lean.columns
+    full = esnsweep.load_results(cfg.output_dir)
+    from_lean = motor.prepare(lean, tmp_path / "a", (), results.whole)
+    from_full = motor.prepare(full, tmp_path / "b")
+    for key in ("posture", "probes"):
+        assert len(from_lean[key]) > 0
+        pd.testing.assert_frame_equal(from_lean[key], from_full[key])

@@ -147,8 +147,8 @@ def test_the_report_reads_a_few_columns_of_every_row_and_whole_rows_of_few(cfg_f
     full = esnsweep.load_results(folder)
     assert len(list(folder.glob("part-*.parquet"))) > 2
     columns = ["task_config", "status", "nrmse", "feedback_range", "amplitude_ratio"]
-    lean = store.read_columns([folder], columns)
-    assert list(lean.columns) == ["network_id", *columns]
+    lean = store.read_columns([folder], [*columns, "recovered"])  # a sine study's column
+    assert list(lean.columns) == ["network_id", *columns]  # none of these rows has it
     n = len(full)
     assert lean["network_id"].tolist() == full["network_id"].tolist() == list(range(n))
     for c in columns:

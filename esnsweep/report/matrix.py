@@ -54,6 +54,10 @@ class Reproduction:
     matrix computed): a text that states no result, or a function of the row's matrix rows
     returning text computed from their figures. ``columns``: the
     columns the verdicts read (the bootstrap resamples only these; empty = every column).
+    ``row_columns``: the columns the matrix reads of every row for the verdicts, ``prepare``
+    and ``derived`` (None: every column); with them ``prepare`` gets a fourth argument,
+    ``whole(rows)``: the whole rows of some of the reading's rows (the networks it replays),
+    read from the parts that hold them (:class:`esnsweep.report.source.Results`).
     """
 
     verdicts: Callable
@@ -61,6 +65,7 @@ class Reproduction:
     derived: tuple = ()
     notes: dict = dataclasses.field(default_factory=dict)
     columns: tuple = ()
+    row_columns: tuple | None = None
 
 
 @dataclasses.dataclass
@@ -141,27 +146,31 @@ def _product(lists):
     return list(itertools.product(*lists)) if lists else [()]
 
 
-def load(reading: Reading) -> pd.DataFrame | None:
-    """The reading's rows from every job's folder, or None while a job is incomplete."""
+def load(reading: Reading, columns=None):
+    """``(rows, whole)``: the reading's rows from every job's folder (``columns`` of them, and
+    those a cell is keyed by; None: every column) and the function that gives whole rows of
+    some of them; None while a job is incomplete."""
+    from esnsweep.report.source import SOURCE, Results
     from esnsweep.runtime import store
 
-    frames = []
     for job in reading.jobs:
         folder = Path(job.folder)
-        if not folder.is_dir():
+        if not folder.is_dir() or not store.read_index(folder)["rows"]:
             return None
-        if not store.read_index(folder)["rows"]:
-            return None
-        # Every column (the study's verdicts, replays and derived readings read whole rows),
-        # text shared by the rows (store.read_columns): a row's task_config once per value.
-        files = store.result_files(folder)
-        df = store.read_columns([files], store.column_names(files))
+    results = Results([job.folder for job in reading.jobs])
+    keys = {c for job in reading.jobs for c in job.select}
+    rows = results.table(None if columns is None else [
+        *columns, *keys, "sweep_name", "scheme", "task_config", *CELL_AXES])
+    source = rows[SOURCE].to_numpy() if SOURCE in rows.columns else np.zeros(len(rows), int)
+    frames = []
+    for k, job in enumerate(reading.jobs):
+        df = rows[source == k]
         for column, value in job.select.items():
             df = df[np.isclose(df[column].to_numpy(float), value)]
         if len(df) < job.networks:
             return None
         frames.append(df)
-    return pd.concat(frames, ignore_index=True)
+    return (frames[0] if len(frames) == 1 else pd.concat(frames)), results.whole
 
 
 def resample(rows: pd.DataFrame, rng: np.random.Generator) -> pd.DataFrame:
@@ -235,13 +244,15 @@ def _digest(rows: pd.DataFrame) -> str:
 
 
 def cells(reading_label: str, rows: pd.DataFrame, part: Reproduction, cache: Path,
-          resamples: int, seed: int = 0, folders: tuple = ()) -> list[dict]:
-    """Every expectation's cell of one reading (see the module docstring)."""
+          resamples: int, seed: int = 0, folders: tuple = (), whole=None) -> list[dict]:
+    """Every expectation's cell of one reading (see the module docstring); ``whole``: as
+    :func:`load` gives it."""
     extra = None
     if part.prepare is not None:
         folder = cache / _digest(rows)
         folder.mkdir(parents=True, exist_ok=True)
-        extra = part.prepare(rows, folder, tuple(folders))
+        extra = (part.prepare(rows, folder, tuple(folders)) if part.row_columns is None
+                 else part.prepare(rows, folder, tuple(folders), whole))
     if part.columns:
         rows = rows[[c for c in part.columns if c in rows.columns]]
     # Text columns as categories: the verdicts' set() and groupby over them stay cheap.
@@ -292,9 +303,10 @@ def build(study_name: str, resamples: int = 100, out: Path = DEFAULT_OUT,
     rows_out: list[dict] = []
     all_readings = [r for s in suites(study_name) for r in readings(s)]
     all_readings.sort(key=lambda r: (r.choice != PROPOSAL, r.suite, r.label))
-    proposal_rows = None
+    proposal_rows = proposal_whole = None
     for r in all_readings:
-        rows = load(r)
+        loaded = load(r, part.row_columns)
+        rows, whole = loaded if loaded is not None else (None, None)
         base = {"study": study_name, "choice": r.choice, "suite": r.suite,
                 "command": r.command, "folders": json.dumps([str(j.folder) for j in r.jobs])}
         if rows is None:
@@ -303,9 +315,10 @@ def build(study_name: str, resamples: int = 100, out: Path = DEFAULT_OUT,
             continue
         log(f"esnsweep-matrix: {r.label}: {len(rows):,} networks")
         if r.choice == PROPOSAL:
-            proposal_rows = rows
+            proposal_rows, proposal_whole = rows, whole
         rows_out += [{**base, **c} for c in cells(r.label, rows, part, cache, resamples,
-                                                  folders=[j.folder for j in r.jobs])]
+                                                  folders=[j.folder for j in r.jobs],
+                                                  whole=whole)]
     for label, derive in part.derived:
         base = {"study": study_name, "choice": "metric", "suite": f"reproduction/{study_name}/"
                 f"{PROPOSAL}", "command": f"esnsweep -m sweep=reproduction/{study_name}/"
@@ -315,7 +328,7 @@ def build(study_name: str, resamples: int = 100, out: Path = DEFAULT_OUT,
             continue
         log(f"esnsweep-matrix: {label} (from the proposal's networks)")
         rows_out += [{**base, **c} for c in cells(label, derive(proposal_rows), part, cache,
-                                                  resamples)]
+                                                  resamples, whole=proposal_whole)]
     return pd.DataFrame(rows_out)
 
 

@@ -715,8 +715,8 @@ def _part_values(column: pa.ChunkedArray, strings: dict) -> "np.ndarray":
 
 
 def read_columns(paths: list, columns, source: str | None = None) -> pd.DataFrame:
-    """``columns`` (and ``network_id``; those a folder's rows have) of every row of the
-    results folders ``paths`` (each a path or :func:`result_files`' list), sorted by folder
+    """``columns`` (and ``network_id``; those the rows have, missing values NaN) of every
+    row of the results folders ``paths`` (each a path or :func:`result_files`' list), sorted by folder
     and ``network_id``, in about the memory the values take: one part at a time is read
     into arrays of every row, text as Python strings shared by the rows of the same value
     (8 bytes a row, however long the text: a row's ``task_config`` is about 250 bytes), then
@@ -730,6 +730,7 @@ def read_columns(paths: list, columns, source: str | None = None) -> pd.DataFram
     total = sum(pq.ParquetFile(f).metadata.num_rows for files in folders for f in files)
     out: dict[str, np.ndarray] = {}
     strings: dict[str, dict] = {c: {} for c in wanted}
+    seen: set[str] = set()  # the columns some part has (the others are left out)
     at = 0
     for k, files in enumerate(folders):
         schema = pq.read_schema(files[0])
@@ -740,6 +741,7 @@ def read_columns(paths: list, columns, source: str | None = None) -> pd.DataFram
             names = part.schema_arrow.names
             table = part.read(columns=[c for c in wanted if c in names])
             n = len(table)
+            seen.update(table.column_names)
             for name in wanted:
                 values = (_part_values(table.column(name), strings[name])
                           if name in table.column_names else np.full(n, np.nan))
@@ -759,7 +761,7 @@ def read_columns(paths: list, columns, source: str | None = None) -> pd.DataFram
     if np.array_equal(order, np.arange(total)):
         order = None  # already in order (an unsharded folder's parts)
     frame = {}
-    for name in list(out):
+    for name in [c for c in out if c in seen or c == source]:
         values = out.pop(name)
         # dtype=object kept: pandas would otherwise copy text into its own string type.
         frame[name] = pd.Series(values if order is None else values[order], copy=False,

@@ -37,21 +37,23 @@ def _part(rows: pd.DataFrame, name: str, scheme: str | None = None) -> pd.DataFr
     return sub if scheme is None else sub[sub["scheme"] == scheme]
 
 
-def prepare(rows: pd.DataFrame, cache: Path, folders=()) -> dict:
+def prepare(rows: pd.DataFrame, cache: Path, folders=(), whole=None) -> dict:
     """The posture test (§A8) of the reading's set-2 task_rel and joint_rel networks, and
-    E-A11's probes of sampled cells, each cached in ``cache``."""
+    E-A11's probes of sampled cells, each cached in ``cache``; ``whole(rows)``: the whole
+    rows of the networks replayed (``rows`` holds ``REPRODUCTION.row_columns``)."""
     from esnsweep.studies.motor import generalisation
 
     set2 = _part(rows, "motor_primitives/set2")
     set2 = set2[set2["scheme"].isin(["task_rel", "joint_rel"])]
     posture = None if set2.empty else cached(
         Path(cache) / "posture.parquet",
-        lambda: generalisation.study(set2, sample=POSTURE_SAMPLE))
+        lambda: generalisation.study(set2, sample=POSTURE_SAMPLE, whole=whole))
     return {"posture": posture, "probes": cached(Path(cache) / "probes.parquet",
-                                                 lambda: probes(rows))}
+                                                 lambda: probes(rows, whole=whole))}
 
 
-def probes(rows: pd.DataFrame, cells: int = PROBE_CELLS, seed: int = 0) -> pd.DataFrame:
+def probes(rows: pd.DataFrame, cells: int = PROBE_CELLS, seed: int = 0,
+           whole=None) -> pd.DataFrame:
     """E_shape at the original posture of the ``probe_networks`` lowest-NRMSE networks of
     ``cells`` randomly chosen grid cells per set and scheme (a diverged network is not
     replayed and counts as unsuitable). E_shape both ways (path to figure and figure to
@@ -67,7 +69,8 @@ def probes(rows: pd.DataFrame, cells: int = PROBE_CELLS, seed: int = 0) -> pd.Da
         groups = list(sub.groupby(CELL, sort=True))
         for i in rng.choice(len(groups), size=min(cells, len(groups)), replace=False):
             values, g = groups[i]
-            for _, row in g.nsmallest(k, "nrmse").iterrows():
+            best = g.nsmallest(k, "nrmse")
+            for _, row in (best if whole is None else whole(best)).iterrows():
                 e_shape = np.nan
                 if row["status"] == "ok":
                     net = rebuild(row)
@@ -155,4 +158,7 @@ REPRODUCTION = Reproduction(
              ("nrmse=nrmse_aligned", _scored_by("nrmse_aligned"))),
     notes=NOTES,
     columns=("sweep_name", "scheme", ex.SR, ex.CONN, ex.FB, ex.N, "nrmse", "status"),
+    # ... and the derived readings' errors; the replays read whole rows.
+    row_columns=("sweep_name", "scheme", ex.SR, ex.CONN, ex.FB, ex.N, "nrmse", "status",
+                 "nrmse_pooled", "nrmse_aligned"),
 )

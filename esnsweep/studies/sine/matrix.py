@@ -29,4 +29,6 @@ NOTES = {
     "E-C2b": "The recovery times depend on the threshold the reading's test error sets.",
 }
 
-REPRODUCTION = Reproduction(verdicts=verdicts, notes=NOTES)
+REPRODUCTION = Reproduction(verdicts=verdicts, notes=NOTES,
+                            row_columns=("status", "test_mse", "recovered",
+                                         "recovery_steps_noise", "recovery_steps_jump"))
