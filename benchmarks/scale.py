@@ -132,14 +132,21 @@ def timed_scan(folder: Path, rebuild: bool) -> tuple[float, int]:
             os.replace(aside, index)
 
 
-OPEN = """
-import resource, sys, time
+# A child's peak RSS in MB: the high-water mark of its own memory (VmHWM). Not ru_maxrss,
+# which Linux carries over from the forked parent (this process, GBs by the end) into it.
+PEAK = """
+def PEAK():
+    with open("/proc/self/status") as f:
+        return next(int(line.split()[1]) for line in f if line.startswith("VmHWM")) / 1024
+"""
+
+OPEN = PEAK + """
+import sys, time
 t0 = time.perf_counter()
 import esnsweep
 cols = None if sys.argv[2] == "all" else sys.argv[2].split(",")
 df = esnsweep.load_results(sys.argv[1], columns=cols)
-print(len(df), len(df.columns), time.perf_counter() - t0,
-      resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+print(len(df), len(df.columns), time.perf_counter() - t0, PEAK())
 """
 
 
@@ -154,8 +161,8 @@ def timed_open(folder: Path, columns: str) -> dict:
             "peak_rss_mb": float(peak_mb)}
 
 
-READER = """
-import resource, sys, time
+READER = PEAK + """
+import sys, time
 t0 = time.perf_counter()
 if sys.argv[2] == "report":
     from esnsweep.report import render
@@ -165,7 +172,7 @@ else:
     from esnsweep.cli import best
     with contextlib.redirect_stdout(io.StringIO()):
         best.main([sys.argv[1]])
-print(time.perf_counter() - t0, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+print(time.perf_counter() - t0, PEAK())
 """
 
 
