@@ -181,3 +181,19 @@ def test_the_report_reads_a_few_columns_of_every_row_and_whole_rows_of_few(cfg_f
     order = [int(c.split("<td>")[1].split("</td>")[0])
              for c in table_html.split("<tr>")[1:]]  # the header row has a style
     assert order == best["network_id"].tolist()  # ties by network_id
+
+
+def test_a_scatter_of_many_networks_draws_a_seeded_sample_and_counts_every_diverged(
+        monkeypatch):
+    from esnsweep.report import interactions
+
+    rng = np.random.default_rng(1)
+    df = pd.DataFrame({"a": rng.uniform(0, 1, 500), "err": 10 ** rng.normal(0, 1, 500)})
+    df.loc[::10, "err"] = np.inf  # 50 diverged
+    monkeypatch.setattr(interactions, "SCATTER_DOTS", 100)
+    figs = [interactions.scatter_panels(df, ["a"], "err") for _ in range(2)]
+    dots = [sum(len(c.get_offsets()) for c in f.axes[0].collections) for f in figs]
+    assert dots == [100, 100]
+    assert [tuple(map(tuple, c.get_offsets())) for c in figs[0].axes[0].collections] == \
+        [tuple(map(tuple, c.get_offsets())) for c in figs[1].axes[0].collections]  # seeded
+    assert figs[0].axes[0].get_legend().get_texts()[0].get_text() == "diverged (50)"

@@ -26,6 +26,9 @@ from esnsweep.report.boxplot import SENTINEL, format_levels
 
 MAX_LEVELS = 12
 BINS = 8
+# Dots drawn per scatter panel at most: beyond, a seeded uniform sample of the networks (a
+# panel of millions of dots costs matplotlib minutes and shows no more than this).
+SCATTER_DOTS = 100_000
 
 
 def is_log_axis(values) -> bool:
@@ -123,12 +126,16 @@ def scatter_panels(df: pd.DataFrame, axes: list[str], metric: str = "nrmse", *,
                    title: str = "", log: bool = True):
     """``metric`` (log y, or linear with ``log=False``) of every network against each of
     ``axes`` (log x for a log axis); diverged networks in red at the top edge. None
-    without axes."""
+    without axes. Of more than ``SCATTER_DOTS`` networks, a seeded sample of that many."""
     if not axes:
         return None
     cols = min(3, len(axes))
     rows = -(-len(axes) // cols)
     fig, axs = plt.subplots(rows, cols, figsize=(5.0 * cols, 3.8 * rows), squeeze=False)
+    diverged = int((_clean(df[metric]) >= SENTINEL).sum())  # of every network
+    if len(df) > SCATTER_DOTS:
+        df = df.iloc[np.sort(np.random.default_rng(0).choice(len(df), SCATTER_DOTS,
+                                                             replace=False))]
     y = _clean(df[metric])
     ok = y < SENTINEL
     positive = y[ok & (y > 0)] if log else y[ok]
@@ -142,9 +149,9 @@ def scatter_panels(df: pd.DataFrame, axes: list[str], metric: str = "nrmse", *,
         ax = axs[k // cols][k % cols]
         x = df[a].to_numpy(dtype=float)
         ax.scatter(x[ok], np.clip(y[ok], lo, hi), s=7, alpha=0.5, color="C0", lw=0)
-        if (~ok).any():
+        if diverged:
             ax.scatter(x[~ok], np.full((~ok).sum(), hi), s=8, marker="^", color="firebrick",
-                       label=f"diverged ({int((~ok).sum())})")
+                       label=f"diverged ({diverged})")
             ax.legend(fontsize=8, loc="lower right")
         if log:
             ax.set_yscale("log")

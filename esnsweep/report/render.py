@@ -194,6 +194,8 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
         label = f"{name_of_sweep} — {scheme}"
         if sampled:
             title = f"{label}: {metric_title} of {len(sub):,} networks against each axis"
+            if len(sub) > interactions.SCATTER_DOTS:
+                title += f" (a seeded sample of {interactions.SCATTER_DOTS:,} dots)"
             fig = interactions.scatter_panels(sub, axes, value, title=title, log=log)
             if fig is not None:
                 name = f"{stem}scatter_{scheme}.png"
@@ -251,7 +253,9 @@ def render_report(results, out=None, generalisation_sample: int = 100) -> Path:
                    "axes pooled); an axis with many values is cut into "
                    f"{interactions.BINS} bins (log-spaced on a log axis) labelled by their "
                    "centres; 'div' = the median network diverged, blank = no network.",
-        "scatter": "one dot per network; red triangles at the top = diverged networks.",
+        "scatter": "one dot per network (beyond "
+                   f"{interactions.SCATTER_DOTS:,}, a seeded sample of that many); red "
+                   "triangles at the top = diverged networks (their count: of every network).",
     }
     for name, title, data, kind in figures:
         parts.append(f"<h2>{html.escape(title)}</h2>"
