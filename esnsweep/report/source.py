@@ -23,6 +23,11 @@ from esnsweep.runtime import store
 SOURCE = "results_source"
 
 
+def as_is(rows: pd.DataFrame) -> pd.DataFrame:
+    """A table's rows as they are: ``whole_rows`` where the table holds every column."""
+    return rows
+
+
 class Results:
     """One results folder, or several rendered together (a list)."""
 

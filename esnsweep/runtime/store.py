@@ -727,6 +727,9 @@ def read_columns(paths: list, columns, source: str | None = None) -> pd.DataFram
 
     wanted = list(dict.fromkeys(["network_id", *columns]))
     folders = [_files(p) for p in paths]
+    # Arrays of every row, allocated once: joining per-part arrays instead peaked at twice
+    # the table (2.3 GB against 1.2 GB for 6.2 million rows; the parts' small arrays stay in
+    # the allocator's free lists).
     total = sum(pq.ParquetFile(f).metadata.num_rows for files in folders for f in files)
     out: dict[str, np.ndarray] = {}
     strings: dict[str, dict] = {c: {} for c in wanted}

@@ -10,13 +10,10 @@ from pathlib import Path
 import pandas as pd
 
 from esnsweep.report.render import html_table, png
+from esnsweep.report.source import as_is
 
 
-def _whole(rows: pd.DataFrame) -> pd.DataFrame:
-    return rows
-
-
-def trajectory_figures(df: pd.DataFrame, out: Path, whole=_whole) -> list[tuple[str, str, str]]:
+def trajectory_figures(df: pd.DataFrame, out: Path, whole=as_is) -> list[tuple[str, str, str]]:
     """Best ok network per scheme, rebuilt and replayed on the arm (Figs. 4 and 7);
     ``whole(rows)``: their whole rows (``df`` may hold a few columns)."""
     from esnsweep.runtime.rebuilding import free_run, rebuild
@@ -43,7 +40,7 @@ def trajectory_figures(df: pd.DataFrame, out: Path, whole=_whole) -> list[tuple[
 
 
 def posture_test(df: pd.DataFrame, out: Path, sample: int, cache: Path | None = None,
-                 whole=_whole):
+                 whole=as_is):
     """§A8: E_shape under displaced start postures, as a figure and a table. The replays (the
     report's most expensive part) are cached in ``cache`` (beside the results, keyed by the
     inputs), so a report of the same results is drawn again without them."""
@@ -74,7 +71,7 @@ def sections(df: pd.DataFrame, out: Path, cache: Path, options: dict) -> list[st
     """The arm replays and the posture test (``options["generalisation_sample"]`` networks
     per coding below its median; 0 skips it; the replays are cached in ``cache``)."""
     parts = []
-    whole = options.get("whole_rows", _whole)
+    whole = options.get("whole_rows", as_is)
     for name, title, data in trajectory_figures(df, out, whole):
         parts.append(f"<h2>{html.escape(title)}</h2>"
                      f"<img alt='{html.escape(name)}' src='data:image/png;base64,{data}'>"

@@ -14,6 +14,7 @@ import numpy as np
 import pandas as pd
 
 from esnsweep.report.render import html_table, png
+from esnsweep.report.source import as_is
 
 # Best networks replayed per scheme, and the test steps their figures show.
 BEST = 3
@@ -104,7 +105,7 @@ def confusion_figure(pred: np.ndarray, labels: np.ndarray, classes: list[str], t
 def sections(df: pd.DataFrame, out: Path, cache: Path, options: dict) -> list[str]:
     from esnsweep.runtime.rebuilding import rebuild, replay
 
-    whole = options.get("whole_rows", lambda rows: rows)
+    whole = options.get("whole_rows", as_is)
     parts: list[str] = []
     ok = df[df["status"] == "ok"]
     if ok.empty:

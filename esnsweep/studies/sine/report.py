@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from esnsweep.report.expectations import Clauses, Expectation, wilson
+from esnsweep.report.source import as_is
 
 PAPER_FEEDBACK, PAPER_NOISE = 0.01, 1e-5  # docs/science/navigation.md §C1 defaults
 # E-C2: a network "recovers" only if it learned the task first: its test MSE at most this
@@ -156,7 +157,7 @@ def sections(df: pd.DataFrame, out: Path, cache: Path, options: dict) -> list[st
     if len(ok):
         at = ok["test_mse"].idxmin() if not ok["recovered"].any() else \
             ok.index[ok["recovered"].to_numpy(bool)][0]
-        row = options.get("whole_rows", lambda rows: rows)(ok.loc[[at]]).iloc[0]
+        row = options.get("whole_rows", as_is)(ok.loc[[at]]).iloc[0]
         task = json.loads(row["task_config"])
         y, d, u, start = replay(row)
         title = (f"network #{int(row['network_id'])} (feedback {row['feedback_range']:g}, noise "
