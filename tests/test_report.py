@@ -197,3 +197,24 @@ def test_a_scatter_of_many_networks_draws_a_seeded_sample_and_counts_every_diver
     assert [tuple(map(tuple, c.get_offsets())) for c in figs[0].axes[0].collections] == \
         [tuple(map(tuple, c.get_offsets())) for c in figs[1].axes[0].collections]  # seeded
     assert figs[0].axes[0].get_legend().get_texts()[0].get_text() == "diverged (50)"
+
+
+def test_a_box_of_many_outliers_draws_one_marker_per_distinct_position():
+    """Beyond DISTINCT markers a box draws one per 1/DISTINCT of the axis (the same figure);
+    fewer are drawn as they are."""
+    v = 10 ** np.random.default_rng(2).uniform(-3, 2, 50_000)
+    few = v[:100]
+    assert bp._distinct(few, 1e-3, 1e2, True) is few
+    drawn = bp._distinct(v, 1e-3, 1e2, True)
+    step = 5 / bp.DISTINCT  # decades per position
+    assert len(drawn) <= bp.DISTINCT + 1 and len(drawn) > bp.DISTINCT // 2
+
+    def gap(points, to):  # each point's distance to the nearest of the sorted ``to``
+        i = np.clip(np.searchsorted(to, points), 1, len(to) - 1)
+        return np.minimum(np.abs(points - to[i - 1]), np.abs(points - to[i]))
+
+    logs, marks = np.sort(np.log10(v)), np.log10(drawn)
+    assert gap(marks, logs).max() <= step / 2 + 1e-9  # every marker stands where a value is
+    assert gap(logs, marks).max() <= step / 2 + 1e-9  # every value has its marker
+    linear = bp._distinct(np.linspace(0, 1, 10_000), 0.0, 1.0, False)
+    assert len(linear) == bp.DISTINCT + 1 and linear[0] == 0 and np.isclose(linear[-1], 1)
