@@ -72,13 +72,19 @@ def test_search_storage_and_parquet_agree_and_rows_are_evaluate_rows(cfg_factory
     assert search.run(cfg, log=lambda *_: None)["computed"] == 0
 
 
-def test_interrupted_between_write_and_tell_or_before_write_resumes(cfg_factory, monkeypatch):
+@pytest.mark.parametrize("named", [False, True], ids=["default-journal", "named-journal"])
+def test_interrupted_between_write_and_tell_or_before_write_resumes(cfg_factory, monkeypatch,
+                                                                    tmp_path, named):
     """A round written but not told (killed after its part), and trials asked but not
     evaluated (killed before it): the rerun tells the first from their rows and evaluates
-    the second with their stored parameters."""
-    cfg = cfg_factory(*SPACE, "search.trials=24", "search.batch=8", "search.sampler=random")
+    the second with their stored parameters. The default journal writes a round's tells
+    together, so a kill among them leaves the whole round RUNNING; a journal named by
+    search.storage is written one tell at a time."""
+    where = [f"search.storage={tmp_path / 'named.journal'}"] if named else []
+    cfg = cfg_factory(*SPACE, "search.trials=24", "search.batch=8", "search.sampler=random",
+                      *where)
     told = {"n": 0}
-    storage_class = optuna.storages.JournalStorage  # the default storage
+    storage_class = optuna.storages.JournalStorage  # both journals are one
     assert isinstance(search.open_storage(cfg), storage_class)
     real_tell = storage_class.set_trial_state_values
 
@@ -93,7 +99,7 @@ def test_interrupted_between_write_and_tell_or_before_write_resumes(cfg_factory,
         search.run(cfg, log=lambda *_: None)
     monkeypatch.setattr(storage_class, "set_trial_state_values", real_tell)
     running = _study(cfg).get_trials(states=(optuna.trial.TrialState.RUNNING,))
-    assert len(running) == 7  # written, not told
+    assert len(running) == (7 if named else 8)  # written, not told
 
     real_run = engine.Engine.run
     calls = {"n": 0}
@@ -114,6 +120,68 @@ def test_interrupted_between_write_and_tell_or_before_write_resumes(cfg_factory,
     summary = search.run(cfg, log=lambda *_: None)
     assert summary["computed"] == 16 and before == 32  # only round 3's trials computed
     _check_agreement(cfg, 24)
+
+
+def test_a_batch_tpe_search_killed_and_resumed_is_the_uninterrupted_one(cfg_factory,
+                                                                        tmp_path, monkeypatch):
+    """A round's proposals depend only on the seed, the round's first trial number and the
+    completed trials: a search killed before its third round's part is written, then run
+    again, writes the very rows and study of one that ran through."""
+    opts = [*SPACE, "search.trials=32", "search.batch=8"]
+    whole = cfg_factory(*opts, f"output_dir={tmp_path / 'whole'}")
+    cut = cfg_factory(*opts, f"output_dir={tmp_path / 'cut'}")
+    assert whole.search["sampler"] == "batch_tpe"  # the default
+    search.run(whole, log=lambda *_: None)
+    real_run, calls = engine.Engine.run, {"n": 0}
+
+    def third_round_dies(self, *a, **k):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise RuntimeError("killed")
+        return real_run(self, *a, **k)
+
+    monkeypatch.setattr(engine.Engine, "run", third_round_dies)
+    with pytest.raises(RuntimeError, match="killed"):
+        search.run(cut, log=lambda *_: None)
+    monkeypatch.setattr(engine.Engine, "run", real_run)
+    assert search.run(cut, log=lambda *_: None)["computed"] == 2 * 8 * 2  # rounds 3 and 4
+    a, b = (_check_agreement(c, 32)[1].sort_values("network_id", ignore_index=True)
+            for c in (whole, cut))
+    pd.testing.assert_frame_equal(a, b)
+    # The default journal is Optuna's file: Optuna's own backend reads the same study.
+    from optuna.storages.journal import JournalFileBackend
+
+    plain = optuna.load_study(study_name=search.study_name(cut), storage=(
+        optuna.storages.JournalStorage(JournalFileBackend(search.storage_url(cut)))))
+    assert [(t.number, t.params, t.value) for t in plain.trials] == [
+        (t.number, t.params, t.value) for t in _study(whole).trials]
+
+
+def test_a_held_round_is_not_written_over_another_writers_lines(tmp_path):
+    """Trial ids follow the journal's line order, so a round held while another process
+    appended is refused with one line and not written."""
+    from optuna.storages.journal import JournalFileBackend
+    from optuna.trial import TrialState
+
+    from esnsweep.runtime.journal import RoundJournal
+    from esnsweep.runtime.store import StoreError
+
+    path = str(tmp_path / "optuna.journal")
+    ours = RoundJournal(path)
+    sid = ours.create_new_study([optuna.study.StudyDirection.MINIMIZE], "mine")
+    with ours.round():
+        for _ in range(3):
+            ours.create_new_trial(sid)
+    lines = open(path).read().count("\n")
+    other = optuna.storages.JournalStorage(JournalFileBackend(path))
+    assert len(other.get_all_trials(sid)) == 3
+    with pytest.raises(StoreError, match="another process wrote to .* while this search"):
+        with ours.round():
+            ours.set_trial_state_values(0, TrialState.COMPLETE, [1.0])
+            other.create_new_trial(sid)  # another writer, meanwhile
+    assert open(path).read().count("\n") == lines + 1  # its line only
+    fresh = optuna.storages.JournalStorage(JournalFileBackend(path))
+    assert [t.state for t in fresh.get_all_trials(sid)] == [TrialState.RUNNING] * 4
 
 
 def test_sigkill_during_a_search_then_the_same_command_finishes_it(tmp_path):
@@ -179,7 +247,7 @@ def test_a_journal_file_named_by_search_storage_holds_the_study(cfg_factory, tmp
 
 @pytest.mark.parametrize("override,fragment", [
     ("search.trials=0", "search.trials=0 must be an integer >= 1"),
-    ("search.sampler=gp", "search.sampler='gp' is not one of tpe, cmaes, random, qmc"),
+    ("search.sampler=gp", "search.sampler='gp' is not one of batch_tpe, tpe, cmaes, random, qmc"),
     ("search.direction=down", "search.direction='down' is not one of minimize, maximize"),
     ("grid.design=sobol", "grid.design=sobol with search=optuna"),
     ("shard=0/2", "shard='0/2' with search=optuna"),

@@ -13,7 +13,7 @@ objective: nrmse
 # minimize | maximize | auto (maximize the metrics where higher is better: accuracy,
 # memory_capacity, r2, valid_steps, valid_lyapunov_times; else minimize)
 direction: auto
-sampler: tpe          # tpe (constant liar) | cmaes (one generation per round) | random | qmc
+sampler: batch_tpe    # batch_tpe (a round at once) | tpe (Optuna's, constant liar) | cmaes | random | qmc
 # A journal file's path or a database URL (sqlite:///x.db, postgresql://...); null = the journal
 # <results folder>.esnsweep/optuna.journal (optuna-dashboard opens it).
 storage: null

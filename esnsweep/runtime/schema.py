@@ -45,7 +45,7 @@ class EsnConfig:
     matrix: str = MISSING
 
 
-SAMPLERS = ("tpe", "cmaes", "random", "qmc")
+SAMPLERS = ("batch_tpe", "tpe", "cmaes", "random", "qmc")
 DIRECTIONS = ("minimize", "maximize", "auto")
 # Metrics where higher is better: ``search.direction=auto`` maximises them.
 HIGHER_IS_BETTER = ("accuracy", "train_accuracy", "memory_capacity", "r2", "valid_steps",
@@ -69,7 +69,7 @@ class SearchConfig:
     batch: int = 256
     objective: str = "nrmse"
     direction: str = "auto"
-    sampler: str = "tpe"
+    sampler: str = "batch_tpe"
     storage: Optional[str] = None
     study_name: Optional[str] = None
 

@@ -88,9 +88,10 @@ def space(g: dict) -> tuple[dict, dict]:
 
 
 def make_sampler(cfg):
-    """The configured sampler, seeded by ``seed``. TPE uses the constant liar (trials asked
-    but not yet told count as bad), so the trials of one round spread out; CMA-ES makes one
-    generation per round (population = batch)."""
+    """The configured Optuna sampler, seeded by ``seed`` (``batch_tpe`` is not one: it is
+    :mod:`esnsweep.runtime.batch_tpe`, called by ``run``). TPE uses the constant liar
+    (trials asked but not yet told count as bad), so the trials of one round spread out;
+    CMA-ES makes one generation per round (population = batch)."""
     import warnings
 
     import optuna
@@ -189,10 +190,12 @@ def open_storage(cfg):
     """The search's Optuna storage: an RDB storage for a database URL (``scheme://...``), else
     a ``JournalStorage`` on the file (Optuna's journal: one appended line per operation under
     a lock file, safe for several writers on one file system). The journal is the default:
-    writing and telling a 768-trial search takes ~0.4 s in it against ~5 s in SQLite in WAL
-    mode here (``benchmarks/search.py`` prints the split). A SQLite file left by an earlier
-    esnsweep is opened in WAL mode with ``synchronous=NORMAL`` (a commit is then not an
-    fsync; nothing committed is lost to a kill, and the parquet parts are the truth anyway).
+    kept in the results folder's record, whose one writer is the search, it is written a
+    round at a time (:mod:`esnsweep.runtime.journal`: ``storage.round()``); a journal named
+    by ``search.storage`` may be shared and is written one operation at a time. A SQLite file
+    left by an earlier esnsweep is opened in WAL mode with ``synchronous=NORMAL`` (a commit is
+    then not an fsync; nothing committed is lost to a kill, and the parquet parts are the
+    truth anyway). ``benchmarks/search.py`` prints each storage's time.
     """
     import optuna
 
@@ -200,7 +203,11 @@ def open_storage(cfg):
     if "://" not in url:
         from optuna.storages.journal import JournalFileBackend
 
+        from esnsweep.runtime.journal import RoundJournal
+
         Path(url).parent.mkdir(parents=True, exist_ok=True)
+        if cfg.search["storage"] is None:
+            return RoundJournal(url)
         return optuna.storages.JournalStorage(JournalFileBackend(url))
     if cfg.search["storage"] is not None:
         return optuna.storages.RDBStorage(url)
@@ -215,6 +222,12 @@ def open_storage(cfg):
                  lambda con, _: con.execute("pragma synchronous=NORMAL"))
     storage.engine.dispose()  # reconnect with the pragma
     return storage
+
+
+def together(storage):
+    """A block whose writes to ``storage`` are made in one append at its end (the default
+    journal), else one by one as the storage makes them."""
+    return storage.round() if hasattr(storage, "round") else contextlib.nullcontext()
 
 
 class Stages:
@@ -232,15 +245,72 @@ class Stages:
             self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - t0
 
 
+class OptunaAsks:
+    """An Optuna sampler (``make_sampler``) asked one trial at a time against an in-memory
+    mirror of the stored study: its sampler sees the same trials, and asking through the
+    SQL storage cost ~40-60 ms a trial here."""
+
+    def __init__(self, cfg, dists: dict, done: list):
+        import optuna
+
+        self.dists = dists
+        self.study = optuna.create_study(direction=cfg.search["direction"],
+                                         sampler=make_sampler(cfg))
+        self.study.add_trials(done)
+        self.asked: list = []
+
+    def ask(self, k: int, first: int) -> list[dict]:
+        self.asked = [self.study.ask(self.dists) for _ in range(k)]
+        return [dict(t.params) for t in self.asked]
+
+    def tell(self, told: list[tuple[int, dict, float]], resumed: int) -> None:
+        """``told``: the round's ``(number, params, value)``, first the ``resumed`` trials a
+        killed run had asked, then those ``ask`` gave, in its order."""
+        from optuna.trial import create_trial
+
+        for _, params, value in told[:resumed]:
+            self.study.add_trial(create_trial(params=params, distributions=self.dists,
+                                              value=value))
+        for t, (_, _, value) in zip(self.asked, told[resumed:]):
+            self.study.tell(t, value)
+
+
+class BatchTPE:
+    """esnsweep's batched TPE (:mod:`esnsweep.runtime.batch_tpe`): a round at once from the
+    completed trials, its random numbers from ``(seed, its first trial's number)``."""
+
+    def __init__(self, cfg, dists: dict, done: list):
+        from esnsweep.runtime import batch_tpe
+
+        self.propose, self.space = batch_tpe.propose, batch_tpe.Space(dists)
+        self.seed, self.minimize = cfg.seed, cfg.search["direction"] == "minimize"
+        self.history = sorted((t.number, dict(t.params), float(t.value)) for t in done)
+        self._encode()
+
+    def _encode(self) -> None:
+        self.x = self.space.encode([p for _, p, _ in self.history])
+        self.y = np.array([v for *_, v in self.history], dtype=float)
+
+    def ask(self, k: int, first: int) -> list[dict]:
+        if not k:
+            return []
+        rng = np.random.default_rng([self.seed, first])
+        return self.space.decode(self.propose(self.space, self.x, self.y, k, rng,
+                                              self.minimize))
+
+    def tell(self, told: list[tuple[int, dict, float]], resumed: int) -> None:
+        self.history = sorted(self.history + told, key=lambda h: h[0])
+        self._encode()
+
+
 def run(cfg, argv: list[str] | None = None, log=print, progress=None) -> dict:
     """Run (or resume) the search of ``cfg`` into ``cfg.output_dir``; a summary dict like a
     sweep's (networks computed, wall time, interrupted) plus the best trial and the seconds
     spent per stage (``stage_s``: engine, storage, sampler, rows, setup).
 
-    Optuna's asks run against an in-memory mirror of the stored study (its sampler sees the
-    same trials; asking through the SQL storage costs ~40-60 ms a trial here); each asked
-    trial is then written to the storage as RUNNING with its parameters, before its
-    networks are computed, and told there after its round's part is written.
+    A round's trials come from ``BatchTPE`` or ``OptunaAsks``; they are written to the
+    storage as RUNNING with their parameters before their networks are computed, and told
+    there after the round's part is written: each all at once in the default journal.
     """
     import optuna
     from optuna.trial import TrialState, create_trial
@@ -284,16 +354,18 @@ def run(cfg, argv: list[str] | None = None, log=print, progress=None) -> dict:
 
     # Trials a killed run asked: told from their rows if its round was written, else redone.
     pending = []
-    with stages("storage"):
+    with stages("storage"), together(storage):
         for t in storage.get_all_trials(sid, deepcopy=False, states=(TrialState.RUNNING,)):
             if t.number in written_values.index:
                 tell(t.number, float(written_values[t.number]))
             else:
                 pending.append((t.number, dict(t.params)))
+    with stages("storage"):
         done = storage.get_all_trials(sid, deepcopy=False, states=(TrialState.COMPLETE,))
+        number = len(storage.get_all_trials(sid, deepcopy=False))  # the next trial's
     with stages("sampler"):
-        mirror = optuna.create_study(direction=s["direction"], sampler=make_sampler(cfg))
-        mirror.add_trials(done)
+        sampler = (BatchTPE(cfg, dists, done) if s["sampler"] == "batch_tpe"
+                   else OptunaAsks(cfg, dists, done))
     finished = len(done)
     if (finished or pending) and finished < trials:
         log(f"esnsweep: resuming the search {name}: {finished:,} of {trials:,} "
@@ -314,18 +386,20 @@ def run(cfg, argv: list[str] | None = None, log=print, progress=None) -> dict:
                 break
             k = max(0, min(s["batch"] - len(pending), trials - finished - len(pending)))
             with stages("sampler"):
-                asked = [mirror.ask(dists) for _ in range(k)]
+                asked = sampler.ask(k, number)
+            number += k
             stored = []
-            with stages("storage"):
-                for t in asked:
-                    template = create_trial(state=TrialState.RUNNING, params=t.params,
+            with stages("storage"), together(storage):
+                for params in asked:
+                    template = create_trial(state=TrialState.RUNNING, params=params,
                                             distributions=dists)
                     tid = storage.create_new_trial(sid, template_trial=template)
-                    number = storage.get_trial_number_from_id(tid)
-                    ids[number] = tid
-                    stored.append((number, dict(t.params)))
+                    n = storage.get_trial_number_from_id(tid)
+                    ids[n] = tid
+                    stored.append((n, params))
             batch = pending + stored
-            table = trial_table(batch, fixed, replicates, cfg.grid["pairing"])
+            with stages("rows"):
+                table = trial_table(batch, fixed, replicates, cfg.grid["pairing"])
             t0 = time.perf_counter()
             with stages("engine"):
                 rows = eng.run(table, progress=progress)
@@ -336,15 +410,11 @@ def run(cfg, argv: list[str] | None = None, log=print, progress=None) -> dict:
                 store.write_part(rows, {**prov, "chunk_wall_time_s": time.perf_counter() - t0,
                                         "round": rounds})
                 values = trial_values(rows, s["objective"], s["direction"])
-            with stages("storage"):
-                for number, _ in batch:
-                    tell(number, float(values[number]))
+            with stages("storage"), together(storage):
+                for n, _ in batch:
+                    tell(n, float(values[n]))
             with stages("sampler"):
-                for number, params in pending:
-                    mirror.add_trial(create_trial(params=params, distributions=dists,
-                                                  value=float(values[number])))
-                for t, (number, _) in zip(asked, stored):
-                    mirror.tell(t, float(values[number]))
+                sampler.tell([(n, p, float(values[n])) for n, p in batch], len(pending))
             computed += len(rows)
             finished += len(batch)
             pending = []
