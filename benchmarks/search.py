@@ -3,8 +3,8 @@
 one process and session, plus one Optuna round of 256 trials through the engine vs the same
 256 trials through Optuna's own ``study.optimize`` calling the engine one trial at a time:
 
-    python benchmarks/search.py               # (a) 30,800 grid, (b) 4,096 Sobol', (c) 2,048 TPE,
-                                              # (d) 2,048 CMA-ES
+    python benchmarks/search.py               # (a) 30,800 grid, (b) 4,096 Sobol', (c) 2,048
+                                              # batched TPE, (d) Optuna's TPE, (e) CMA-ES
     python benchmarks/search.py --quick       # 1/8 of each: a smoke run
 
 Prints the best NRMSE and the median of the best 1 % of networks found by each, with wall
@@ -12,9 +12,10 @@ times (warm compilation cache: a warm-up run fills it first), and writes
 ``benchmarks/out/search-*.json``. The grid and the design run through the worker processes
 (``workers=auto``); a search evaluates each round in this process (one core) and is split
 into its stages: engine (compile + compute), storage (the Optuna journal's writes and
-reads), sampler (asks and tells), rows (study columns, the parquet part) and setup, with its
-wall time as a multiple of its engine time. Last, each sampler's cost per ask against the
-number of completed trials it learns from (256 .. 10,000, synthetic values).
+reads), sampler (asks and tells), rows (the round's network table, study columns, the
+parquet part) and setup, with its wall time as a multiple of its engine time. Last, each
+sampler's cost per trial against the number of completed trials it learns from (256 ..
+10,000, synthetic values): Optuna's per ask, ``batch_tpe``'s per trial of a round of 256.
 """
 
 from __future__ import annotations
@@ -79,10 +80,22 @@ def sampler_cost(sizes=(256, 2048, 10_000), batch: int = 256) -> dict:
     import optuna
     from optuna.trial import create_trial
 
-    from esnsweep.runtime import config, search
+    from esnsweep.runtime import batch_tpe, config, search
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     res: dict = {}
+    cfg = config.validate(config.compose(["sweep=motor_primitives/set2", "search=optuna",
+                                          *RANGES, *QUIET]))
+    dists, _ = search.space(cfg.grid)
+    space = batch_tpe.Space(dists)
+    rng = np.random.default_rng(0)
+    for n in sizes:
+        x, y = space.uniform(rng, n), rng.random(n)
+        t0 = time.perf_counter()
+        batch_tpe.propose(space, x, y, batch, np.random.default_rng(1))
+        res.setdefault("batch_tpe", {})[n] = (time.perf_counter() - t0) / batch * 1e3
+    print(f"sampler batch_tpe ms per trial (rounds of {batch}) after " + ", ".join(
+        f"{n:,}: {res['batch_tpe'][n]:.2f}" for n in sizes) + " completed trials", flush=True)
     for name in ("tpe", "cmaes", "qmc", "random"):
         cfg = config.validate(config.compose(["sweep=motor_primitives/set2", "search=optuna",
                                               *RANGES, *QUIET, f"search.sampler={name}",
@@ -180,8 +193,10 @@ def main() -> None:
                                   f"grid.samples={4096 // k}", "grid.replicates=1",
                                   f"output_dir={tmp}/sobol"]))
     rounds = [f"search.trials={2048 // k}", f"search.batch={256 // k}", "grid.replicates=1"]
-    res["optuna"] = searched("(c) batched Optuna (TPE)", rounds, tmp / "optuna")
-    res["cmaes"] = searched("(d) batched Optuna (CMA-ES)", [*rounds, "search.sampler=cmaes"],
+    res["batch_tpe"] = searched("(c) search, batched TPE", rounds, tmp / "batch_tpe")
+    res["optuna"] = searched("(d) search, Optuna's TPE", [*rounds, "search.sampler=tpe"],
+                             tmp / "optuna")
+    res["cmaes"] = searched("(e) search, Optuna's CMA-ES", [*rounds, "search.sampler=cmaes"],
                             tmp / "cmaes")
     res["round"] = one_round_vs_optimize(256 // k, tmp / "round")
     res["sampler_ms_per_ask"] = sampler_cost((256, 2048) if a.quick else (256, 2048, 10_000))

@@ -221,8 +221,12 @@ class Mixture:
         if a.kind == "categorical":
             return self._categorical(j, len(a.choices), values)
         lo, hi = self.space.bins(a, values)
-        return (_log_mass(lo[:, None], hi[:, None], self.mu[j][None, :],
-                          self.sigma[j][None, :]) - self.logz[j][None, :])
+        out = np.empty((len(values), self.m + 1))
+        step = max(1, BLOCK // (self.m + 1))  # an axis of thousands of integers: in blocks
+        for s in range(0, len(values), step):
+            out[s:s + step] = _log_mass(lo[s:s + step, None], hi[s:s + step, None],
+                                        self.mu[j][None, :], self.sigma[j][None, :])
+        return out - self.logz[j][None, :]
 
     def _categorical(self, j: int, v: int, values: np.ndarray) -> np.ndarray:
         hit = values[:, None] == self.obs[j][None, :]
@@ -300,8 +304,7 @@ class _Liars:
 
     def __init__(self, space: Space, above: np.ndarray, cand: np.ndarray, size: int):
         self.space, self.cand, self.picked = space, cand, []
-        self.kept_x, self.kept_sigma = np.zeros((size, cand.shape[1])), np.ones((size, cand.shape[1]))
-        self.kept_const = np.zeros(size)
+        self.kept_x = np.zeros((size, cand.shape[1]))
         self.kept_value = {j: np.zeros(size, dtype=np.int64) for j, a in enumerate(space.axes)
                            if a.kind == "int"}
         m = len(above)
@@ -312,13 +315,18 @@ class _Liars:
         self.ints = [j for j, k in enumerate(kinds) if k == "int"]
         self.categoricals = [j for j, k in enumerate(kinds) if k == "categorical"]
         self.const = np.zeros(len(cand))  # each candidate's kernel's constant terms
-        self.sigma = np.ones(cand.shape)
-        for j in self.floats:
+        self.cand_f = np.ascontiguousarray(cand[:, self.floats])  # the float axes, by kernel
+        self.inv_sigma = np.ones_like(self.cand_f)
+        for i, j in enumerate(self.floats):
             q = cand[:, j]
             sigma = _liar_sigmas(np.sort(above[:, j]), q, minsigma)
-            self.sigma[:, j] = sigma
+            self.inv_sigma[:, i] = 1.0 / sigma
             self.const -= (np.log(sigma) + _LOG_SQRT_2PI
                            + _log_mass(np.zeros(1), np.ones(1), q, sigma))
+        f = self.cand_f
+        self.features = np.column_stack([f * f, f, np.ones(len(cand))])
+        self.kept = np.zeros((2 * len(self.floats) + 1, size))
+        self.top = -np.inf  # the kept kernels' largest constant: every entry's bound
         for j in self.categoricals:
             self.const -= math.log(1.0 + len(space.axes[j].choices) * self.eps)
         # An integer axis: the liar at each distinct value u, at each distinct value v.
@@ -334,28 +342,27 @@ class _Liars:
                             - _log_mass(np.zeros(1), np.ones(1), q, sigma)[:, None])
 
     def add(self, i: int) -> None:
-        t = len(self.picked)
+        """Keep candidate ``i``'s kernel: its column of ``[-s^2/2, q s^2, const - |q s|^2/2]``
+        (``s = 1 / sigma``) against the candidates' ``[x^2, x, 1]``."""
+        t, q, s2 = len(self.picked), self.cand_f[i], self.inv_sigma[i] ** 2
         self.picked.append(i)
-        self.kept_x[t], self.kept_sigma[t], self.kept_const[t] = (
-            self.cand[i], self.sigma[i], self.const[i])
+        self.top = max(self.top, float(self.const[i]))
+        self.kept_x[t] = self.cand[i]
+        self.kept[:, t] = np.concatenate([-0.5 * s2, q * s2,
+                                          [self.const[i] - 0.5 * float(np.dot(q * q, s2))]])
         for j in self.ints:
             self.kept_value[j][t] = self.value_of[j][i]
 
     def log_sum(self, rows: slice) -> np.ndarray:
-        t, x = len(self.picked), self.cand[rows]
+        t = len(self.picked)
         if not t:
-            return np.full(len(x), -np.inf)
-        const = self.kept_const[:t]
-        lk = np.broadcast_to(const, (len(x), t)).copy()
-        if self.floats:
-            f = self.floats
-            z = (x[:, None, f] - self.kept_x[None, :t, f]) / self.kept_sigma[None, :t, f]
-            lk -= 0.5 * np.einsum("ctd,ctd->ct", z, z)
+            return np.full(rows.stop - rows.start, -np.inf)
+        lk = self.features[rows] @ self.kept[:, :t]
         for j in self.ints:
-            lk += self.mass[j][np.ix_(self.kept_value[j][:t], self.value_of[j][rows])].T
+            lk += self.mass[j][self.kept_value[j][:t]][:, self.value_of[j][rows]].T
         for j in self.categoricals:
-            lk += np.log((x[:, j, None] == self.kept_x[None, :t, j]) + self.eps)
-        top = float(const.max())  # bounds every entry: the other terms are <= 0
+            lk += np.log((self.cand[rows, j, None] == self.kept_x[None, :t, j]) + self.eps)
+        top = self.top  # the other terms are <= 0
         lk -= top
         np.maximum(lk, -700.0, out=lk)
         return np.log(np.exp(lk, out=lk).sum(axis=1)) + top

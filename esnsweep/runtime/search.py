@@ -284,12 +284,8 @@ class BatchTPE:
 
         self.propose, self.space = batch_tpe.propose, batch_tpe.Space(dists)
         self.seed, self.minimize = cfg.seed, cfg.search["direction"] == "minimize"
-        self.history = sorted((t.number, dict(t.params), float(t.value)) for t in done)
-        self._encode()
-
-    def _encode(self) -> None:
-        self.x = self.space.encode([p for _, p, _ in self.history])
-        self.y = np.array([v for *_, v in self.history], dtype=float)
+        self.numbers, self.x, self.y = np.empty(0, dtype=np.int64), None, np.empty(0)
+        self.tell([(t.number, t.params, float(t.value)) for t in done], 0)
 
     def ask(self, k: int, first: int) -> list[dict]:
         if not k:
@@ -299,8 +295,13 @@ class BatchTPE:
                                               self.minimize))
 
     def tell(self, told: list[tuple[int, dict, float]], resumed: int) -> None:
-        self.history = sorted(self.history + told, key=lambda h: h[0])
-        self._encode()
+        """Add the round's ``(number, params, value)`` to the history, kept in trial order."""
+        x = self.space.encode([p for _, p, _ in told])
+        numbers = np.concatenate([self.numbers, [n for n, *_ in told]]).astype(np.int64)
+        order = np.argsort(numbers, kind="stable")
+        self.numbers = numbers[order]
+        self.x = (x if self.x is None else np.vstack([self.x, x]))[order]
+        self.y = np.concatenate([self.y, [v for *_, v in told]])[order]
 
 
 def run(cfg, argv: list[str] | None = None, log=print, progress=None) -> dict:
