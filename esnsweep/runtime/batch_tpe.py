@@ -54,7 +54,7 @@ from scipy.special import ndtr, ndtri
 CANDIDATES = 24   # per trial, as Optuna's n_ei_candidates
 STARTUP = 10      # completed trials before the estimators replace uniform draws
 PRIOR = 1.0       # the prior kernel's weight
-BLOCK = 1 << 20   # entries per block of the (candidates x kernels) matrix: 2 MiB
+BLOCK = 1 << 18   # entries per block of the (candidates x kernels) matrix: 2 MiB
 ONE_HOT = 64      # a discrete axis of at most this many distinct values joins the product
 _LOG_SQRT_2PI = 0.5 * math.log(2 * math.pi)
 
@@ -268,7 +268,7 @@ class Mixture:
         a_mat = np.vstack([*rows_a, const - shift])
         out = np.empty(len(x))
         step = max(16, BLOCK // a_mat.shape[1])
-        buf = np.empty((min(step, len(x)), a_mat.shape[1]))  # reused: cache-sized, no faults
+        buf = np.empty((min(step, len(x)), a_mat.shape[1]))  # cache-sized, reused
         for s in range(0, len(x), step):
             rows = slice(s, s + step)
             block = buf[:len(f[rows])]

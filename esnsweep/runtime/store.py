@@ -35,7 +35,6 @@ read as they are and migrated into the record when a sweep next writes to them.
 
 from __future__ import annotations
 
-import bisect
 import contextlib
 import errno
 import hashlib
@@ -48,6 +47,7 @@ import socket
 import uuid
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -669,7 +669,6 @@ def rows_of(path, network_ids, columns=None) -> pd.DataFrame:
     ``network_id``), sorted by ``network_id``: only the parts whose id range (in their
     names) may hold them are opened, and only their matching rows are kept, so a few rows of
     a 6-million-row folder cost their parts, not the folder."""
-    import numpy as np
 
     wanted = np.unique(np.asarray([int(i) for i in network_ids], dtype=np.int64))
     if columns is not None:
@@ -699,10 +698,9 @@ def rows_of(path, network_ids, columns=None) -> pd.DataFrame:
     return df.sort_values("network_id", kind="stable").reset_index(drop=True)
 
 
-def _part_values(column: pa.ChunkedArray, strings: dict) -> "np.ndarray":
+def _part_values(column: pa.ChunkedArray, strings: dict) -> np.ndarray:
     """One part's column as a NumPy array; text as Python strings, each value one object
     shared by every row and part that holds it (``strings``: the column's values so far)."""
-    import numpy as np
 
     if pa.types.is_dictionary(column.type):
         pieces = []
@@ -723,7 +721,6 @@ def read_columns(paths: list, columns, source: str | None = None) -> pd.DataFram
     each column put in order. ``source``: a column of that name holding each row's folder
     (its position in ``paths``). What a report of 6 million rows reads (docs/at-scale.md:
     19 columns of 6.2 million rows in 1.2 GB, where every column took 15.7 GB)."""
-    import numpy as np
 
     wanted = list(dict.fromkeys(["network_id", *columns]))
     folders = [_files(p) for p in paths]
