@@ -69,7 +69,7 @@ def _reference_round(space, x, y, size, rng):
     lower = bt.Mixture(space, x[below], np.ones(k))
     upper = bt.Mixture(space, x[above], bt.ramp(len(above)))
     cand = lower.sample(rng, size * bt.CANDIDATES)
-    l = lower.log_mass(cand) - math.log(lower.total)
+    log_l = lower.log_mass(cand) - math.log(lower.total)
     g = np.exp(upper.log_mass(cand))
     m = len(above)
     picks = []
@@ -97,7 +97,7 @@ def _reference_round(space, x, y, size, rng):
                     sigma = min(max(gap, 1.0 / min(100.0, m + 3.0)), 1.0)
                     kv *= _kernel(space, a, q, sigma, cand[i, j])
                 mass += kv
-            acq = l[i] - math.log(mass / (upper.total + t))
+            acq = log_l[i] - math.log(mass / (upper.total + t))
             if acq > best_acq:
                 best, best_acq = cand[i], acq
         picks.append(best)

@@ -227,7 +227,9 @@ def open_storage(cfg):
 def together(storage):
     """A block whose writes to ``storage`` are made in one append at its end (the default
     journal), else one by one as the storage makes them."""
-    return storage.round() if hasattr(storage, "round") else contextlib.nullcontext()
+    from esnsweep.runtime.journal import RoundJournal
+
+    return storage.round() if isinstance(storage, RoundJournal) else contextlib.nullcontext()
 
 
 class Stages:
