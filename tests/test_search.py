@@ -43,6 +43,21 @@ def _check_agreement(cfg, trials):
     return study, rows
 
 
+def _engine_dies_at(monkeypatch, call: int):
+    """``Engine.run`` raises RuntimeError("killed") at its ``call``-th call (a round's engine
+    job), as a kill before that round's part; the returned function undoes it."""
+    real_run, calls = engine.Engine.run, {"n": 0}
+
+    def dies(self, *a, **k):
+        calls["n"] += 1
+        if calls["n"] == call:
+            raise RuntimeError("killed")
+        return real_run(self, *a, **k)
+
+    monkeypatch.setattr(engine.Engine, "run", dies)
+    return lambda: monkeypatch.setattr(engine.Engine, "run", real_run)
+
+
 def test_search_storage_and_parquet_agree_and_rows_are_evaluate_rows(cfg_factory):
     cfg = cfg_factory(*SPACE, "search.trials=20", "search.batch=8")
     summary = search.run(cfg, log=lambda *_: None)
@@ -132,18 +147,10 @@ def test_a_batch_tpe_search_killed_and_resumed_is_the_uninterrupted_one(cfg_fact
     cut = cfg_factory(*opts, f"output_dir={tmp_path / 'cut'}")
     assert whole.search["sampler"] == "batch_tpe"  # the default
     search.run(whole, log=lambda *_: None)
-    real_run, calls = engine.Engine.run, {"n": 0}
-
-    def third_round_dies(self, *a, **k):
-        calls["n"] += 1
-        if calls["n"] == 3:
-            raise RuntimeError("killed")
-        return real_run(self, *a, **k)
-
-    monkeypatch.setattr(engine.Engine, "run", third_round_dies)
+    revive = _engine_dies_at(monkeypatch, 3)
     with pytest.raises(RuntimeError, match="killed"):
         search.run(cut, log=lambda *_: None)
-    monkeypatch.setattr(engine.Engine, "run", real_run)
+    revive()
     assert search.run(cut, log=lambda *_: None)["computed"] == 2 * 8 * 2  # rounds 3 and 4
     a, b = (_check_agreement(c, 32)[1].sort_values("network_id", ignore_index=True)
             for c in (whole, cut))
@@ -215,18 +222,10 @@ def test_a_study_kept_in_sqlite_by_an_earlier_esnsweep_resumes_there(cfg_factory
     legacy.parent.mkdir(parents=True)
     opts = [*SPACE, "search.trials=16", "search.batch=8", "search.sampler=random",
             f"output_dir={out}"]
-    real_run, calls = engine.Engine.run, {"n": 0}
-
-    def second_round_dies(self, *a, **k):
-        calls["n"] += 1
-        if calls["n"] == 2:
-            raise RuntimeError("killed")
-        return real_run(self, *a, **k)
-
-    monkeypatch.setattr(engine.Engine, "run", second_round_dies)
+    revive = _engine_dies_at(monkeypatch, 2)
     with pytest.raises(RuntimeError, match="killed"):
         search.run(cfg_factory(*opts, f"search.storage=sqlite:///{legacy}"), log=lambda *_: None)
-    monkeypatch.setattr(engine.Engine, "run", real_run)
+    revive()
     cfg = cfg_factory(*opts)
     assert search.storage_url(cfg) == f"sqlite:///{legacy}"
     summary = search.run(cfg, log=lambda *_: None)
