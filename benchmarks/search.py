@@ -13,9 +13,11 @@ times (warm compilation cache: a warm-up run fills it first), and writes
 (``workers=auto``); a search evaluates each round in this process (one core) and is split
 into its stages: engine (compile + compute), storage (the Optuna journal's writes and
 reads), sampler (asks and tells), rows (the round's network table, study columns, the
-parquet part) and setup, with its wall time as a multiple of its engine time. Last, each
-sampler's cost per trial against the number of completed trials it learns from (256 ..
-10,000, synthetic values): Optuna's per ask, ``batch_tpe``'s per trial of a round of 256.
+parquet part) and setup, with its wall time as a multiple of its engine time. Then a search
+in the field's regime (NARMA10 at N = 200, where a trial's engine time is ~40 ms, not ~1 ms)
+with both TPEs. Last, each sampler's cost per trial against the number of completed trials
+it learns from (256 .. 10,000, synthetic values): Optuna's per ask, ``batch_tpe``'s per trial
+of a round of 256.
 """
 
 from __future__ import annotations
@@ -70,6 +72,37 @@ def searched(label: str, overrides: list[str], folder: Path) -> dict:
           + f"; wall {run['wall_time_s']:.2f} s = {ratio:.2f}x engine "
           f"(compile {run['compile_s']:.2f} s of it)", flush=True)
     return {**scored, "stage_s": stage, "wall_over_engine": ratio}
+
+
+FIELD = ["sweep=benchmarks/narma10", "search=optuna", "grid.n_units=[200]", "grid.replicates=1",
+         "grid.spectral_radius={low: 0.5, high: 1.3}", "grid.leak_rate={low: 0.1, high: 1.0}",
+         "grid.input_scaling={low: 0.05, high: 1.5, log: true}", *QUIET]
+
+
+def field_search(trials: int, batch: int, folder: Path) -> dict:
+    """A search in the field's regime: NARMA10 at N = 200 over spectral radius, leak rate
+    and input scaling, with ``batch_tpe`` and with Optuna's TPE; wall time over engine time."""
+    from esnsweep.runtime import config, search
+
+    search.run(config.validate(config.compose([*FIELD, "search.trials=16", "search.batch=16",
+                                               f"output_dir={folder}/warm"])),
+               log=lambda *a: None)  # the compilation cache
+    res = {}
+    for sampler in ("batch_tpe", "tpe"):
+        cfg = config.validate(config.compose([*FIELD, f"search.trials={trials}",
+                                              f"search.batch={batch}",
+                                              f"search.sampler={sampler}",
+                                              f"output_dir={folder}/{sampler}"]))
+        run = search.run(cfg, log=lambda *a: None)
+        stage = run["stage_s"]
+        res[sampler] = {"wall_s": run["wall_time_s"], "stage_s": stage,
+                        "wall_over_engine": run["wall_time_s"] / stage["engine"],
+                        "best_nrmse": run["best_value"]}
+        print(f"NARMA10, N = 200, {trials} trials in rounds of {batch}, {sampler:<9}: wall "
+              f"{run['wall_time_s']:.1f} s = {res[sampler]['wall_over_engine']:.3f}x engine "
+              f"(sampler {stage['sampler']:.2f} s, storage {stage['storage']:.2f} s), best "
+              f"NRMSE {run['best_value']:.4f}", flush=True)
+    return res
 
 
 def sampler_cost(sizes=(256, 2048, 10_000), batch: int = 256) -> dict:
@@ -199,6 +232,7 @@ def main() -> None:
     res["cmaes"] = searched("(e) search, Optuna's CMA-ES", [*rounds, "search.sampler=cmaes"],
                             tmp / "cmaes")
     res["round"] = one_round_vs_optimize(256 // k, tmp / "round")
+    res["field"] = field_search(512 // k, 128 // k, tmp / "field")
     res["sampler_ms_per_ask"] = sampler_cost((256, 2048) if a.quick else (256, 2048, 10_000))
     target = HERE / "out"
     target.mkdir(exist_ok=True)
