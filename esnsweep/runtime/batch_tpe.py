@@ -31,9 +31,10 @@ A round is proposed from the completed trials ``(x_t, y_t)``, ``t`` in trial ord
 Optuna's sampler does this per ask. It rebuilds both mixtures in Python from every trial:
 17-34 ms an ask after 2,048 trials, 107-158 ms after 10,000 (``benchmarks/search.py``, this
 2-core VM). Here a round costs one matrix product and one log-sum-exp of ``(B x 24) x n``
-entries, plus one small product per trial for the liars: 0.4-0.5 and 0.9-1.6 ms a trial. Two simplifications follow from proposing a round at once.
-The liars do not narrow the widths of the above kernels near them, and the ramp's weights
-are those at the round's start.
+entries, plus one small product per trial for the liars: 0.4-0.5 and 0.9-1.6 ms a trial.
+Two simplifications follow from proposing a round at once. The liars do not narrow the
+widths of the above kernels near them, and the ramp's weights are those at the round's
+start.
 
 A round's random numbers come from ``(seed, the number of its first trial)``. So its
 proposals are a function of the seed and of the completed trials. A search resumed after

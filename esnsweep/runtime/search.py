@@ -1,16 +1,18 @@
-"""Batched Optuna search (``search=optuna``): each round asks Optuna for ``search.batch``
-trials, evaluates all of them (x ``grid.replicates`` networks) as one batched engine job,
-writes their rows and tells the values back.
+"""Batched Optuna search (``search=optuna``): each round proposes ``search.batch`` trials
+(``batch_tpe``, esnsweep's TPE proposing a round at once, or one of Optuna's samplers asked
+trial by trial), evaluates all of them (x ``grid.replicates`` networks) as one batched
+engine job, writes their rows and tells the values back.
 
 The space is the grid's axes: an axis given as a range ``{low, high, log}`` is a float
 distribution (integers for ``n_units``), a list of several values a categorical one; a
-one-value axis stays fixed. The study lives in an Optuna storage: ``search.storage`` (any
-database URL Optuna accepts) or, by default, the SQLite file ``optuna.sqlite3`` in the
-results folder's record (``optuna-dashboard sqlite:///results/<folder>.esnsweep/optuna.sqlite3``
-opens it; the results folder itself holds only parquet parts). Every trial is ``replicates`` rows of the
-results' parquet dataset: ``trial_number`` (= ``design_point``), network ids ``trial *
-replicates + replicate``, random streams as a design's (``network_id``, or the replicate
-under ``pairing=common``).
+one-value axis stays fixed. The study lives in an Optuna storage: ``search.storage`` (a
+journal file's path or any database URL Optuna accepts) or, by default, Optuna's journal
+``optuna.journal`` in the results folder's record, written a round at a time
+(``optuna-dashboard results/<folder>.esnsweep/optuna.journal`` opens it; the results folder
+itself holds only parquet parts). Every trial is ``replicates`` rows of the results'
+parquet dataset: ``trial_number`` (= ``design_point``), network ids ``trial * replicates +
+replicate``, random streams as a design's (``network_id``, or the replicate under
+``pairing=common``).
 
 A trial's value is the median over its replicates of ``search.objective`` (any numeric
 column of the rows), where a network that did not end ``ok`` (diverged, degenerate) counts
@@ -22,7 +24,8 @@ Resume: a round's trials are stored (RUNNING, with their parameters) before thei
 computed, and its rows written (one parquet part) before its trials are told. Run again,
 the same command loads the study; trials left RUNNING by a killed run are told from their
 rows where the round was written, else evaluated first with their stored parameters. So no
-trial is evaluated twice and none is lost.
+trial is evaluated twice and none is lost; with ``batch_tpe`` and the default journal the
+rerun writes the very rows of an uninterrupted search.
 """
 
 from __future__ import annotations
