@@ -367,8 +367,9 @@ def run(cfg, argv: list[str] | None = None, log=print, progress=None) -> dict:
             else:
                 pending.append((t.number, dict(t.params)))
     with stages("storage"):
-        done = storage.get_all_trials(sid, deepcopy=False, states=(TrialState.COMPLETE,))
-        number = len(storage.get_all_trials(sid, deepcopy=False))  # the next trial's
+        every = storage.get_all_trials(sid, deepcopy=False)
+        done = [t for t in every if t.state == TrialState.COMPLETE]
+        number = len(every)  # the next trial's
     with stages("sampler"):
         sampler = (BatchTPE(cfg, dists, done) if s["sampler"] == "batch_tpe"
                    else OptunaAsks(cfg, dists, done))
