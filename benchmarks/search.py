@@ -55,13 +55,15 @@ def timed(label, fn) -> tuple[dict, float]:
     return out, wall
 
 
-def searched(label: str, overrides: list[str], folder: Path) -> dict:
-    """A search run through ``esnsweep.runtime.search`` so its stage split comes back."""
+MOTOR = ["sweep=motor_primitives/set2", "search=optuna", *RANGES, *QUIET]
+
+
+def searched(label: str, overrides: list[str], folder: Path, base=MOTOR) -> dict:
+    """A search of ``base`` run through ``esnsweep.runtime.search`` so its stage split comes
+    back."""
     from esnsweep.runtime import config, search
 
-    cfg = config.validate(config.compose(["sweep=motor_primitives/set2", "search=optuna",
-                                          *RANGES, *QUIET, *overrides,
-                                          f"output_dir={folder}"]))
+    cfg = config.validate(config.compose([*base, *overrides, f"output_dir={folder}"]))
     run: dict = {}
     scored, _ = timed(label, lambda: (run.update(search.run(cfg, log=lambda *a: None)),
                                       esnsweep.load_results(folder))[1])
@@ -87,22 +89,10 @@ def field_search(trials: int, batch: int, folder: Path) -> dict:
     search.run(config.validate(config.compose([*FIELD, "search.trials=16", "search.batch=16",
                                                f"output_dir={folder}/warm"])),
                log=lambda *a: None)  # the compilation cache
-    res = {}
-    for sampler in ("batch_tpe", "tpe"):
-        cfg = config.validate(config.compose([*FIELD, f"search.trials={trials}",
-                                              f"search.batch={batch}",
-                                              f"search.sampler={sampler}",
-                                              f"output_dir={folder}/{sampler}"]))
-        run = search.run(cfg, log=lambda *a: None)
-        stage = run["stage_s"]
-        res[sampler] = {"wall_s": run["wall_time_s"], "stage_s": stage,
-                        "wall_over_engine": run["wall_time_s"] / stage["engine"],
-                        "best_nrmse": run["best_value"]}
-        print(f"NARMA10, N = 200, {trials} trials in rounds of {batch}, {sampler:<9}: wall "
-              f"{run['wall_time_s']:.1f} s = {res[sampler]['wall_over_engine']:.3f}x engine "
-              f"(sampler {stage['sampler']:.2f} s, storage {stage['storage']:.2f} s), best "
-              f"NRMSE {run['best_value']:.4f}", flush=True)
-    return res
+    return {sampler: searched(f"(f) NARMA10, N = 200, {sampler}",
+                              [f"search.trials={trials}", f"search.batch={batch}",
+                               f"search.sampler={sampler}"], folder / sampler, FIELD)
+            for sampler in ("batch_tpe", "tpe")}
 
 
 def sampler_cost(sizes=(256, 2048, 10_000), batch: int = 256) -> dict:

@@ -669,7 +669,6 @@ def rows_of(path, network_ids, columns=None) -> pd.DataFrame:
     ``network_id``), sorted by ``network_id``: only the parts whose id range (in their
     names) may hold them are opened, and only their matching rows are kept, so a few rows of
     a 6-million-row folder cost their parts, not the folder."""
-
     wanted = np.unique(np.asarray([int(i) for i in network_ids], dtype=np.int64))
     if columns is not None:
         columns = list(dict.fromkeys(["network_id", *columns]))
@@ -701,7 +700,6 @@ def rows_of(path, network_ids, columns=None) -> pd.DataFrame:
 def _part_values(column: pa.ChunkedArray, strings: dict) -> np.ndarray:
     """One part's column as a NumPy array; text as Python strings, each value one object
     shared by every row and part that holds it (``strings``: the column's values so far)."""
-
     if pa.types.is_dictionary(column.type):
         pieces = []
         for chunk in column.chunks:
@@ -721,7 +719,6 @@ def read_columns(paths: list, columns, source: str | None = None) -> pd.DataFram
     each column put in order. ``source``: a column of that name holding each row's folder
     (its position in ``paths``). What a report of 6 million rows reads (docs/at-scale.md:
     19 columns of 6.2 million rows in 1.2 GB, where every column took 15.7 GB)."""
-
     wanted = list(dict.fromkeys(["network_id", *columns]))
     folders = [_files(p) for p in paths]
     # Arrays of every row, allocated once: joining per-part arrays instead peaked at twice
