@@ -4,6 +4,7 @@ the engine spends per network beside the best this machine does for that operati
     python benchmarks/roofline.py              # padded sizes of the study (about 2 min)
     python benchmarks/roofline.py --sizes 20 100 --dtype float32
     python benchmarks/roofline.py --all-cores  # every other core runs the same meanwhile
+    python benchmarks/roofline.py --all-cores --json out.json   # + the figures as JSON
 
 Stages of ``esnsweep.core.esn.run_network`` (each jitted alone, vmapped over the engine's
 micro-batch of that size, one core, exactly the engine's code):
@@ -26,6 +27,7 @@ and the bound of each stage, the fastest of the measured micro-benchmarks at tha
                ``dgesdd`` on (N, N), or JAX's batched versions, whichever is faster
     free run   as forcing over the test window, plus the W_fb W_out x products
 
+and never above the engine's own time for that stage (it is one way this machine does it).
 The study bound is the sum over its networks (counts per padded size from the grids) of
 the per-stage bounds, divided by the cores; the engine's fraction is bound / engine time.
 Measured on one core while the others idle, the bound overstates what the cores do together:
@@ -37,9 +39,11 @@ measurements meanwhile (one process each), the conditions of a sweep.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import time
+from pathlib import Path
 
 import esnsweep  # noqa: F401  (pins one thread per process before JAX loads)
 import jax
@@ -216,6 +220,8 @@ def main(argv=None) -> int:
     ap.add_argument("--dtype", choices=("float64", "float32"), default="float64")
     ap.add_argument("--all-cores", action="store_true",
                     help="measure with every other core running the same meanwhile")
+    ap.add_argument("--json", default=None, metavar="PATH",
+                    help="also write the per-size figures and the study's totals there")
     ap.add_argument("--as-load", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.as_load:  # one of --all-cores' other processes: the same work until stopped
@@ -248,12 +254,16 @@ def main(argv=None) -> int:
     print(f"{'N_pad':>6}{'micro':>6}" + "".join(f"{k:>18}" for k in stages)
           + f"{'sum':>16}{'whole':>8}{'frac':>6}")
     total_eng, total_bound, total_whole = 0.0, 0.0, 0.0
+    rows = []
     for n_pad in pads:
         users = [name for name, n in counts if n == n_pad] or [SETS[2]]
         cfg = cfg_by_set[users[-1]]
         st = Stages(cfg, n_pad, args.dtype)
         eng = st.per_network()
-        bd = bounds(st.s, st.micro, itemsize)
+        # The engine's own stage is one way this machine does that operation: a
+        # micro-benchmark slower than it (the LAPACK readout with the other core busy, say)
+        # bounds nothing.
+        bd = {k: min(v, eng[k]) for k, v in bounds(st.s, st.micro, itemsize).items()}
         e_sum = sum(eng[k] for k in stages)
         b_sum = sum(bd[k] for k in stages)
         row = f"{n_pad:>6}{st.micro:>6}"
@@ -263,6 +273,9 @@ def main(argv=None) -> int:
         row += f"{b_sum / eng['whole']:>6.0%}"
         print(row, flush=True)
         nets = sum(c for (name, n), c in counts.items() if n == n_pad)
+        rows.append({"n_pad": n_pad, "micro": st.micro, "networks": nets,
+                     "engine_ms": {k: eng[k] * 1e3 for k in eng},
+                     "bound_ms": {k: bd[k] * 1e3 for k in stages}})
         total_eng += nets * e_sum
         total_whole += nets * eng["whole"]
         total_bound += nets * b_sum
@@ -272,6 +285,11 @@ def main(argv=None) -> int:
         print(f"\nstudy (61,740 networks over {cores} cores): engine stages {total_eng / cores:.1f} s"
               f", whole run_network {total_whole / cores:.1f} s, bound {total_bound / cores:.1f} s"
               f"; the engine at {total_bound / total_whole:.0%} of the bound's speed")
+    if args.json:
+        totals = ({"cores": cores, "stages_s": total_eng / cores, "whole_s": total_whole / cores,
+                   "bound_s": total_bound / cores} if not args.sizes else {})
+        Path(args.json).write_text(json.dumps({
+            "dtype": args.dtype, "all_cores": args.all_cores, "sizes": rows, **totals}, indent=1))
     return 0
 
 

@@ -6,6 +6,8 @@
     python benchmarks/run.py --replicates 3    # 9,261 networks: the linear-scaling check
     python benchmarks/run.py --peers numpy reservoirpy   # a subset of the peers
     python benchmarks/run.py --ridge           # + the engine with ORC's ridge readout
+    python benchmarks/run.py --peers --bound   # no peers; the study as one command against
+                                               # the both-cores bound (a full run does it too)
     python benchmarks/run.py --task narma10    # the field's regime instead: NARMA10 at
                                                # N = 100..2,000 (benchmarks/field.py)
 
@@ -90,6 +92,63 @@ def run_engine(name: str, replicates: int, workdir: Path, pairing: str,
     cfg = config.validate(config.compose(overrides))
     summary = sweep.run(cfg, log=lambda *_: None)
     return {"name": name, "cfg": cfg, "summary": summary}
+
+
+def study_command(workdir: Path) -> dict:
+    """The whole study as one command, as a user types it (``esnsweep -m sweep=set1,set2,set3``,
+    warm compilation cache), in ``workdir``: its wall time and, from the runs its folders
+    record, the engine's programs (each set's compute seconds, averaged over its workers),
+    the first call per bucket (compile) and the writes; the rest of the wall time is the
+    command's fixed costs (start-up, imports, tracing, job boundaries, the tail)."""
+    import subprocess
+
+    from esnsweep.runtime import store
+
+    cmd = [sys.executable, "-m", "esnsweep", "-m", "sweep=" + ",".join(SETS), "report=false",
+           "overwrite=true", "progress=false"]
+    t0 = time.perf_counter()
+    done = subprocess.run(cmd, cwd=workdir, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    if done.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd[2:])} failed: "
+                           f"{(done.stderr.strip().splitlines() or ['?'])[-1]}")
+    split = {"programs_s": 0.0, "compile_s": 0.0, "write_s": 0.0}
+    for name in SETS:
+        runs = store.read_index(workdir / "results" / name)["runs"]
+        (parent,) = [r for r in runs if "workers" in r]  # the command's own, over its workers
+        for k in split:
+            split[k] += float(parent[k.replace("programs", "compute")])
+    return {"wall_s": wall, **split}
+
+
+def study_against_bound(workdir: Path, out: Path) -> tuple[list[str], dict]:
+    """The study as one command, the both-cores bound (``roofline.py --all-cores``), the study
+    again: a ratio from one run, where this VM's speed drifts by 10-20 % from minute to
+    minute (the two study runs bracket the bound's measurement)."""
+    import subprocess
+
+    first = study_command(workdir)
+    bound_json = out / "roofline-all-cores.json"
+    subprocess.run([sys.executable, str(HERE / "roofline.py"), "--all-cores", "--json",
+                    str(bound_json)], check=True, capture_output=True, text=True)
+    bound = json.loads(bound_json.read_text())
+    second = study_command(workdir)
+    wall = (first["wall_s"] + second["wall_s"]) / 2
+    programs = (first["programs_s"] + second["programs_s"]) / 2
+    b = bound["bound_s"]
+    lines = [
+        "the whole study as one command (esnsweep -m sweep=set1,set2,set3, warm cache) against "
+        "the both-cores bound (roofline.py --all-cores), one run:",
+        f"  command wall {first['wall_s']:.1f} s before the bound's measurement, "
+        f"{second['wall_s']:.1f} s after; bound {b:.1f} s "
+        f"(the engine's programs timed alone there: {bound['whole_s']:.1f} s)",
+        f"  study / bound = {wall / b:.2f}x (target 1.3x); in the command the programs took "
+        f"{programs:.1f} s ({programs / b:.2f}x the bound: each set's compute averaged over "
+        f"its workers) and the fixed costs {wall - programs:.1f} s (start-up, tracing "
+        f"{(first['compile_s'] + second['compile_s']) / 2:.1f} s of first calls, writes "
+        f"{(first['write_s'] + second['write_s']) / 2:.1f} s, job boundaries, the tail)",
+    ]
+    return lines, {"study_runs": [first, second], "bound": bound, "ratio": wall / b}
 
 
 def run_peers(run: dict, sample: int, chosen: list[str]) -> dict:
@@ -190,6 +249,9 @@ def main(argv=None) -> int:
                     help="also run the engine with ORC's ridge readout (like for like)")
     ap.add_argument("--cold-cache", action="store_true",
                     help="compile into an empty persistent cache (a user's first run)")
+    ap.add_argument("--bound", action=argparse.BooleanOptionalAction, default=None,
+                    help="the whole study as one command against the both-cores bound, in "
+                         "this run (default: with the full study; about 7 minutes)")
     args = ap.parse_args(argv)
     sample = args.sample or (8 if args.quick else 50)
     replicates = args.replicates or (1 if args.quick else 20)
@@ -298,6 +360,11 @@ def main(argv=None) -> int:
               f"runs); with the peers {peak_rss_mib():.0f} MiB; benchmark wall {wall_all:.0f} s",
               ""]
     lines += agreement_lines(base)
+    against = {}
+    if args.bound if args.bound is not None else (replicates == 20 and not args.quick):
+        with tempfile.TemporaryDirectory() as tmp:
+            more, against = study_against_bound(Path(tmp), out)
+        lines += ["", *more]
     text = "\n".join(lines)
     print(text)
     stamp = time.strftime("%Y%m%d-%H%M%S")
@@ -309,7 +376,8 @@ def main(argv=None) -> int:
         "text": text, "sets": [{k: v for k, v in r.items() if k not in ("baseline", "timing", "counts")}
                                for r in results],
         "per_size": ratios, "peak_rss_mib": engine_rss, "wall_s": wall_all,
-        "study_s": study, "versions": provenance.versions(), "device": provenance.device_info(),
+        "study_s": study, "study_against_bound": against,
+        "versions": provenance.versions(), "device": provenance.device_info(),
     }, indent=1, default=str))
     return 0
 

@@ -333,6 +333,41 @@ def test_multirun_jobs_share_one_pool_of_workers(tmp_path):
     assert len(pids[0]) == 2 and pids[0] == pids[1]  # the same two worker processes
 
 
+def _worker_children() -> list[int]:
+    """Worker processes (``esnsweep.runtime.worker``) whose parent is this process."""
+    pids = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            ppid = int(stat.read_text().rsplit(")", 1)[1].split()[1])
+            cmd = (stat.parent / "cmdline").read_bytes()
+        except (OSError, ValueError, IndexError):
+            continue
+        if ppid == os.getpid() and b"esnsweep.runtime.worker" in cmd:
+            pids.append(int(stat.parent.name))
+    return pids
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
+def test_multirun_mistake_after_the_pool_started_leaves_no_worker(tmp_path, monkeypatch):
+    from esnsweep.runtime import workers
+
+    pools, real = [], workers.acquire
+
+    def acquire(n):
+        pools.append(real(n))
+        return pools[-1]
+
+    monkeypatch.setattr(workers, "acquire", acquire)
+    # The first job is composed, its two workers start, then the second job's value is
+    # refused: one line, nothing written, the workers killed rather than waited for.
+    args = [a for a in SMALL if a != "workers=1"]
+    one_line_error(esnsweep_in_process("-m", *args, "workers=2", "esn.washout=20,-5",
+                                       cwd=tmp_path), "esn.washout")
+    assert [len(p.workers) for p in pools] == [2]  # started before the refusal
+    assert list(tmp_path.iterdir()) == []
+    assert workers._shared is None and _worker_children() == []
+
+
 # -- workers=auto ----------------------------------------------------------------------------
 def test_auto_workers_one_per_gpu_each_seeing_one(monkeypatch):
     from esnsweep.runtime import resources, workers

@@ -180,17 +180,29 @@ def _ask_ray_for_gpus(launcher) -> None:
 
 
 def sweep(sweeper, arguments: list[str], suite: list[str] | None = None) -> list:
-    """The Sweeper's ``sweep``: plan, check, launch, report (see the module docstring)."""
+    """The Sweeper's ``sweep``: plan, check, launch, report (see the module docstring).
+    The basic launcher's jobs run in this process and share one pool of local workers."""
+    from esnsweep.runtime import workers
+
+    with workers.keep():
+        return _sweep(sweeper, arguments, suite)
+
+
+def _sweep(sweeper, arguments: list[str], suite: list[str] | None) -> list:
     from omegaconf import OmegaConf
 
     from esnsweep import execution
     from esnsweep.runtime import store, studies, workers
+    from esnsweep.runtime import sweep as sweep_mod
 
     shards = sweeper.shards
-    jobs = [Job(n, overrides, _compose(sweeper, overrides))
-            for n, overrides in enumerate(plan(arguments, sweeper.hydra_context.config_loader,
-                                                   suite))]
     kind = _launcher_kind(sweeper.launcher)
+    jobs = []
+    for n, overrides in enumerate(plan(arguments, sweeper.hydra_context.config_loader, suite)):
+        jobs.append(Job(n, overrides, _compose(sweeper, overrides)))
+        first = jobs[0].cfg
+        if n == 0 and kind == "basic" and not first.dry_run and kinds.kind_of(first).shardable:
+            workers.prestart(sweep_mod.worker_count(first))
     if any(job.cfg.dry_run for job in jobs):
         _check_shards(jobs, shards)
         for job in jobs:
@@ -227,18 +239,17 @@ def sweep(sweeper, arguments: list[str], suite: list[str] | None = None) -> list
           f"({kind} launcher); Hydra's records in {sweep_dir}", flush=True)
     failures: list[str] = []
     if kind == "basic":
-        # One job at a time, in this process, sharing one pool of workers.
-        with workers.keep():
-            for k, (job, overrides) in enumerate(shard_jobs):
-                (ret,) = sweeper.launcher.launch([overrides], initial_job_idx=k)
-                job.returns.append(ret)
-                error = _job_error(ret)
-                if isinstance(error, (config_mod.ConfigError, store.StoreError, MemoryError,
-                                      execution.Interrupted)):
-                    raise error
-                if error is not None:
-                    failures.append(f"shard job {k} ({' '.join(overrides)}) failed: "
-                                    f"{_one_line(error)} (log: {_job_dir(ret)})")
+        # One job at a time, in this process, sharing one pool of workers (sweep()).
+        for k, (job, overrides) in enumerate(shard_jobs):
+            (ret,) = sweeper.launcher.launch([overrides], initial_job_idx=k)
+            job.returns.append(ret)
+            error = _job_error(ret)
+            if isinstance(error, (config_mod.ConfigError, store.StoreError, MemoryError,
+                                  execution.Interrupted)):
+                raise error
+            if error is not None:
+                failures.append(f"shard job {k} ({' '.join(overrides)}) failed: "
+                                f"{_one_line(error)} (log: {_job_dir(ret)})")
     else:
         if kind == "submitit_local" and resources.CPUS_ENV not in os.environ:
             # Every shard job runs at once on this machine: share its cores.

@@ -82,8 +82,7 @@ def run(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=print) -
     starts).
     """
     t_start = time.perf_counter()
-    workers = resources.resolve_workers(cfg)
-    if workers > 1:
+    if resources.resolve_workers(cfg) > 1:
         from esnsweep.runtime import workers as workers_mod
 
         # The parent only checks, opens the folder and supervises: it never imports JAX
@@ -93,13 +92,22 @@ def run(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=print) -
         settings_mod.check_budget(cfg, data, None if resources.may_have_accelerator() else "cpu")
         store = provenance.open_results(cfg, grid_mod.n_networks(cfg.grid), log)
         done = store.scan(log=log)
-        costly = studies.get(cfg.task["name"]).derived_note(cfg.task) is not None
-        if cfg.workers == "auto" and not resources.visible_gpus() and not costly:
-            workers = resources.workers_for(cfg, set().union(*done.values()) if done else set(),
-                                            workers)
+        workers = worker_count(cfg, set().union(*done.values()) if done else set())
         if workers > 1:
             return workers_mod.run_sharded(cfg, store, done, workers, t_start, argv, log)
     return run_local(cfg, argv, log)
+
+
+def worker_count(cfg: config_mod.SweepConfig, done_ids: set = frozenset()) -> int:
+    """Worker processes for ``cfg`` with ``done_ids`` computed: ``resources.resolve_workers``,
+    and with ``workers=auto`` on CPU only as many as the compute left is worth
+    (``resources.workers_for``; a study whose rows take long beyond the engine keeps them
+    all)."""
+    workers = resources.resolve_workers(cfg)
+    costly = studies.get(cfg.task["name"]).derived_note(cfg.task) is not None
+    if workers > 1 and cfg.workers == "auto" and not resources.visible_gpus() and not costly:
+        workers = resources.workers_for(cfg, done_ids, workers)
+    return workers
 
 
 def run_local(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=print,

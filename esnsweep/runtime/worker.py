@@ -70,6 +70,11 @@ def main() -> int:
     # Between jobs a Ctrl-C means nothing here (the parent decides); during a job it asks
     # to stop after the current chunk (esnsweep.runtime.progress.StopAfterChunk).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # What a job needs, JAX among it, loads before the first job comes: the parent starts
+    # its workers early (workers.prestart) and composes the jobs meanwhile.
+    from esnsweep.core import engine  # noqa: F401
+    from esnsweep.runtime import sweep  # noqa: F401
+
     for line in sys.stdin:
         if line.strip():
             out.write(json.dumps(run_job(json.loads(line), out), default=str) + "\n")
@@ -78,4 +83,8 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    code = main()
+    # Every job's parts, index and log are written and synced by now; the interpreter's own
+    # teardown (JAX's runtime, its threads) only kept the parent waiting, about a second.
+    sys.stderr.flush()
+    os._exit(code)

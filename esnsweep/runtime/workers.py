@@ -82,9 +82,13 @@ class _Worker:
     def alive(self) -> bool:
         return self.proc.poll() is None
 
-    def close(self, timeout: float = 10.0) -> None:
+    def end_input(self) -> None:
+        """No more jobs: the worker exits once its current one is done."""
         with contextlib.suppress(OSError, ValueError):
             self.proc.stdin.close()
+
+    def close(self, timeout: float = 10.0) -> None:
+        self.end_input()
         try:
             self.proc.wait(timeout)
         except subprocess.TimeoutExpired:
@@ -103,9 +107,11 @@ class Pool:
     def alive(self) -> bool:
         return all(w.alive() for w in self.workers)
 
-    def close(self) -> None:
+    def close(self, kill: bool = False) -> None:
+        for w in self.workers:  # all told first, so they exit together
+            w.end_input()
         for w in self.workers:
-            w.close()
+            w.close(0.0 if kill else 10.0)
 
     def run(self, cfg, progress, stop) -> list[dict]:
         """Run ``cfg`` (its shard) across the workers; returns their summaries."""
@@ -168,21 +174,31 @@ _keep = False
 @contextlib.contextmanager
 def keep():
     """Keep one pool of workers for every job run inside (the jobs of a multirun launched in
-    this process), closed at the end."""
+    this process), closed at the end (killed if the block raised: a user mistake found after
+    :func:`prestart` need not wait for workers still importing JAX)."""
     global _keep
     old, _keep = _keep, True
+    failed = True
     try:
         yield
+        failed = False
     finally:
         _keep = old
         if not _keep:
-            close_shared()
+            close_shared(kill=failed)
 
 
-def close_shared() -> None:
+def prestart(n: int) -> None:
+    """Start a kept pool of ``n`` workers now, if ``n > 1``: they import JAX while this
+    process composes and checks the rest of a multirun (about half a second here)."""
+    if _keep and n > 1:
+        acquire(n)
+
+
+def close_shared(kill: bool = False) -> None:
     global _shared
     if _shared is not None:
-        _shared.close()
+        _shared.close(kill)
         _shared = None
 
 
