@@ -47,7 +47,7 @@ import peers  # noqa: E402
 
 import esnsweep  # noqa: E402  (sets OpenBLAS threading before numpy loads)
 from esnsweep.runtime import config, provenance, studies, sweep  # noqa: E402
-from esnsweep.core import engine, esn, grid, settings
+from esnsweep.core import engine, esn, grid, settings  # noqa: E402
 
 SETS = ("motor_primitives/set1", "motor_primitives/set2", "motor_primitives/set3")
 

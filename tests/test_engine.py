@@ -184,3 +184,55 @@ def test_common_pairing_computes_each_raw_radius_once_and_exactly(cfg_factory):
             float(r.connectivity), s.n_pad)
         rho = np.abs(np.linalg.eigvals(np.asarray(w0))).max()
         np.testing.assert_allclose(row["raw_spectral_radius"], rho, rtol=1e-9)
+
+
+def _narma(*overrides):
+    from esnsweep.runtime import config
+
+    return config.validate(config.compose([
+        "sweep=benchmarks/narma10", "grid.n_units=[40]", "grid.connectivity=[0.1]",
+        "grid.spectral_radius=[0.9]", "grid.leak_rate=[1.0]", "grid.input_scaling=[0.5]",
+        "grid.replicates=3", "task.washout=50", "task.train=200", "task.test=100",
+        "task.length=351", *overrides]))
+
+
+def test_saved_programs_give_the_plain_jits_bits_and_skip_tracing(cfg_factory, tmp_path,
+                                                                  monkeypatch):
+    monkeypatch.setenv("ESNSWEEP_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setattr(engine, "_compiled", {})
+    cfgs = [cfg_factory("grid.n_units=[6,12]", "grid.replicates=2"),  # the papers' loop
+            cfg_factory("grid.pairing=common", "grid.n_units=[8]", "grid.replicates=2"),
+            _narma("esn.matrix=dense"), _narma("esn.matrix=sparse")]  # sequences, both formats
+
+    def rows(cfg):
+        return _engine(cfg).run(grid.build(cfg.grid, cfg.seed)).drop(columns=["elapsed_s"],
+                                                                     errors="ignore")
+
+    exported = [rows(cfg) for cfg in cfgs]  # traced, exported, saved
+    saved = sorted((tmp_path / "cache" / "programs").glob("*.jaxexport"))
+    assert len(saved) == 5  # padded sizes 8 and 12; 8 with radii; NARMA dense and sparse
+    with monkeypatch.context() as m:  # jit of the traced function, as before programs were kept
+        m.setattr(engine, "_compiled", {})
+        m.setattr(engine, "compiled_runner", lambda s, micro, calls, rec, args:
+                  engine.batched_runner(s, micro, calls, rec))
+        plain = [rows(cfg) for cfg in cfgs]
+    for a, b in zip(exported, plain):
+        pd.testing.assert_frame_equal(a, b, check_exact=True)
+
+    def untraced(*args):
+        raise AssertionError("a saved program was traced again")
+
+    with monkeypatch.context() as m:  # a new process: loaded, not traced
+        m.setattr(engine, "_compiled", {})
+        m.setattr(engine, "batched_runner", untraced)
+        loaded = [rows(cfg) for cfg in cfgs]
+    for a, b in zip(exported, loaded):
+        pd.testing.assert_frame_equal(a, b, check_exact=True)
+
+    for path in saved:  # damaged files are traced again and replaced
+        path.write_bytes(path.read_bytes()[:100])
+    monkeypatch.setattr(engine, "_compiled", {})
+    again = [rows(cfg) for cfg in cfgs]
+    for a, b in zip(exported, again):
+        pd.testing.assert_frame_equal(a, b, check_exact=True)
+    assert all(path.stat().st_size > 100 for path in saved)

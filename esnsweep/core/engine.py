@@ -19,15 +19,20 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import hashlib
+import os
+import threading
 import time
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pandas as pd
+from jax import export
 
-from esnsweep.core import esn, grid, rows, sequences
-from esnsweep.core.settings import batch_shape, buckets, settings_for
+from esnsweep.core import esn, grid, reservoir, rows, sequences
+from esnsweep.core.settings import batch_shape, buckets, cache_dir, settings_for
 from esnsweep.core.taskdata import SequenceData, TaskData
 
 jax.config.update("jax_enable_x64", True)
@@ -147,6 +152,90 @@ def batched_runner(s: esn.Settings, micro: int, calls: int, recorded: bool = Fal
     return jax.jit(run)
 
 
+# The pytrees a bucket's program takes and returns, by name in a saved program.
+for _tuple in (esn.NetworkParams, esn.Result, sequences.Shared, sequences.Result,
+               reservoir.Sparse):
+    export.register_namedtuple_serialization(
+        _tuple, serialized_name=f"esnsweep.{_tuple.__module__.rsplit('.', 1)[-1]}."
+                                f"{_tuple.__name__}")
+
+
+@functools.lru_cache(maxsize=None)
+def _source_digest() -> str:
+    """sha256 of this package's Python sources: a saved program is valid for one code."""
+    root = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        h.update(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes())
+    return h.hexdigest()
+
+
+def program_key(s: esn.Settings, micro: int, calls: int, recorded: bool, args) -> str:
+    """What a bucket's traced program depends on: the code (this package's, JAX's), the
+    backend, the static settings, the batch shape and the arguments' shapes and dtypes."""
+    import jaxlib
+
+    leaves, tree = jax.tree_util.tree_flatten(args)
+    config = {k: str(getattr(jax.config, k, None)) for k in (
+        "jax_enable_x64", "jax_threefry_partitionable", "jax_default_prng_impl",
+        "jax_default_matmul_precision", "jax_numpy_rank_promotion")}
+    text = repr((jax.__version__, jaxlib.__version__, _source_digest(), jax.default_backend(),
+                 repr(s), micro, calls, recorded, str(tree),
+                 [(tuple(a.shape), str(a.dtype)) for a in leaves], sorted(config.items())))
+    return hashlib.sha256(text.encode()).hexdigest()[:32]
+
+
+def programs_dir() -> Path | None:
+    """Where traced programs are kept between processes (``cache_dir()/programs``), or None
+    when ``ESNSWEEP_COMPILATION_CACHE=0`` or this JAX cannot serialise them (it needs the
+    ``flatbuffers`` package)."""
+    if os.environ.get("ESNSWEEP_COMPILATION_CACHE", "1") == "0":
+        return None
+    try:
+        import flatbuffers  # noqa: F401
+    except ImportError:
+        return None
+    return cache_dir() / "programs"
+
+
+_compiled: dict = {}
+_compiling = threading.Lock()
+
+
+def compiled_runner(s: esn.Settings, micro: int, calls: int, recorded: bool, args):
+    """:func:`batched_runner`'s program for abstract ``args``, compiled; the same callable.
+
+    Tracing and lowering a bucket's program costs 0.3-0.8 s of Python in every process
+    that runs it (each worker, each job), more than loading its executable from the
+    persistent compilation cache. So the traced program is exported once
+    (:mod:`jax.export`, StableHLO) and saved under :func:`programs_dir` by
+    :func:`program_key`; a later process deserialises it (milliseconds) instead of tracing.
+    Every process runs the exported form, saved or not, so a network's result does not
+    depend on whether a program was found (and it equals the plain ``jit``'s, tested).
+    """
+    key = program_key(s, micro, calls, recorded, args)
+    with _compiling:  # one compile per program and process (the compile thread and the main)
+        if key in _compiled:
+            return _compiled[key]
+        folder = programs_dir()
+        path = folder / f"{key}.jaxexport" if folder is not None else None
+        exp = None
+        if path is not None and path.is_file():
+            try:
+                exp = export.deserialize(bytearray(path.read_bytes()))
+            except Exception:  # a truncated or foreign file: traced again and replaced
+                exp = None
+        if exp is None:
+            exp = export.export(batched_runner(s, micro, calls, recorded))(*args)
+            if path is not None:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+                tmp.write_bytes(exp.serialize())
+                os.replace(tmp, path)  # whole or absent: workers may race for the same one
+        _compiled[key] = jax.jit(exp.call).lower(*args).compile()
+        return _compiled[key]
+
+
 @functools.lru_cache(maxsize=None)
 def radius_runner(s: esn.Settings, micro: int):
     """jit of ``vmap(esn.raw_radius)`` over one micro-batch of the bucket's size."""
@@ -207,9 +296,7 @@ class Engine:
             args = self._abstract_args(int(n_pad), int(width))
             shape = self.batch_shape(int(n_pad), int(width))
             self._executables[s] = self._compiler.submit(
-                lambda s=s, shape=shape, args=args:
-                    batched_runner(s, *shape, self.shares_radii).lower(*args).compile()
-            )
+                compiled_runner, s, *shape, self.shares_radii, args)
 
     def close(self) -> None:
         if self._compiler is not None:
@@ -274,7 +361,8 @@ class Engine:
         if future is not None:
             runner = future.result()
         else:
-            runner = batched_runner(s, *self.batch_shape(n_pad, width), self.shares_radii)
+            runner = compiled_runner(s, *self.batch_shape(n_pad, width), self.shares_radii,
+                                     self._abstract_args(n_pad, width))
         radii = self.shared_radii(params, s) if self.shares_radii else None
         compiles = s not in self._compiled
         pending = []
