@@ -11,6 +11,10 @@ beforehand with ``pip download 'hydra-core==1.3.*' -d wheels`` (it brings the ot
     pip install --no-deps --no-build-isolation -e .   # the installed setuptools builds it
     python benchmarks/gpu_check.py        # --quick: a smaller run (about a minute)
 
+(``flatbuffers``, which lets the engine keep its traced programs between processes, may be
+brought along the same way, ``pip download flatbuffers -d wheels``; without it each
+process traces its programs again, with the same results.)
+
 (with network access, ``pip install -e . 'jax[cuda12]'`` does the same). It prints, per
 part: wall time, networks/s, networks/s per reservoir size, the device's memory peak; for
 float32 how closely it matches float64 (same status, rank correlation of the NRMSE, median

@@ -186,7 +186,8 @@ def run_peers(run: dict, sample: int, chosen: list[str]) -> dict:
                 rec[f"{peer}_nrmse"] = out[i]["nrmse"]
             rows.append(rec)
     return {"name": name, "networks": len(df), "summary": summary, "weights_s": weights_s,
-            "baseline": pd.DataFrame(rows), "timing": pd.DataFrame(timing),
+            "baseline": pd.DataFrame(rows),
+            "timing": pd.DataFrame(timing, columns=["set", "n_units", "peer", "networks", "wall_s"]),
             "counts": df["n_units"].value_counts().to_dict()}
 
 

@@ -152,9 +152,11 @@ def batched_runner(s: esn.Settings, micro: int, calls: int, recorded: bool = Fal
     return jax.jit(run)
 
 
-# The pytrees a bucket's program takes and returns, by name in a saved program.
+# The pytrees a bucket's program takes and returns, by name in a saved program (a JAX
+# without the registry exports in memory only: programs_dir).
+_NAMED = hasattr(export, "register_namedtuple_serialization")
 for _tuple in (esn.NetworkParams, esn.Result, sequences.Shared, sequences.Result,
-               reservoir.Sparse):
+               reservoir.Sparse) if _NAMED else ():
     export.register_namedtuple_serialization(
         _tuple, serialized_name=f"esnsweep.{_tuple.__module__.rsplit('.', 1)[-1]}."
                                 f"{_tuple.__name__}")
@@ -187,9 +189,9 @@ def program_key(s: esn.Settings, micro: int, calls: int, recorded: bool, args) -
 
 def programs_dir() -> Path | None:
     """Where traced programs are kept between processes (``cache_dir()/programs``), or None
-    when ``ESNSWEEP_COMPILATION_CACHE=0`` or this JAX cannot serialise them (it needs the
-    ``flatbuffers`` package)."""
-    if os.environ.get("ESNSWEEP_COMPILATION_CACHE", "1") == "0":
+    when ``ESNSWEEP_COMPILATION_CACHE=0`` or this JAX cannot serialise them (that needs the
+    ``flatbuffers`` package and JAX >= 0.4.32's pytree registry)."""
+    if os.environ.get("ESNSWEEP_COMPILATION_CACHE", "1") == "0" or not _NAMED:
         return None
     try:
         import flatbuffers  # noqa: F401
