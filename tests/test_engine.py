@@ -199,7 +199,7 @@ def _narma(*overrides):
 def test_saved_programs_give_the_plain_jits_bits_and_skip_tracing(cfg_factory, tmp_path,
                                                                   monkeypatch):
     monkeypatch.setenv("ESNSWEEP_CACHE_DIR", str(tmp_path / "cache"))
-    monkeypatch.setattr(engine, "_compiled", {})
+    monkeypatch.setattr(engine, "_programs", {})
     cfgs = [cfg_factory("grid.n_units=[6,12]", "grid.replicates=2"),  # the papers' loop
             cfg_factory("grid.pairing=common", "grid.n_units=[8]", "grid.replicates=2"),
             _narma("esn.matrix=dense"), _narma("esn.matrix=sparse")]  # sequences, both formats
@@ -212,7 +212,7 @@ def test_saved_programs_give_the_plain_jits_bits_and_skip_tracing(cfg_factory, t
     saved = sorted((tmp_path / "cache" / "programs").glob("*.jaxexport"))
     assert len(saved) == 5  # padded sizes 8 and 12; 8 with radii; NARMA dense and sparse
     with monkeypatch.context() as m:  # jit of the traced function, as before programs were kept
-        m.setattr(engine, "_compiled", {})
+        m.setattr(engine, "_programs", {})
         m.setattr(engine, "compiled_runner", lambda s, micro, calls, rec, args:
                   engine.batched_runner(s, micro, calls, rec))
         plain = [rows(cfg) for cfg in cfgs]
@@ -223,7 +223,7 @@ def test_saved_programs_give_the_plain_jits_bits_and_skip_tracing(cfg_factory, t
         raise AssertionError("a saved program was traced again")
 
     with monkeypatch.context() as m:  # a new process: loaded, not traced
-        m.setattr(engine, "_compiled", {})
+        m.setattr(engine, "_programs", {})
         m.setattr(engine, "batched_runner", untraced)
         loaded = [rows(cfg) for cfg in cfgs]
     for a, b in zip(exported, loaded):
@@ -231,7 +231,7 @@ def test_saved_programs_give_the_plain_jits_bits_and_skip_tracing(cfg_factory, t
 
     for path in saved:  # damaged files are traced again and replaced
         path.write_bytes(path.read_bytes()[:100])
-    monkeypatch.setattr(engine, "_compiled", {})
+    monkeypatch.setattr(engine, "_programs", {})
     again = [rows(cfg) for cfg in cfgs]
     for a, b in zip(exported, again):
         pd.testing.assert_frame_equal(a, b, check_exact=True)

@@ -366,6 +366,12 @@ def test_multirun_mistake_after_the_pool_started_leaves_no_worker(tmp_path, monk
     assert [len(p.workers) for p in pools] == [2]  # started before the refusal
     assert list(tmp_path.iterdir()) == []
     assert workers._shared is None and _worker_children() == []
+    # A rerun of a complete multirun starts none.
+    assert esnsweep_in_process("-m", *args, "workers=1", "seed=1,2", cwd=tmp_path).returncode == 0
+    pools.clear()
+    r = esnsweep_in_process("-m", *args, "workers=2", "seed=1,2", cwd=tmp_path)
+    assert r.returncode == 0 and "nothing to compute" in r.stdout + r.stderr, r.stderr
+    assert pools == []
 
 
 # -- workers=auto ----------------------------------------------------------------------------

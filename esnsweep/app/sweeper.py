@@ -54,6 +54,17 @@ def _compose(sweeper, overrides: list[str]) -> config_mod.SweepConfig:
     return config_mod.validate(composed, list(overrides))
 
 
+def _computes(cfg) -> bool:
+    """Whether a job will compute networks in this process's workers: a grid or design, not
+    a dry run, and its folder not complete already (a rerun that finds it so starts none)."""
+    from esnsweep.runtime import store
+
+    if cfg.dry_run or not kinds.kind_of(cfg).shardable:
+        return False
+    return bool(cfg.overwrite or not cfg.output_dir.is_dir()
+                or not store.read_index(cfg.output_dir).get("complete"))
+
+
 def _check_shards(jobs: list[Job], shards: int) -> None:
     """The shard count suits every job (also checked for a dry run)."""
     if not isinstance(shards, int) or shards < 1:
@@ -200,9 +211,8 @@ def _sweep(sweeper, arguments: list[str], suite: list[str] | None) -> list:
     jobs = []
     for n, overrides in enumerate(plan(arguments, sweeper.hydra_context.config_loader, suite)):
         jobs.append(Job(n, overrides, _compose(sweeper, overrides)))
-        first = jobs[0].cfg
-        if n == 0 and kind == "basic" and not first.dry_run and kinds.kind_of(first).shardable:
-            workers.prestart(sweep_mod.worker_count(first))
+        if n == 0 and kind == "basic" and _computes(jobs[0].cfg):
+            workers.prestart(sweep_mod.worker_count(jobs[0].cfg))
     if any(job.cfg.dry_run for job in jobs):
         _check_shards(jobs, shards)
         for job in jobs:

@@ -200,7 +200,7 @@ def programs_dir() -> Path | None:
     return cache_dir() / "programs"
 
 
-_compiled: dict = {}
+_programs: dict = {}  # program_key -> compiled program, in this process
 _compiling = threading.Lock()
 
 
@@ -217,8 +217,8 @@ def compiled_runner(s: esn.Settings, micro: int, calls: int, recorded: bool, arg
     """
     key = program_key(s, micro, calls, recorded, args)
     with _compiling:  # one compile per program and process (the compile thread and the main)
-        if key in _compiled:
-            return _compiled[key]
+        if key in _programs:
+            return _programs[key]
         folder = programs_dir()
         path = folder / f"{key}.jaxexport" if folder is not None else None
         exp = None
@@ -234,8 +234,8 @@ def compiled_runner(s: esn.Settings, micro: int, calls: int, recorded: bool, arg
                 tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
                 tmp.write_bytes(exp.serialize())
                 os.replace(tmp, path)  # whole or absent: workers may race for the same one
-        _compiled[key] = jax.jit(exp.call).lower(*args).compile()
-        return _compiled[key]
+        _programs[key] = jax.jit(exp.call).lower(*args).compile()
+        return _programs[key]
 
 
 @functools.lru_cache(maxsize=None)
