@@ -125,7 +125,7 @@ def run_local(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=pr
     done_parts = store.scan(log=log)
     done_ids = set().union(*done_parts.values()) if done_parts else set()
     pending = table[~table["network_id"].isin(done_ids)]
-    if done_ids and len(pending) < len(table):
+    if done_ids and 0 < len(pending) < len(table):  # all done: the caller says "complete"
         log(f"esnsweep: resuming {cfg.sweep_name}: {len(table) - len(pending):,} of "
             f"{len(table):,} networks already done in {cfg.output_dir}")
     chunks = plan_chunks(pending, cfg.chunk_size, cfg.shard_index, cfg.shard_count,
