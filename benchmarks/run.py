@@ -100,24 +100,19 @@ def study_command(workdir: Path) -> dict:
     record, the engine's programs (each set's compute seconds, averaged over its workers),
     the first call per bucket (compile) and the writes; the rest of the wall time is the
     command's fixed costs (start-up, imports, tracing, job boundaries, the tail)."""
-    import subprocess
+    import commands
 
     from esnsweep.runtime import store
 
-    cmd = [sys.executable, "-m", "esnsweep", "-m", "sweep=" + ",".join(SETS), "report=false",
-           "overwrite=true", "progress=false"]
-    t0 = time.perf_counter()
-    done = subprocess.run(cmd, cwd=workdir, capture_output=True, text=True)
-    wall = time.perf_counter() - t0
-    if done.returncode != 0:
-        raise RuntimeError(f"{' '.join(cmd[2:])} failed: "
-                           f"{(done.stderr.strip().splitlines() or ['?'])[-1]}")
-    split = {"programs_s": 0.0, "compile_s": 0.0, "write_s": 0.0}
+    wall = commands.timed(["-m", "sweep=" + ",".join(SETS), "report=false", "overwrite=true",
+                           "progress=false"], workdir)
+    recorded = {"programs_s": "compute_s", "compile_s": "compile_s", "write_s": "write_s"}
+    split = dict.fromkeys(recorded, 0.0)
     for name in SETS:
         runs = store.read_index(workdir / "results" / name)["runs"]
         (parent,) = [r for r in runs if "workers" in r]  # the command's own, over its workers
-        for k in split:
-            split[k] += float(parent[k.replace("programs", "compute")])
+        for ours, theirs in recorded.items():
+            split[ours] += float(parent[theirs])
     return {"wall_s": wall, **split}
 
 

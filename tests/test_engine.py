@@ -205,8 +205,7 @@ def test_saved_programs_give_the_plain_jits_bits_and_skip_tracing(cfg_factory, t
             _narma("esn.matrix=dense"), _narma("esn.matrix=sparse")]  # sequences, both formats
 
     def rows(cfg):
-        return _engine(cfg).run(grid.build(cfg.grid, cfg.seed)).drop(columns=["elapsed_s"],
-                                                                     errors="ignore")
+        return _engine(cfg).run(grid.build(cfg.grid, cfg.seed))
 
     exported = [rows(cfg) for cfg in cfgs]  # traced, exported, saved
     saved = sorted((tmp_path / "cache" / "programs").glob("*.jaxexport"))
