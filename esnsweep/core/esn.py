@@ -178,6 +178,22 @@ def train_readout(states, targets, n_units, s: Settings, ridge=0.0):
     conditioning, and it is what the NumPy oracle and ORC compute).
     Returns ``(W_out, rank)``.
     """
+    w_out, rank, _ = fit_readout(states, targets, n_units, s, ridge)
+    return w_out, rank
+
+
+def fit_readout(states, targets, n_units, s: Settings, ridge=0.0):
+    """:func:`train_readout` and its training error: ``(W_out, rank, sse)``, ``sse`` (L,) the
+    summed squared error ``sum_n (d_i(n) - y_i(n))^2`` of each output on the sampling rows.
+
+    With the pinv readout and a linear output, ``sse`` comes from the QR's small factors:
+    ``[M | T] = Q [[R, z], [0, w]]`` with Q orthonormal, so ``T - M X = Q [z - R X; w]`` and
+    ``sse = |z - R X|^2 + |w|^2`` per column, for the computed ``X = W_out^T``. That is the
+    same residual as ``T - M X`` summed row by row, to rounding (where a fit is at rounding
+    level, both are rounding noise), without a second pass over the S harvested states: at
+    N = 20 that pass (and the batch-major copy of the states it needs) cost a quarter of the
+    whole network's time. A tanh output or the ridge readout computes ``y = f(M X)``.
+    """
     m = states.astype(jnp.float64)
     t = targets.astype(jnp.float64)
     if s.output_activation == "tanh":
@@ -188,16 +204,24 @@ def train_readout(states, targets, n_units, s: Settings, ridge=0.0):
         # Padded units have zero rows/columns; a unit diagonal there keeps the solve regular
         # and their weights exactly 0 (their right-hand side is 0).
         gram = gram + jnp.diag((~active).astype(jnp.float64))
-        w_out_t = jnp.linalg.solve(gram, m.T @ t)
-        return w_out_t.T, jnp.sum(active)
+        w_out = jnp.linalg.solve(gram, m.T @ t).T
+        return w_out, jnp.sum(active), _direct_sse(w_out, m, targets, s)
     r_aug = jnp.linalg.qr(jnp.concatenate([m, t], axis=1), mode="r")
     r, z = r_aug[: s.n_pad, : s.n_pad], r_aug[: s.n_pad, s.n_pad :]
     u, sv, vt = jnp.linalg.svd(r, full_matrices=False)  # square: same factors, ~30 % faster
     tol = jnp.maximum(s.sampling, n_units).astype(jnp.float64) * EPS64 * sv[0]
     keep = sv > tol
     inv = jnp.where(keep, 1.0 / jnp.where(keep, sv, 1.0), 0.0)
-    w_out_t = vt.T @ (inv[:, None] * (u.T @ z))
-    return w_out_t.T, jnp.sum(keep)
+    x = vt.T @ (inv[:, None] * (u.T @ z))
+    if s.output_activation == "tanh":
+        return x.T, jnp.sum(keep), _direct_sse(x.T, m, targets, s)
+    w = r_aug[s.n_pad :, s.n_pad :]  # (L, L); no rows when S < n_pad + L (Q is then square)
+    sse = jnp.sum((z - r @ x) ** 2, axis=0) + jnp.sum(w**2, axis=0)
+    return x.T, jnp.sum(keep), sse
+
+
+def _direct_sse(w_out, m, targets, s: Settings):
+    return jnp.sum((readout_rows(w_out, m, s) - targets) ** 2, axis=0)
 
 
 def reservoir_step(x, u, y_prev, w, w_in, w_fb, xp=jnp, leak_rate=1.0, w_bias=0.0):
@@ -311,8 +335,7 @@ def run_network(params: NetworkParams, teacher, inputs, s: Settings, recorded=No
     weights = make_weights(params, s, recorded)
     x_last, states = harvest(weights, params, teacher, inputs, s)
     targets = teacher[s.washout + 1 : s.washout + s.sampling + 1]
-    w_out, rank = train_readout(states, targets, params.n_units, s, params.ridge)
-    train_pred = readout_rows(w_out, states.astype(jnp.float64), s)
+    w_out, rank, train_sse = fit_readout(states, targets, params.n_units, s, params.ridge)
     ys, xs = free_run(weights, params, w_out, x_last, inputs, s)
     start = s.washout + s.sampling
     d_free = teacher[start + 1 : start + s.test + 1]
@@ -334,7 +357,7 @@ def run_network(params: NetworkParams, teacher, inputs, s: Settings, recorded=No
         redraws=weights.redraws,
         readout_rank=rank,
         max_abs_w_out=jnp.max(jnp.abs(w_out)),
-        train_nrmse=metrics.nrmse_sum(train_pred, targets),
+        train_nrmse=metrics.nrmse_from_sse(train_sse, targets),
         nrmse=free.nrmse,
         nrmse_mean=free.nrmse_mean,
         nrmse_pooled=free.nrmse_pooled,
@@ -343,7 +366,7 @@ def run_network(params: NetworkParams, teacher, inputs, s: Settings, recorded=No
         amplitude_ratio=free.amplitude_ratio,
         saturation_fraction=jnp.sum(saturated) / (window.shape[0] * params.n_units),
         test_mse=test_mse,
-        train_mse=jnp.mean((train_pred - targets) ** 2),
+        train_mse=jnp.sum(train_sse) / targets.size,
         window_mse=window_mse.reshape(len(s.windows)),
         recovery_steps=recovery.reshape(len(s.recoveries)),
         overflow=weights.overflow,

@@ -22,10 +22,9 @@ import jax.numpy as jnp
 DIVERGED_ABOVE = 1e30
 
 
-def nrmse_sum(y, d):
-    """Eq. (4). ``y``, ``d``: (T, L)."""
-    var = jnp.var(d, axis=0)
-    return jnp.sqrt(jnp.sum(jnp.mean((d - y) ** 2, axis=0) / var))
+def nrmse_from_sse(sse, d):
+    """Eq. (4) from the summed squared error ``sse`` (L,) of each output over ``d`` (T, L)."""
+    return jnp.sqrt(jnp.sum(sse / d.shape[0] / jnp.var(d, axis=0)))
 
 
 class FreeRunMetrics(NamedTuple):
