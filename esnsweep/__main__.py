@@ -1,5 +1,3 @@
-import sys
+from esnsweep.cli.main import console_main
 
-from esnsweep.cli.main import main
-
-sys.exit(main())
+console_main()

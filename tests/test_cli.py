@@ -193,3 +193,41 @@ def test_a_small_job_starts_no_worker_and_a_large_one_uses_the_cores(tmp_path):
     large = config.validate(config.compose(["sweep=motor_primitives/set1"]))
     assert resources.workers_for(large, set(), 2) == 2
     assert resources.workers_for(large, set(range(11_300)), 2) == 1  # 40 left to compute
+
+
+FAST_EXIT = """
+import logging, sys, threading, time
+from esnsweep.cli.main import console
+
+def command():
+    handler = logging.FileHandler(sys.argv[1])  # flushed by logging's atexit hook only
+    handler.flush = lambda: None
+    log = logging.getLogger("t")
+    log.addHandler(handler)
+    log.warning("logged")
+    sys.stdout.write("no newline")  # buffered: a pipe
+    if sys.argv[3] == "thread":
+        def late():
+            time.sleep(0.5)
+            open(sys.argv[2], "w").write("done")
+        threading.Thread(target=late).start()
+    return 3
+
+console(command)()
+"""
+
+
+@pytest.mark.parametrize("thread", ["none", "thread"])
+def test_console_scripts_exit_fast_and_lose_nothing(thread, tmp_path):
+    """The console scripts end with os._exit after the atexit hooks and a flush: the exit
+    status, buffered output, logging's last records and (a thread still running) the
+    thread's work all survive."""
+    log, marker = tmp_path / "log.txt", tmp_path / "thread.txt"
+    out = subprocess.run([sys.executable, "-c", FAST_EXIT, str(log), str(marker), thread],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 3, out.stderr
+    assert out.stdout == "no newline"
+    assert log.read_text().strip() == "logged"
+    assert marker.exists() == (thread == "thread")
+    if thread == "thread":
+        assert marker.read_text() == "done"

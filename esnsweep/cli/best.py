@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from esnsweep.cli.main import console
 from esnsweep.core import grid as grid_mod
 from esnsweep.report import rerun
 from esnsweep.version import __version__
@@ -140,5 +141,7 @@ def main(argv=None) -> int:
     return 0
 
 
+console_main = console(main)
+
 if __name__ == "__main__":
-    raise SystemExit(main())
+    console_main()

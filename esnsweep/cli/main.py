@@ -75,6 +75,39 @@ def _flags_first(argv: list[str]) -> list[str]:
     return flags + axis_overrides(overrides) + last
 
 
+def exit_fast(code: int) -> None:
+    """End the process with ``code`` once a command is done: the ``atexit`` handlers run
+    (logging's final flush among them, Hydra's log files, Ray's shutdown), the standard
+    streams are flushed, then ``os._exit``. What that skips is the interpreter's teardown
+    of every module and object, which took 1.0-1.4 s after a sweep here (pandas, pyarrow,
+    Hydra; JAX's runtime too where this process computed). Every result, index and log is
+    written and synced before the command returns. With another thread alive the exit is
+    Python's own, which waits for it."""
+    import atexit
+    import threading
+
+    if threading.active_count() > 1 or threading.current_thread() is not threading.main_thread():
+        sys.exit(code)
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe (| head) or a closed stream
+            pass
+    os._exit(code)
+
+
+def console(command):
+    """The console script of ``command`` (``pyproject.toml``'s ``[project.scripts]``): its
+    exit status through :func:`exit_fast`."""
+
+    def run() -> None:
+        exit_fast(command())
+
+    run.__doc__ = command.__doc__
+    return run
+
+
 def register_sweeper() -> None:
     """Hydra discovers plugins by listing the ``hydra_plugins`` namespace, which an editable
     install (setuptools' import hook) does not expose; registering the class by hand makes
@@ -176,8 +209,6 @@ def report_main(argv: list[str] | None = None) -> int:
     return 0
 
 
-if __name__ == "__main__":
-    sys.exit(main())
 
 
 def matrix_main(argv: list[str] | None = None) -> int:
@@ -271,3 +302,11 @@ def matrix_main(argv: list[str] | None = None) -> int:
     page = matrix.render(table, Path(args.out), notes=matrix.notes(list(table["study"].unique())))
     print(f"esnsweep-matrix: {len(table):,} cells -> {page}")
     return 0
+
+
+console_main = console(main)
+console_report = console(report_main)
+console_matrix = console(matrix_main)
+
+if __name__ == "__main__":
+    console_main()
