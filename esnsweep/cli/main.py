@@ -209,8 +209,6 @@ def report_main(argv: list[str] | None = None) -> int:
     return 0
 
 
-
-
 def matrix_main(argv: list[str] | None = None) -> int:
     """``esnsweep-matrix``: the reproduction matrix of the studies' suites (issue 13)."""
     from pathlib import Path

@@ -191,8 +191,8 @@ def fit_readout(states, targets, n_units, s: Settings, ridge=0.0):
     ``sse = |z - R X|^2 + |w|^2`` per column, for the computed ``X = W_out^T``. That is the
     same residual as ``T - M X`` summed row by row, to rounding (where a fit is at rounding
     level, both are rounding noise), without a second pass over the S harvested states: at
-    N = 20 that pass (and the batch-major copy of the states it needs) cost a quarter of the
-    whole network's time. A tanh output or the ridge readout computes ``y = f(M X)``.
+    N = 20 that pass (and the batch-major copy of the states it needs) cost 0.1-0.3 ms of
+    the network's 0.5-0.8. A tanh output or the ridge readout computes ``y = f(M X)``.
     """
     m = states.astype(jnp.float64)
     t = targets.astype(jnp.float64)
