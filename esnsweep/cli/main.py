@@ -86,7 +86,7 @@ def exit_fast(code: int) -> None:
     import atexit
     import threading
 
-    if threading.active_count() > 1 or threading.current_thread() is not threading.main_thread():
+    if threading.active_count() > 1:
         sys.exit(code)
     atexit._run_exitfuncs()
     for stream in (sys.stdout, sys.stderr):
@@ -104,7 +104,6 @@ def console(command):
     def run() -> None:
         exit_fast(command())
 
-    run.__doc__ = command.__doc__
     return run
 
 

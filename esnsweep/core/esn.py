@@ -176,7 +176,8 @@ def train_readout(states, targets, n_units, s: Settings, ridge=0.0):
     ridge: ``W_out = T^T M (M^T M + beta I)^-1`` with ``beta = ridge`` (the network's own
     value), on the normal equations (two GEMMs and an (N, N) solve; no QR: beta bounds the
     conditioning, and it is what the NumPy oracle and ORC compute).
-    Returns ``(W_out, rank)``.
+    Returns ``(W_out, rank)``; its callers run under ``jit``, where XLA drops the training
+    error :func:`fit_readout` also computes.
     """
     w_out, rank, _ = fit_readout(states, targets, n_units, s, ridge)
     return w_out, rank
