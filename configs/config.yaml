@@ -91,14 +91,15 @@ dry_run: false
 shard: 0/1
 # Upper bound on the engine's working memory (MiB); chunk sizes are derived from it.
 memory_budget_mb: 2048
-# Processes computing shards of the sweep in parallel: auto = one per GPU where there are
-# GPUs, else one per CPU core this process may use (at most 8; XLA runs these small programs
-# on one core each).
+# Processes computing the sweep in parallel, each taking the next piece of it when done with
+# one: auto = one per GPU where there are GPUs, else one per CPU core this process may use
+# (at most 8; XLA runs these small programs on one core each).
 workers: auto
 # Networks per device call, rounded up to whole micro-batches (the micro-batch is fixed per
 # reservoir size, so this never changes results); null = one micro-batch per call.
 batch_size: null
-# Networks per result part file (the unit of crash-safe writing and resume).
+# Networks per result part file at most (the unit of crash-safe writing and resume; with
+# several workers a job's last parts are smaller, so that the workers finish together).
 chunk_size: 2048
 # Progress bar on stderr.
 progress: true

@@ -42,6 +42,15 @@ def plan_chunks(pending: pd.DataFrame, chunk_size: int, shard_index: int = 0,
     return chunks
 
 
+def _claimed(claim, table: pd.DataFrame):
+    """The pieces a worker's parent hands out (``claim``, :func:`run_local`), as rows of
+    ``table``; the first is asked for here, each next one by the loop that computes them."""
+    position = pd.Index(table["network_id"].to_numpy())
+    claim.ask()
+    while (ids := claim.take()) is not None:
+        yield table.iloc[position.get_indexer(ids)]
+
+
 def describe(cfg) -> str:
     """What a grid or design job would compute (its dry run): the task, networks per size."""
     counts = grid_mod.counts_by_size(cfg.grid, cfg.seed)
@@ -94,7 +103,8 @@ def run(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=print) -
         done = store.scan(log=log)
         workers = worker_count(cfg, set().union(*done.values()) if done else set())
         if workers > 1:
-            return workers_mod.run_sharded(cfg, store, done, workers, t_start, argv, log)
+            return workers_mod.run_sharded(cfg, store, done, workers, t_start, data, argv,
+                                               log)
     return run_local(cfg, argv, log)
 
 
@@ -111,8 +121,16 @@ def worker_count(cfg: config_mod.SweepConfig, done_ids: set = frozenset()) -> in
 
 
 def run_local(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=print,
-              progress=None) -> dict:
-    """Compute the missing networks of ``cfg`` (or its shard) in this process."""
+              progress=None, claim=None) -> dict:
+    """Compute the missing networks of ``cfg`` (or its shard) in this process.
+
+    ``claim`` (a worker of :mod:`esnsweep.runtime.workers`): the parent decides what is
+    pending and hands it out a piece at a time, so this process does not scan the folder.
+    ``claim.buckets`` is the order to compile in, ``claim.ask()`` requests the next piece
+    and ``claim.take()`` waits for its network ids (None: no more, or none was asked for:
+    after a Ctrl-C). The next piece is asked for as soon as a piece's programs have run, so
+    it arrives while the rows are written.
+    """
     from esnsweep.core import engine as engine_mod
 
     t_start = time.perf_counter()
@@ -122,21 +140,26 @@ def run_local(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=pr
     eng = engine_mod.Engine(cfg, data)
     settings_mod.check_budget(cfg, data)  # too small a budget fails before anything is written
     store = provenance.open_results(cfg, grid_mod.n_networks(cfg.grid), log)
-    done_parts = store.scan(log=log)
-    done_ids = set().union(*done_parts.values()) if done_parts else set()
-    pending = table[~table["network_id"].isin(done_ids)]
-    if done_ids and 0 < len(pending) < len(table):  # all done: the caller says "complete"
-        log(f"esnsweep: resuming {cfg.sweep_name}: {len(table) - len(pending):,} of "
-            f"{len(table):,} networks already done in {cfg.output_dir}")
-    chunks = plan_chunks(pending, cfg.chunk_size, cfg.shard_index, cfg.shard_count,
-                         cfg.esn["matrix"])
+    if claim is not None:
+        pending, buckets = None, [tuple(b) for b in claim.buckets]
+        chunks = _claimed(claim, table)
+    else:
+        done_parts = store.scan(log=log)
+        done_ids = set().union(*done_parts.values()) if done_parts else set()
+        pending = table[~table["network_id"].isin(done_ids)]
+        if done_ids and 0 < len(pending) < len(table):  # all done: the caller says "complete"
+            log(f"esnsweep: resuming {cfg.sweep_name}: {len(table) - len(pending):,} of "
+                f"{len(table):,} networks already done in {cfg.output_dir}")
+        chunks = plan_chunks(pending, cfg.chunk_size, cfg.shard_index, cfg.shard_count,
+                             cfg.esn["matrix"])
+        buckets = list(dict.fromkeys(eng.buckets(c.iloc[:1])[0] for c in chunks))
     prov = provenance.provenance(cfg, argv)
-    if progress is None:
+    if progress is None:  # a worker's (with a claim) reports to its parent
         progress = Progress(len(table), len(table) - len(pending), cfg.progress, cfg.sweep_name)
     computed = 0
     write_s = 0.0
     interrupted = False
-    eng.precompile(dict.fromkeys(eng.buckets(c.iloc[:1])[0] for c in chunks))
+    eng.precompile(buckets)
     with StopAfterChunk() as stop, contextlib.closing(eng):
         for chunk in chunks:
             if stop.requested:
@@ -148,6 +171,8 @@ def run_local(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=pr
                 progress.message(f"compiling for reservoirs padded to {n_pad} units{kind} ...")
             t0 = time.perf_counter()
             rows = eng.run(chunk, progress=progress)
+            if claim is not None and not stop.requested:
+                claim.ask()
             note = study.derived_note(cfg.task)
             if note:
                 progress.message(f"{note}: {len(rows):,} networks ...")
@@ -156,7 +181,9 @@ def run_local(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=pr
             store.write_part(rows, {**prov, "chunk_wall_time_s": t1 - t0})
             write_s += time.perf_counter() - t1
             computed += len(rows)
-        interrupted = interrupted or (stop.requested and computed < len(pending))
+        # A worker stops asking once told to stop; the parent knows what is left.
+        interrupted = interrupted or (stop.requested and (pending is None or
+                                                          computed < len(pending)))
     if hasattr(progress, "close"):
         progress.close()
     wall = time.perf_counter() - t_start

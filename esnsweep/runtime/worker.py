@@ -2,10 +2,12 @@
 :mod:`esnsweep.runtime.workers`.
 
 Reads one job per line on stdin -- ``{"config": <validated, resolved config with its
-shard>}`` -- computes it in this process and answers JSON lines on its original stdout:
-``{"progress": N}`` at most every 0.3 s and ``{"done": code, "error": ..., "summary": ...}``.
-Anything else printed goes to stderr, which the parent keeps as this worker's log. Jobs of
-one multirun reuse this process, its JAX runtime and its compiled programs.
+shard>, "buckets": <the order to compile them in>}`` -- and computes the pieces of it its
+parent hands out: it asks with ``{"next": true}`` on its original stdout and reads
+``{"piece": [network ids] | null}`` on stdin. It also writes ``{"progress": N}`` at most
+every 0.3 s and, at the end, ``{"done": code, "error": ..., "summary": ...}``. Anything else
+printed goes to stderr, which the parent keeps as this worker's log. Jobs of one multirun
+reuse this process, its JAX runtime and its compiled programs.
 """
 
 import json
@@ -37,6 +39,25 @@ class _Progress:
             self.out.flush()
 
 
+class _Claim:
+    """The pieces of a job, asked of the parent (``esnsweep.runtime.sweep.run_local``)."""
+
+    def __init__(self, out, buckets):
+        self.out, self.buckets, self.asked = out, buckets, False
+
+    def ask(self) -> None:
+        self.out.write('{"next": true}\n')
+        self.out.flush()
+        self.asked = True
+
+    def take(self) -> list[int] | None:
+        if not self.asked:
+            return None
+        self.asked = False
+        line = sys.stdin.readline()
+        return json.loads(line).get("piece") if line.strip() else None
+
+
 def die_with_parent() -> None:
     """Linux: this worker gets SIGKILL when its parent dies (a killed sweep leaves no
     orphans). Done by the worker itself: a ``preexec_fn`` would fork a JAX process."""
@@ -56,7 +77,8 @@ def run_job(job: dict, out) -> dict:
 
     try:
         cfg = config.validate(job["config"])
-        summary = sweep.run_local(cfg, log=lambda *_: None, progress=_Progress(out))
+        summary = sweep.run_local(cfg, log=lambda *_: None, progress=_Progress(out),
+                                  claim=_Claim(out, job.get("buckets") or []))
     except (config.ConfigError, store.StoreError, MemoryError) as e:
         return {"done": 2, "error": str(e)}
     return {"done": 130 if summary["interrupted"] else 0, "summary": summary}
@@ -75,9 +97,10 @@ def main() -> int:
     from esnsweep.core import engine  # noqa: F401
     from esnsweep.runtime import sweep  # noqa: F401
 
-    for line in sys.stdin:
-        if line.strip():
-            out.write(json.dumps(run_job(json.loads(line), out), default=str) + "\n")
+    while line := sys.stdin.readline():
+        job = json.loads(line) if line.strip() else {}
+        if "config" in job:  # not a piece a failed job had asked for
+            out.write(json.dumps(run_job(job, out), default=str) + "\n")
             out.flush()
     return 0
 

@@ -2,14 +2,19 @@
 
 XLA:CPU runs these many small per-network programs on one core, and two threads executing
 programs concurrently deadlock in XLA, so processes are what uses every core (on a machine
-with several GPUs: one process per GPU, each seeing its own). A job of shard ``i/K`` run by
-``W`` workers gives worker ``j`` the shard ``i + K*j`` of ``K*W`` -- exactly the networks of
-shard ``i``, and bit-identical rows, since a network's result depends only on its own
-parameters.
+with several GPUs: one process per GPU, each seeing its own).
+
+The parent hands the networks out a piece at a time (:class:`Pieces`) to whichever worker
+asks, so the workers finish a job together even where their cores are not equally fast (a
+fixed half each left one idle for up to 3 s of a 44 s job here). A network's result depends
+only on its own parameters, so the rows are bit-identical whoever computes them; which part
+file holds a network is the only thing that varies between runs.
 
 The workers (``python -m esnsweep.runtime.worker``) are started once and kept for every job of a
 multirun in this process (:func:`keep`), so JAX is imported and programs are compiled once.
-They read one JSON job per line on stdin and answer JSON lines on their stdout:
+They read one JSON line at a time on stdin -- a job ``{"config": ..., "buckets": [...]}``,
+or the answer to their request for work, ``{"piece": [network ids] | null}`` -- and answer
+JSON lines on their stdout: ``{"next": true}`` (a request for the next piece),
 ``{"progress": N}`` (networks computed so far in this job), ``{"message": text}`` (a stage
 worth saying, shown on the parent's bar) and ``{"done": code, "error": message, "summary":
 {...}}``. The parent never imports JAX.
@@ -19,14 +24,19 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
+import select
 import signal
 import subprocess
 import sys
 import tempfile
 import time
 
+import numpy as np
+
 from esnsweep.core import grid as grid_mod
+from esnsweep.core import settings as settings_mod
 from esnsweep.runtime import resources, studies
 from esnsweep.runtime import store as store_mod
 from esnsweep.runtime.progress import Progress, StopAfterChunk
@@ -38,6 +48,60 @@ USER_ERROR, INTERRUPTED = 2, 130
 
 class WorkerError(RuntimeError):
     """A worker process died or failed; the message is one line."""
+
+
+class Pieces:
+    """A job's pending networks, handed out a piece at a time (guided self-scheduling).
+
+    A piece holds networks of one compiled bucket: about ``1 / (2 W)`` of the networks left
+    (``W`` workers), at most ``chunk_size`` (a part file's rows) and rounded up to whole
+    device calls of its bucket (``batch``: bucket -> networks per call; a call's unused
+    slots cost as much as used ones). Pieces so shrink towards the end of the job, and the
+    last ones take a device call or two: the workers finish within about that of each
+    other, however unequal their speeds.
+
+    Worker ``j`` starts at bucket ``j B / W`` of the ``B`` buckets and goes on through them
+    in a circle (:meth:`order`, also the order it compiles them in): on a cold cache the
+    workers first compile different programs, and each finds most of the others' already
+    saved when it gets there.
+
+    ``pending``: the job's networks left to compute (``network_id``, ``n_units``,
+    ``connectivity``), in id order; ``matrix``: ``esn.matrix``.
+    """
+
+    def __init__(self, pending, matrix: str, batch: dict, chunk_size: int, n_workers: int):
+        keys = settings_mod.buckets(pending, matrix)
+        ids = pending["network_id"].to_numpy(np.int64)
+        by_bucket: dict = {}
+        for i, key in zip(ids.tolist(), keys):
+            by_bucket.setdefault(key, []).append(i)
+        self.buckets = sorted(by_bucket)
+        self._left = {b: np.asarray(by_bucket[b], dtype=np.int64) for b in self.buckets}
+        self._taken = dict.fromkeys(self.buckets, 0)
+        self.remaining = len(ids)
+        self.batch, self.chunk_size, self.n_workers = batch, int(chunk_size), int(n_workers)
+
+    def order(self, j: int) -> list[tuple[int, int]]:
+        """The buckets in the order worker ``j`` takes (and compiles) them."""
+        start = (j * len(self.buckets)) // max(self.n_workers, 1)
+        return self.buckets[start:] + self.buckets[:start]
+
+    def size(self, bucket) -> int:
+        """How many networks of ``bucket`` the next piece takes (before the bucket's end)."""
+        unit = max(int(self.batch.get(bucket, 1)), 1)
+        share = math.ceil(self.remaining / (2 * self.n_workers))
+        return min(self.chunk_size, math.ceil(share / unit) * unit)
+
+    def next(self, j: int) -> list[int] | None:
+        """The network ids of worker ``j``'s next piece; None when every one is handed out."""
+        for bucket in self.order(j):
+            left, at = self._left[bucket], self._taken[bucket]
+            if at < len(left):
+                piece = left[at : at + self.size(bucket)]
+                self._taken[bucket] = at + len(piece)
+                self.remaining -= len(piece)
+                return piece.tolist()
+        return None
 
 
 class _Worker:
@@ -113,16 +177,18 @@ class Pool:
         for w in self.workers:
             w.close(0.0 if kill else 10.0)
 
-    def run(self, cfg, progress, stop) -> list[dict]:
-        """Run ``cfg`` (its shard) across the workers; returns their summaries."""
+    def run(self, cfg, pieces: Pieces, progress, stop) -> list[dict]:
+        """Compute ``pieces`` of ``cfg`` (its shard) with the workers, each writing its own
+        parts as a writer of ``cfg``'s shard; returns their summaries."""
         n = len(self.workers)
         base = {**cfg.raw, "output_dir": str(cfg.output_dir), "overwrite": False, "workers": 1,
-                "progress": False, "report": False}
+                "progress": False, "report": False,
+                "shard": f"{cfg.shard_index}/{cfg.shard_count}"}
         for j, w in enumerate(self.workers):
-            shard = f"{cfg.shard_index + cfg.shard_count * j}/{cfg.shard_count * n}"
-            w.send({"config": {**base, "shard": shard}})
+            w.send({"config": base, "buckets": pieces.order(j)})
         counts, done = [0] * n, [None] * n
         asked = False
+        streams = {w.proc.stdout.fileno(): j for j, w in enumerate(self.workers)}
         while any(d is None for d in done):
             if stop.requested and not asked:
                 asked = True
@@ -131,7 +197,10 @@ class Pool:
                         w.proc.send_signal(signal.SIGINT)
             for j, w in enumerate(self.workers):
                 for msg in w.messages():
-                    if "progress" in msg:
+                    if "next" in msg:  # answered at once: the worker waits for it
+                        with contextlib.suppress(OSError, ValueError):  # died: seen below
+                            w.send({"piece": None if stop.requested else pieces.next(j)})
+                    elif "progress" in msg:
                         counts[j] = int(msg["progress"])
                     elif "message" in msg:
                         progress.message(str(msg["message"]))
@@ -149,7 +218,10 @@ class Pool:
             total = sum(counts)
             if total > progress.done - progress.start_done:
                 progress(total - (progress.done - progress.start_done))
-            time.sleep(0.1)
+            live = [fd for fd, j in streams.items() if done[j] is None]
+            if live:  # wakes for the next line from any worker, else after 0.1 s
+                with contextlib.suppress(OSError, ValueError):
+                    select.select(live, [], [], 0.1)
         for msg in done:
             if msg["done"] == USER_ERROR:
                 raise store_mod.StoreError(msg.get("error") or "a worker refused the job")
@@ -212,17 +284,33 @@ def acquire(n: int) -> Pool:
     return _shared
 
 
-def run_sharded(cfg, store, done: dict, n_workers: int, t_start: float, argv=None,
+def plan_pieces(cfg, data, done_ids: set, n_workers: int) -> Pieces:
+    """The :class:`Pieces` of ``cfg``'s shard without the networks ``done_ids``; ``data``: the
+    task's sequences (they size each bucket's device call, as the workers' engine does)."""
+    table = grid_mod.build_shard(cfg.grid, cfg.seed, cfg.shard_index, cfg.shard_count)
+    pending = table[~table["network_id"].isin(done_ids)] if done_ids else table
+    backend = None if resources.may_have_accelerator() else "cpu"
+    features = grid_mod.features(cfg.grid)
+    batch = {}
+    for n_pad, width in set(settings_mod.buckets(pending, cfg.esn["matrix"])):
+        s = settings_mod.settings_for(cfg.esn, data, n_pad, **features, row_width=width)
+        micro, calls = settings_mod.batch_shape(s, cfg.memory_budget_mb * 2**20,
+                                                cfg.batch_size, backend)
+        batch[(n_pad, width)] = micro * calls
+    return Pieces(pending, cfg.esn["matrix"], batch, cfg.chunk_size, n_workers)
+
+
+def run_sharded(cfg, store, done: dict, n_workers: int, t_start: float, data, argv=None,
                 log=print) -> dict:
     """Compute ``cfg`` (its shard) with ``n_workers`` worker processes writing into
-    ``store``'s folder (``done``: its scan, part name -> network ids); a summary as
-    :func:`esnsweep.runtime.sweep.run_local` gives."""
+    ``store``'s folder (``done``: its scan, part name -> network ids; ``data``: the task's
+    sequences); a summary as :func:`esnsweep.runtime.sweep.run_local` gives."""
     table_total = grid_mod.n_networks(cfg.grid)
     mine = len(range(cfg.shard_index, table_total, cfg.shard_count))
     # A scan for shard i/n may list parts of a coarser split, with other shards' ids too.
-    done_before = (sum(map(len, done.values())) if cfg.shard_count == 1 else
-                   sum(1 for ids in done.values() for i in ids
-                       if i % cfg.shard_count == cfg.shard_index))
+    done_ids = {i for ids in done.values() for i in ids
+                if cfg.shard_count == 1 or i % cfg.shard_count == cfg.shard_index}
+    done_before = len(done_ids)
     if 0 < done_before < mine:
         log(f"esnsweep: resuming {cfg.sweep_name}: {done_before:,} of {mine:,} networks "
             f"already done in {cfg.output_dir}")
@@ -231,12 +319,13 @@ def run_sharded(cfg, store, done: dict, n_workers: int, t_start: float, argv=Non
                 "networks_per_s": 0.0, "compile_s": 0.0, "compute_s": 0.0, "write_s": 0.0,
                 "per_size": {}, "folder": str(cfg.output_dir), "interrupted": False,
                 "workers": 0}
+    pieces = plan_pieces(cfg, data, done_ids, n_workers)
     progress = Progress(mine, done_before, cfg.progress, cfg.sweep_name)
     progress.message(f"{n_workers} worker processes ...")
     pool = acquire(n_workers)
     try:
         with StopAfterChunk() as stop:
-            summaries = pool.run(cfg, progress, stop)
+            summaries = pool.run(cfg, pieces, progress, stop)
     except BaseException:
         progress.close()
         close_shared()  # a failed or interrupted pool is not reused
