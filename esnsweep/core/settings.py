@@ -15,6 +15,7 @@ import os
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from esnsweep.core import grid
 from esnsweep.core.taskdata import TEST, TRAIN, SequenceData, TaskData
@@ -170,16 +171,23 @@ def matrix_width(matrix: str, n_units: int, connectivity: float) -> int:
 def buckets(table, matrix: str) -> list[tuple[int, int]]:
     """The compiled bucket ``(n_pad, row_width)`` of every network of ``table`` (its
     ``n_units`` and ``connectivity`` columns) under ``esn.matrix``."""
-    sizes = table["n_units"].to_numpy()
-    conn = table["connectivity"].to_numpy()
-    memo: dict = {}
-    out = []
-    for n, c in zip(sizes.tolist(), conn.tolist()):
-        key = (n, c)
-        if key not in memo:
-            memo[key] = (padded_size(n), matrix_width(matrix, n, c))
-        out.append(memo[key])
-    return out
+    codes, keys = bucket_codes(table, matrix)
+    return [keys[i] for i in codes.tolist()]
+
+
+def bucket_codes(table, matrix: str) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    """:func:`buckets` as ``(codes, keys)``: network ``i`` is in bucket ``keys[codes[i]]``
+    (each distinct size and connectivity judged once: a million rows in milliseconds)."""
+    size_code, sizes = pd.factorize(table["n_units"].to_numpy())
+    conn_code, conns = pd.factorize(table["connectivity"].to_numpy())
+    k = max(len(conns), 1)
+    pair_code, pairs = pd.factorize(size_code.astype(np.int64) * k + conn_code)
+    per_pair = [(padded_size(int(sizes[p // k])),
+                 matrix_width(matrix, int(sizes[p // k]), float(conns[p % k])))
+                for p in pairs.tolist()]
+    keys = sorted(set(per_pair))
+    lookup = np.asarray([keys.index(b) for b in per_pair], dtype=np.int64)
+    return lookup[pair_code] if len(pair_code) else pair_code.astype(np.int64), keys
 
 
 def padded_size(n_units: int) -> int:

@@ -31,13 +31,12 @@ def plan_chunks(pending: pd.DataFrame, chunk_size: int, shard_index: int = 0,
     the parallel workers of a sweep then compile different programs first, and find the
     others in the persistent compilation cache by the time they reach them.
     """
-    keys = pd.Series(settings_mod.buckets(pending, matrix), index=pending.index, dtype=object)
-    buckets = sorted(set(keys))
-    own = buckets[shard_index % max(shard_count, 1) :: max(shard_count, 1)]
-    order = own + [b for b in buckets if b not in own]
+    codes, buckets = settings_mod.bucket_codes(pending, matrix)
+    own = list(range(len(buckets)))[shard_index % max(shard_count, 1) :: max(shard_count, 1)]
+    order = own + [k for k in range(len(buckets)) if k not in own]
     chunks = []
-    for bucket in order:
-        sub = pending[(keys == bucket).to_numpy()]
+    for k in order:
+        sub = pending[codes == k]
         chunks += [sub.iloc[i : i + chunk_size] for i in range(0, len(sub), chunk_size)]
     return chunks
 

@@ -70,13 +70,10 @@ class Pieces:
     """
 
     def __init__(self, pending, matrix: str, batch: dict, chunk_size: int, n_workers: int):
-        keys = settings_mod.buckets(pending, matrix)
+        codes, keys = settings_mod.bucket_codes(pending, matrix)
         ids = pending["network_id"].to_numpy(np.int64)
-        by_bucket: dict = {}
-        for i, key in zip(ids.tolist(), keys):
-            by_bucket.setdefault(key, []).append(i)
-        self.buckets = sorted(by_bucket)
-        self._left = {b: np.asarray(by_bucket[b], dtype=np.int64) for b in self.buckets}
+        self.buckets = keys
+        self._left = {b: ids[codes == k] for k, b in enumerate(keys)}
         self._taken = dict.fromkeys(self.buckets, 0)
         self.remaining = len(ids)
         self.batch, self.chunk_size, self.n_workers = batch, int(chunk_size), int(n_workers)
@@ -292,7 +289,7 @@ def plan_pieces(cfg, data, done_ids: set, n_workers: int) -> Pieces:
     backend = None if resources.may_have_accelerator() else "cpu"
     features = grid_mod.features(cfg.grid)
     batch = {}
-    for n_pad, width in set(settings_mod.buckets(pending, cfg.esn["matrix"])):
+    for n_pad, width in settings_mod.bucket_codes(pending, cfg.esn["matrix"])[1]:
         s = settings_mod.settings_for(cfg.esn, data, n_pad, **features, row_width=width)
         micro, calls = settings_mod.batch_shape(s, cfg.memory_budget_mb * 2**20,
                                                 cfg.batch_size, backend)
