@@ -56,15 +56,20 @@ from esnsweep.runtime import config, studies
 SETS = ("motor_primitives/set1", "motor_primitives/set2", "motor_primitives/set3")
 
 
-def best_of(fn, repeats: int = 5) -> float:
-    """Fastest of ``repeats`` timed calls of ``fn`` (one warm-up call first)."""
+def timings(fn, repeats: int = 5) -> list[float]:
+    """Seconds of ``repeats`` timed calls of ``fn`` (one warm-up call first)."""
     jax.block_until_ready(fn())
-    best = float("inf")
+    out = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         jax.block_until_ready(fn())
-        best = min(best, time.perf_counter() - t0)
-    return best
+        out.append(time.perf_counter() - t0)
+    return out
+
+
+def best_of(fn, repeats: int = 5) -> float:
+    """Fastest of ``repeats`` timed calls of ``fn`` (one warm-up call first)."""
+    return min(timings(fn, repeats))
 
 
 def study_counts(seed: int = 0) -> dict[tuple[str, int], int]:
@@ -126,7 +131,7 @@ class Stages:
         """Seconds per network of each stage (and of the whole ``run_network``), the mean
         over the sampled micro-batches."""
         f = self.fns
-        total = dict.fromkeys(f, 0.0)
+        total = dict.fromkeys([*f, "whole median"], 0.0)
         for p in self.batches:
             w = f["weights"](p)
             x_last, states = f["forcing"](w, p)
@@ -134,7 +139,10 @@ class Stages:
             args = {"weights": (p,), "forcing": (w, p), "readout": (states, p),
                     "free run": (w, p, w_out, x_last), "whole": (p,)}
             for k in f:
-                total[k] += best_of(lambda k=k: f[k](*args[k]), repeats=3)
+                times = timings(lambda k=k: f[k](*args[k]), repeats=3)
+                total[k] += min(times)
+                if k == "whole":  # what a sweep pays: it cannot pick its fastest calls
+                    total["whole median"] += float(np.median(times))
         return {k: v / (self.micro * len(self.batches)) for k, v in total.items()}
 
 
@@ -253,7 +261,7 @@ def main(argv=None) -> int:
           f"{args.dtype}; ms per network on one core, {busy} (engine | bound)\n")
     print(f"{'N_pad':>6}{'micro':>6}" + "".join(f"{k:>18}" for k in stages)
           + f"{'sum':>16}{'whole':>8}{'frac':>6}")
-    total_eng, total_bound, total_whole = 0.0, 0.0, 0.0
+    total_eng, total_bound, total_whole, total_median = 0.0, 0.0, 0.0, 0.0
     rows = []
     for n_pad in pads:
         users = [name for name, n in counts if n == n_pad] or [SETS[2]]
@@ -278,16 +286,19 @@ def main(argv=None) -> int:
                      "bound_ms": {k: bd[k] * 1e3 for k in stages}})
         total_eng += nets * e_sum
         total_whole += nets * eng["whole"]
+        total_median += nets * eng["whole median"]
         total_bound += nets * b_sum
     for proc in load:
         proc.kill()
     if not args.sizes:
         print(f"\nstudy (61,740 networks over {cores} cores): engine stages {total_eng / cores:.1f} s"
-              f", whole run_network {total_whole / cores:.1f} s, bound {total_bound / cores:.1f} s"
+              f", whole run_network {total_whole / cores:.1f} s (median of its calls "
+              f"{total_median / cores:.1f} s), bound {total_bound / cores:.1f} s"
               f"; the engine at {total_bound / total_whole:.0%} of the bound's speed")
     if args.json:
         totals = ({"cores": cores, "stages_s": total_eng / cores, "whole_s": total_whole / cores,
-                   "bound_s": total_bound / cores} if not args.sizes else {})
+                   "whole_median_s": total_median / cores, "bound_s": total_bound / cores}
+                  if not args.sizes else {})
         Path(args.json).write_text(json.dumps({
             "dtype": args.dtype, "all_cores": args.all_cores, "sizes": rows, **totals}, indent=1))
     return 0
