@@ -141,7 +141,7 @@ class Stages:
             for k in f:
                 times = timings(lambda k=k: f[k](*args[k]), repeats=3)
                 total[k] += min(times)
-                if k == "whole":  # what a sweep pays: it cannot pick its fastest calls
+                if k == "whole":  # nearer what a sweep pays: it cannot pick its fastest calls
                     total["whole median"] += float(np.median(times))
         return {k: v / (self.micro * len(self.batches)) for k, v in total.items()}
 

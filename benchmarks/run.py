@@ -137,9 +137,8 @@ def study_against_bound(workdir: Path, out: Path) -> tuple[list[str], dict]:
         f"  command wall {first['wall_s']:.1f} s before the bound's measurement, "
         f"{second['wall_s']:.1f} s after; bound {b:.1f} s "
         f"(the engine's programs timed alone there: {bound['whole_s']:.1f} s, the fastest of "
-        f"three calls per micro-batch; {bound.get('whole_median_s', float('nan')):.1f} s, their "
-        f"median: what this VM's call-to-call noise alone adds to a sweep, which cannot pick "
-        f"its fastest calls)",
+        f"three calls per micro-batch back to back; {bound.get('whole_median_s', float('nan')):.1f}"
+        f" s, their median: a sweep cannot pick its fastest calls)",
         f"  study / bound = {wall / b:.2f}x (target 1.3x); in the command the programs took "
         f"{programs:.1f} s ({programs / b:.2f}x the bound: each set's compute averaged over "
         f"its workers) and the fixed costs {wall - programs:.1f} s (start-up, tracing "
