@@ -116,12 +116,14 @@ def build(grid: dict, seed: int | None = None) -> pd.DataFrame:
         table = _design_table(grid, seed)
         table["rng_stream"] += grid.get("stream_offset", 0)
         return table
-    return _grid_rows(grid, np.arange(n_networks(grid), dtype=np.int64))
+    return grid_rows(grid, np.arange(n_networks(grid), dtype=np.int64))
 
 
-def _grid_rows(grid: dict, ids: np.ndarray) -> pd.DataFrame:
-    """The rows of the full grid's networks ``ids`` (network_id = the row-major index over
-    the axes in ``AXES`` order, then the replicate), computed from the ids alone."""
+def grid_rows(grid: dict, ids) -> pd.DataFrame:
+    """The rows of the full grid's networks ``ids``, in that order (network_id = the
+    row-major index over the axes in ``AXES`` order, then the replicate), computed from the
+    ids alone: a worker builds the rows of the pieces it is given, not the table."""
+    ids = np.asarray(ids, dtype=np.int64)
     sizes = [len(grid[a]) for a in AXES] + [grid["replicates"]]
     idx = np.unravel_index(ids, sizes)
     table = pd.DataFrame({"network_id": ids})
@@ -146,7 +148,7 @@ def build_shard(grid: dict, seed: int | None, index: int, count: int) -> pd.Data
     not 6 million. A sampled design is drawn whole (its points depend on each other)."""
     if grid.get("design", "grid") != "grid":
         return shard(build(grid, seed), index, count).reset_index(drop=True)
-    return _grid_rows(grid, np.arange(index, n_networks(grid), count, dtype=np.int64))
+    return grid_rows(grid, np.arange(index, n_networks(grid), count, dtype=np.int64))
 
 
 def sample_unit(design: str, n: int, d: int, seed: int) -> np.ndarray:

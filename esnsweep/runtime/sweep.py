@@ -41,13 +41,19 @@ def plan_chunks(pending: pd.DataFrame, chunk_size: int, shard_index: int = 0,
     return chunks
 
 
-def _claimed(claim, table: pd.DataFrame):
+def _claimed(claim, cfg):
     """The pieces a worker's parent hands out (``claim``, :func:`run_local`), as rows of
-    ``table``; the first is asked for here, each next one by the loop that computes them."""
-    position = pd.Index(table["network_id"].to_numpy())
+    ``cfg``'s grid (a full grid builds just their rows: each worker of a million-network job
+    holds its pieces, not the table); the first is asked for here, each next one by the loop
+    that computes them."""
+    table = position = None
+    if cfg.grid["design"] != "grid":  # a sampled design: drawn once per job
+        table = grid_mod.build(cfg.grid, cfg.seed)
+        position = pd.Index(table["network_id"].to_numpy())
     claim.ask()
     while (ids := claim.take()) is not None:
-        yield table.iloc[position.get_indexer(ids)]
+        yield (grid_mod.grid_rows(cfg.grid, ids) if table is None
+               else table.iloc[position.get_indexer(ids)])
 
 
 def describe(cfg) -> str:
@@ -133,7 +139,6 @@ def run_local(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=pr
     from esnsweep.core import engine as engine_mod
 
     t_start = time.perf_counter()
-    table = grid_mod.build_shard(cfg.grid, cfg.seed, cfg.shard_index, cfg.shard_count)
     study = studies.get(cfg.task["name"])
     data = study.build(cfg.task, cfg.esn, cfg.seed)
     eng = engine_mod.Engine(cfg, data)
@@ -141,8 +146,9 @@ def run_local(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=pr
     store = provenance.open_results(cfg, grid_mod.n_networks(cfg.grid), log)
     if claim is not None:
         pending, buckets = None, [tuple(b) for b in claim.buckets]
-        chunks = _claimed(claim, table)
+        chunks = _claimed(claim, cfg)
     else:
+        table = grid_mod.build_shard(cfg.grid, cfg.seed, cfg.shard_index, cfg.shard_count)
         done_parts = store.scan(log=log)
         done_ids = set().union(*done_parts.values()) if done_parts else set()
         pending = table[~table["network_id"].isin(done_ids)]
