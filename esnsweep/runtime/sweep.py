@@ -28,8 +28,8 @@ def plan_chunks(pending: pd.DataFrame, chunk_size: int, shard_index: int = 0,
     size and matrix format, ``settings.buckets``).
 
     Shard ``i`` of ``n`` takes the buckets ``i, i+n, ...`` first and the others after them:
-    the parallel workers of a sweep then compile different programs first, and find the
-    others in the persistent compilation cache by the time they reach them.
+    the shard jobs of a sweep on one machine then compile different programs first, and
+    find the others in the persistent compilation cache by the time they reach them.
     """
     codes, buckets = settings_mod.bucket_codes(pending, matrix)
     own = list(range(len(buckets)))[shard_index % max(shard_count, 1) :: max(shard_count, 1)]
@@ -159,7 +159,7 @@ def run_local(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=pr
                              cfg.esn["matrix"])
         buckets = list(dict.fromkeys(eng.buckets(c.iloc[:1])[0] for c in chunks))
     prov = provenance.provenance(cfg, argv)
-    if progress is None:  # a worker's (with a claim) reports to its parent
+    if progress is None:  # a worker passes its own, reporting to its parent
         progress = Progress(len(table), len(table) - len(pending), cfg.progress, cfg.sweep_name)
     computed = 0
     write_s = 0.0
