@@ -316,11 +316,11 @@ def run_sharded(cfg, store, done: dict, n_workers: int, t_start: float, data, ar
                 "networks_per_s": 0.0, "compile_s": 0.0, "compute_s": 0.0, "write_s": 0.0,
                 "per_size": {}, "folder": str(cfg.output_dir), "interrupted": False,
                 "workers": 0}
-    pieces = plan_pieces(cfg, data, done_ids, n_workers)
     progress = Progress(mine, done_before, cfg.progress, cfg.sweep_name)
     progress.message(f"{n_workers} worker processes ...")
     pool = acquire(n_workers)
     try:
+        pieces = plan_pieces(cfg, data, done_ids, n_workers)  # while new workers import JAX
         with StopAfterChunk() as stop:
             summaries = pool.run(cfg, pieces, progress, stop)
     except BaseException:
