@@ -177,7 +177,7 @@ def buckets(table, matrix: str) -> list[tuple[int, int]]:
 
 def bucket_codes(table, matrix: str) -> tuple[np.ndarray, list[tuple[int, int]]]:
     """:func:`buckets` as ``(codes, keys)``: network ``i`` is in bucket ``keys[codes[i]]``
-    (each distinct size and connectivity judged once: a million rows in milliseconds)."""
+    (each distinct size and connectivity judged once: a million rows in about 0.1 s)."""
     size_code, sizes = pd.factorize(table["n_units"].to_numpy())
     conn_code, conns = pd.factorize(table["connectivity"].to_numpy())
     k = max(len(conns), 1)
@@ -187,7 +187,7 @@ def bucket_codes(table, matrix: str) -> tuple[np.ndarray, list[tuple[int, int]]]
                 for p in pairs.tolist()]
     keys = sorted(set(per_pair))
     lookup = np.asarray([keys.index(b) for b in per_pair], dtype=np.int64)
-    return lookup[pair_code] if len(pair_code) else pair_code.astype(np.int64), keys
+    return lookup[pair_code], keys
 
 
 def padded_size(n_units: int) -> int:
