@@ -42,8 +42,10 @@ def test_mackey_glass_against_scipy_by_the_method_of_steps():
                         dense_output=True)
         pieces.append(sol)
         prev, start = sol.sol, t0
-        history = (lambda t, prev=prev, start=start, old=past:
-                   float(prev(t)[0]) if t >= start else old(t))
+
+        def history(t, prev=prev, start=start, old=past):
+            return float(prev(t)[0]) if t >= start else old(t)
+
         t0, state = t0 + tau, float(sol.y[0, -1])
     times = np.arange(1, 201) * p["sample"]
     ref = np.array([history(t) for t in times])

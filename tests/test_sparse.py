@@ -49,6 +49,28 @@ def test_large_reservoir_radius_against_lapack_dense_and_sparse(n, c):
     np.testing.assert_allclose(np.asarray(rho_sparse), truth, rtol=1e-8)
 
 
+def test_arnoldi_in_blocks_is_one_loop_over_the_whole_basis():
+    """The Arnoldi steps in loops over the rows they need give the one loop's Q and H (to
+    rounding), and the Arnoldi relation W Q[:m]^T = Q^T H holds."""
+    n, n_pad, m = 300, 320, 60
+    w, _ = reservoir.draw_raw_sparse(jax.random.PRNGKey(3), n, 0.05, n_pad,
+                                     settings.row_width(n, 0.05))
+    start = np.where(np.arange(n_pad) < n, reservoir._ritz_start(n_pad, 1)[:, 0], 0.0)
+
+    def run(blocks):
+        return (np.asarray(a) for a in jax.jit(lambda w: reservoir._arnoldi(
+            lambda v: reservoir.matvec(w, v), start, m, blocks))(w))
+
+    q1, h1 = run(1)
+    for blocks in (reservoir.ARNOLDI_BLOCKS, 7):
+        q, h = run(blocks)
+        np.testing.assert_allclose(h, h1, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(q, q1, rtol=0, atol=1e-12)
+    dense = np.asarray(reservoir.densify(w, n_pad))
+    np.testing.assert_allclose(dense @ q[:m].T, q.T @ h, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(q @ q.T, np.eye(m + 1), rtol=0, atol=1e-12)
+
+
 def _engine(*overrides):
     cfg = config.validate(config.compose([
         "sweep=benchmarks/narma10", "grid.n_units=[300]", "grid.connectivity=[0.05]",

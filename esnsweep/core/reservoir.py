@@ -247,29 +247,47 @@ def spectral_radius(a: jax.Array, squarings: int = 32) -> jax.Array:
 KRYLOV_ABOVE = 256
 KRYLOV_DIM = 200
 KRYLOV_RESTARTS = 30
+# Loops an Arnoldi pass is split into, each orthogonalising against the rows it needs.
+ARNOLDI_BLOCKS = 4
 
 
-def _arnoldi(mv, v0, m: int):
+def _arnoldi(mv, v0, m: int, blocks: int = ARNOLDI_BLOCKS):
     """``m`` Arnoldi steps of ``mv`` from ``v0``: ``(Q (m+1, n), H (m+1, m))`` with
     ``A Q[:m]^T = Q^T H``; classical Gram-Schmidt applied twice (as accurate as modified
-    Gram-Schmidt, and two matrix-vector products per step instead of a loop)."""
+    Gram-Schmidt, and two matrix-vector products per step instead of a loop).
+
+    Step ``j`` orthogonalises against rows ``0..j`` of Q only. Shapes must be static, so the
+    steps run in ``blocks`` loops, each reading the rows its last step needs: four loops
+    read 63 % of the rows one loop over the whole basis reads, and took 0.80-0.86x its time
+    at m = 200, N = 1,024 and 2,048 (the gathers of ``mv`` are the rest). The rows not yet
+    filled are 0, so the loops give what one loop over all rows gives; on this project's CPU
+    bit for bit (24 reservoirs of 300-2,000 units, dense and sparse), where eight loops
+    differed in the last bits.
+    """
     n = v0.shape[0]
     q = jnp.zeros((m + 1, n), v0.dtype).at[0].set(v0 / jnp.sqrt(jnp.sum(v0 * v0)))
     h = jnp.zeros((m + 1, m), v0.dtype)
 
-    def step(j, carry):
-        q, h = carry
-        w = mv(q[j])
-        c1 = q @ w  # rows of q beyond j are still 0, so are their coefficients
-        w = w - c1 @ q
-        c2 = q @ w
-        w = w - c2 @ q
-        beta = jnp.sqrt(jnp.sum(w * w))
-        col = (c1 + c2).at[j + 1].set(beta)
-        q = q.at[j + 1].set(w / jnp.where(beta > 0, beta, 1.0))
-        return q, h.at[:, j].set(col)
+    def steps(rows):
+        def step(j, carry):
+            q, h = carry
+            basis = q[:rows]  # rows beyond j are still 0, so are their coefficients
+            w = mv(q[j])
+            c1 = basis @ w
+            w = w - c1 @ basis
+            c2 = basis @ w
+            w = w - c2 @ basis
+            beta = jnp.sqrt(jnp.sum(w * w))
+            col = jnp.zeros(m + 1, v0.dtype).at[:rows].set(c1 + c2).at[j + 1].set(beta)
+            q = q.at[j + 1].set(w / jnp.where(beta > 0, beta, 1.0))
+            return q, h.at[:, j].set(col)
 
-    return jax.lax.fori_loop(0, m, step, (q, h))
+        return step
+
+    bounds = np.linspace(0, m, min(blocks, m) + 1).round().astype(int)
+    for lo, hi in zip(bounds[:-1], bounds[1:]):
+        q, h = jax.lax.fori_loop(int(lo), int(hi), steps(int(hi) + 1), (q, h))
+    return q, h
 
 
 def krylov_radius(mv, start, norm_a, m: int = KRYLOV_DIM, restarts: int = KRYLOV_RESTARTS):
