@@ -9,7 +9,9 @@ For each size and connectivity the engine runs a sweep of the task end to end ex
 ``esnsweep sweep=benchmarks/narma10 grid.n_units=[N] grid.connectivity=[c] ...`` does (every
 core: its worker processes; grid, weights, spectral radius, teacher-forced run, ridge
 readout, metrics, parquet), twice: the first run fills the compilation cache, the second is
-timed end to end (process start-up, compile-cache reads, parquet included). ReservoirPy 0.4
+timed end to end (process start-up, compile-cache reads, parquet included), and its
+programs alone (``steady``: the workers' device calls after each one's first, from the run's
+per-size timings). ReservoirPy 0.4
 runs the same hyperparameters its natural way (``Reservoir(..., rc_connectivity=c, sr=...)``:
 its sparse ``scipy.sparse`` matrix, rescaled by ARPACK's eigenvalue; ``>> Ridge``), one
 network after another in a process per core (joblib), its imports and first network excluded.
@@ -46,8 +48,10 @@ CONNECTIVITIES = (0.1, 0.01)
 FIXED = ["grid.spectral_radius=[0.9]", "grid.leak_rate=[1.0]", "grid.input_scaling=[0.5]",
          "grid.ridge=[1e-6]"]
 # Networks per size for the engine (both cores) and for ReservoirPy (per core), full run.
-# Whole micro-batches on both workers (2 x 8 at N >= 500), so no padding copies are timed.
-ENGINE_NETWORKS = {100: 256, 200: 128, 500: 64, 1000: 32, 2000: 16}
+# Whole micro-batches on both workers (of 8 at every size here), so no padding copies are
+# timed, and at least two per worker, so the programs alone are timed after each first call.
+ENGINE_NETWORKS = {100: 256, 200: 128, 500: 64, 1000: 32, 2000: 32}
+ENGINE_LEAST = 32
 PEER_NETWORKS = {100: 8, 200: 6, 500: 4, 1000: 2, 2000: 1}
 
 
@@ -69,7 +73,11 @@ def engine_run(n_units: int, connectivity: float, networks: int, workdir: Path,
     summary = sweep.run(cfg, log=lambda *_: None)
     wall = time.perf_counter() - t0
     df = esnsweep.load_results(cfg.output_dir)
+    # The programs alone: the workers' device calls after each one's first (which loads the
+    # program), as ReservoirPy's rate below leaves out its imports and first network.
+    timed, seconds = (sum(v[i] for v in summary["per_size"].values()) for i in (0, 1))
     return {"wall_s": wall, "networks": len(df), "per_s": len(df) / wall,
+            "steady_per_s": timed / seconds if seconds > 0 else float("nan"),
             "median_nrmse": float(df["nrmse"].median()), "workers": summary.get("workers", 1),
             "matrix": str(df["reservoir_matrix"].iloc[0]),
             "width": int(df["sparse_row_width"].iloc[0]), "cfg": cfg}
@@ -177,7 +185,8 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         for n in sizes:
             for c in CONNECTIVITIES:
-                eng = engine_run(n, c, max(ENGINE_NETWORKS[n] // scale, 16), Path(tmp))
+                eng = engine_run(n, c, max(ENGINE_NETWORKS[n] // scale, ENGINE_LEAST),
+                                 Path(tmp))
                 rec = {"n_units": n, "connectivity": c, **{f"engine_{k}": v for k, v in
                                                            eng.items() if k != "cfg"}}
                 if not args.no_peer:
@@ -199,10 +208,12 @@ def main(argv=None) -> int:
                      " MiB (largest pool process)")
         for label, keep in (("N <= 200", lambda r: r["n_units"] <= 200),
                             ("N = 1,000", lambda r: r["n_units"] == 1000)):
-            ratios = [r["engine_per_s"] / r["reservoirpy_per_s"] for r in records if keep(r)]
-            if ratios:
-                lines.append(f"  x ReservoirPy at {label}: {min(ratios):.1f} .. "
-                             f"{max(ratios):.1f}")
+            for what, key in (("end to end", "engine_per_s"),
+                              ("programs alone", "engine_steady_per_s")):
+                ratios = [r[key] / r["reservoirpy_per_s"] for r in records if keep(r)]
+                if ratios:
+                    lines.append(f"  x ReservoirPy at {label}, {what}: {min(ratios):.1f} .. "
+                                 f"{max(ratios):.1f}")
     text = "\n".join(lines)
     print("\n" + text)
     out = Path(args.out)
@@ -215,18 +226,20 @@ def main(argv=None) -> int:
 
 
 def _head() -> str:
-    return (f"{'N':>5}{'c':>6}{'matrix':>10}{'n':>5}{'esnsweep/s':>12}{'NRMSE':>8}"
-            f"{'rpy n':>7}{'rpy/s':>9}{'NRMSE':>8}{'x rpy':>8}")
+    return (f"{'N':>5}{'c':>6}{'matrix':>10}{'n':>5}{'esnsweep/s':>12}{'steady/s':>10}"
+            f"{'NRMSE':>8}{'rpy n':>7}{'rpy/s':>9}{'NRMSE':>8}{'x rpy':>8}{'steady':>8}")
 
 
 def _line(r: dict) -> str:
     kind = f"sparse {r['engine_width']}" if r["engine_matrix"] == "sparse" else "dense"
     text = (f"{r['n_units']:>5}{r['connectivity']:>6}{kind:>10}{r['engine_networks']:>5}"
-            f"{r['engine_per_s']:>12.2f}{r['engine_median_nrmse']:>8.3f}")
+            f"{r['engine_per_s']:>12.2f}{r['engine_steady_per_s']:>10.2f}"
+            f"{r['engine_median_nrmse']:>8.3f}")
     if "reservoirpy_per_s" in r:
         text += (f"{r['reservoirpy_networks']:>7}{r['reservoirpy_per_s']:>9.2f}"
                  f"{r['reservoirpy_median_nrmse']:>8.3f}"
-                 f"{r['engine_per_s'] / r['reservoirpy_per_s']:>8.1f}")
+                 f"{r['engine_per_s'] / r['reservoirpy_per_s']:>8.1f}"
+                 f"{r['engine_steady_per_s'] / r['reservoirpy_per_s']:>8.1f}")
     return text
 
 
