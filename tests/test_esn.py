@@ -1,12 +1,11 @@
 """The JAX core against the NumPy oracle (tests/reference.py), network by network."""
 
-import jax
 import numpy as np
 import pytest
 import reference
 
 import esnsweep
-from esnsweep.core import engine, esn
+from esnsweep.core import engine
 from esnsweep.runtime import studies
 
 
@@ -147,11 +146,3 @@ def test_divergence_is_a_status_not_a_crash(cfg_factory):
     out = eng._rows(rows.iloc[:3], r, eng.settings(20))
     assert list(out["status"]) == ["diverged", "diverged", "degenerate"]
     assert list(out["diverged"]) == [True, True, False]
-
-
-@pytest.mark.parametrize("n", [esn.GRAM_STRIPS_FROM - 4, esn.GRAM_STRIPS_FROM + 36])
-def test_gram_matrix_in_strips_is_the_product(n):
-    """Below and from GRAM_STRIPS_FROM columns: M^T M to rounding."""
-    m = np.tanh(np.random.default_rng(n).normal(size=(40, n)))
-    g = np.asarray(jax.jit(esn.gram_matrix)(m))
-    np.testing.assert_allclose(g, m.T @ m, rtol=1e-12, atol=1e-12)

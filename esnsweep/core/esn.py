@@ -26,7 +26,6 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from esnsweep.core import metrics, reservoir
 from esnsweep.core.settings import Settings
@@ -202,7 +201,7 @@ def fit_readout(states, targets, n_units, s: Settings, ridge=0.0):
         t = jnp.arctanh(jnp.clip(t, -0.999, 0.999))
     if s.readout == "ridge":
         active = reservoir.unit_mask(n_units, s.n_pad)
-        gram = gram_matrix(m) + ridge * jnp.diag(active.astype(jnp.float64))
+        gram = m.T @ m + ridge * jnp.diag(active.astype(jnp.float64))
         # Padded units have zero rows/columns; a unit diagonal there keeps the solve regular
         # and their weights exactly 0 (their right-hand side is 0).
         gram = gram + jnp.diag((~active).astype(jnp.float64))
@@ -220,33 +219,6 @@ def fit_readout(states, targets, n_units, s: Settings, ridge=0.0):
     w = r_aug[s.n_pad :, s.n_pad :]  # (L, L); no rows when S < n_pad + L (Q is then square)
     sse = jnp.sum((z - r @ x) ** 2, axis=0) + jnp.sum(w**2, axis=0)
     return x.T, jnp.sum(keep), sse
-
-
-# The ridge readout's M^T M in column strips from this many padded units (gram_matrix).
-GRAM_STRIPS_FROM = 1024
-GRAM_STRIPS = 4
-
-
-def gram_matrix(m):
-    """``M^T M`` (N, N) of the states ``M`` (S, N).
-
-    From ``GRAM_STRIPS_FROM`` columns, in ``GRAM_STRIPS`` column strips ``M_i``: the products
-    ``M_i^T [M_i ... M_last]`` on and above the diagonal (5/8 of the multiply-adds for four
-    strips), the blocks below it their transposes, as ``M^T M`` is symmetric. Measured on this
-    project's CPU (S = 3,000, micro-batches of 8, fastest of 11 interleaved calls): 0.80-0.92x
-    the single product at 1,024 and 0.77x at 2,048 padded units, bit-identical to it; at 512
-    and below the single product was as fast or faster (its GEMM runs nearer the core's peak
-    than the strips' smaller ones).
-    """
-    n = m.shape[1]
-    if n < GRAM_STRIPS_FROM:
-        return m.T @ m
-    edge = np.linspace(0, n, GRAM_STRIPS + 1).round().astype(int)
-    upper = [m[:, edge[i] : edge[i + 1]].T @ m[:, edge[i] :] for i in range(GRAM_STRIPS)]
-    rows = [jnp.concatenate([upper[j][:, edge[i] - edge[j] : edge[i + 1] - edge[j]].T
-                             for j in range(i)] + [upper[i]], axis=1)
-            for i in range(GRAM_STRIPS)]
-    return jnp.concatenate(rows, axis=0)
 
 
 def _direct_sse(w_out, m, targets, s: Settings):
