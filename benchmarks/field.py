@@ -4,6 +4,7 @@ units and connectivity 0.1 and 0.01, against ReservoirPy on every core, in one r
     python benchmarks/run.py --task narma10            # the table (about 15 minutes here)
     python benchmarks/run.py --task narma10 --quick    # fewer networks and sizes (~4 min)
     python benchmarks/field.py --cost-rule             # the dense/sparse loop cost only
+    python benchmarks/field.py --radius                # the draw + spectral radius only
 
 For each size and connectivity the engine runs a sweep of the task end to end exactly as
 ``esnsweep sweep=benchmarks/narma10 grid.n_units=[N] grid.connectivity=[c] ...`` does (every
@@ -164,16 +165,68 @@ def cost_rule(sizes=(128, 256, 512, 1024, 2048), connectivities=(0.1, 0.03, 0.01
     return lines
 
 
+def radius_check(sizes=(500, 1000, 2000), connectivities=CONNECTIVITIES, draws: int = 3,
+                 micro: int = 8) -> list[str]:
+    """The draw and spectral radius of the raw reservoir, each side's own way, against LAPACK
+    (``numpy.linalg.eigvals`` of the dense matrix): ReservoirPy's ``spectral_radius`` (ARPACK
+    ``eigs(k=1, which="LM")``) on its own sparse draws, and the engine's (restarted Arnoldi
+    above 256 padded units, on the matrix as the engine stores it) on its draws, vmapped
+    over a micro-batch (with its redraw check). Milliseconds per matrix and the largest
+    relative error of the radius over
+    ``draws`` matrices per size and connectivity."""
+    import jax
+
+    from esnsweep.core import reservoir, settings
+    from reservoirpy import mat_gen
+    from reservoirpy.mat_gen import spectral_radius
+
+    lines = [f"{'N':>5}{'c':>6}{'rpy ms':>9}{'rpy max err':>13}{'esnsweep ms':>13}"
+             f"{'esnsweep max err':>18}   (draw + radius per matrix; the radius's error "
+             f"against LAPACK, {draws} draws)"]
+    for n in sizes:
+        n_pad = settings.padded_size(n)
+        for c in connectivities:
+            width = settings.matrix_width("auto", n, c)
+            rpy_s, rpy_err = [], []
+            for seed in range(draws):
+                t0 = time.perf_counter()
+                w = mat_gen.uniform(n, n, low=-1, high=1, connectivity=c, seed=seed)
+                rho = spectral_radius(w)
+                rpy_s.append(time.perf_counter() - t0)
+                truth = np.abs(np.linalg.eigvals(w.toarray())).max()
+                rpy_err.append(abs(rho - truth) / truth)
+            keys = jax.random.split(jax.random.PRNGKey(n), micro)
+            run = jax.jit(jax.vmap(lambda k, c=c, width=width: reservoir.draw_reservoir(
+                k, n, c, n_pad, 32, 10, width)[:2]))
+            jax.block_until_ready(run(keys))
+            t0 = time.perf_counter()
+            w0, rho = jax.block_until_ready(run(keys))
+            eng_s = (time.perf_counter() - t0) / micro
+            eng_err = []
+            for i in range(draws):
+                wi = reservoir.densify(jax.tree_util.tree_map(lambda a, i=i: a[i], w0), n_pad)
+                truth = np.abs(np.linalg.eigvals(np.asarray(wi)[:n, :n])).max()
+                eng_err.append(abs(float(rho[i]) - truth) / truth)
+            lines.append(f"{n:>5}{c:>6}{1e3 * np.median(rpy_s):>9.1f}{max(rpy_err):>13.1e}"
+                         f"{1e3 * eng_s:>13.1f}{max(eng_err):>18.1e}")
+    return lines
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true",
                     help="N = 100, 500, 2000 and a quarter of the networks")
     ap.add_argument("--cost-rule", action="store_true", help="only the loop's cost rule")
     ap.add_argument("--no-peer", action="store_true", help="the engine alone")
+    ap.add_argument("--radius", action="store_true",
+                    help="only each side's draw and spectral radius, against LAPACK")
     ap.add_argument("--out", default=str(HERE / "out"))
     args = ap.parse_args(argv)
     if args.cost_rule:
         print("\n".join(cost_rule()))
+        return 0
+    if args.radius:
+        print("\n".join(radius_check()))
         return 0
     from esnsweep.runtime import studies
 
