@@ -195,6 +195,25 @@ def test_a_small_job_starts_no_worker_and_a_large_one_uses_the_cores(tmp_path):
     assert resources.workers_for(large, set(range(11_300)), 2) == 1  # 40 left to compute
 
 
+def test_a_data_task_counts_its_own_steps_for_the_workers(monkeypatch):
+    """workers=auto weighs a data task's compute by its series' steps (NARMA10: 4,000), not
+    by the esn phases (1,400): 256 networks of 100 units are worth a second worker."""
+    from esnsweep.runtime import config, resources, studies, sweep
+
+    cfg = config.validate(config.compose([
+        "sweep=benchmarks/narma10", "grid.n_units=[100]", "grid.connectivity=[0.1]",
+        "grid.spectral_radius=[0.9]", "grid.leak_rate=[1.0]", "grid.input_scaling=[0.5]",
+        "grid.ridge=[1e-6]", "grid.replicates=256"]))
+    data = studies.task_data(cfg)
+    assert data.steps * data.n_sequences == 4000
+    assert resources.workers_for(cfg, set(), 2) == 1
+    assert resources.workers_for(cfg, set(), 2, 4000) == 2
+    monkeypatch.setattr(resources, "resolve_workers", lambda cfg: 2)
+    monkeypatch.setattr(resources, "visible_gpus", lambda: [])
+    assert sweep.worker_count(cfg, set(), data) == 2
+    assert sweep.worker_count(cfg, set(range(200)), data) == 1  # 56 left to compute
+
+
 FAST_EXIT = """
 import logging, sys, threading, time
 from esnsweep.cli.main import console

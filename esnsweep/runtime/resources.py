@@ -101,14 +101,17 @@ def network_seconds(n_pad: int) -> float:
 
 
 
-def workers_for(cfg, done_ids: set, most: int) -> int:
+def workers_for(cfg, done_ids: set, most: int, steps: int | None = None) -> int:
     """Workers worth starting for the networks still to compute: one more per
     ``WORKER_START_S`` of estimated compute, at least 1, at most ``most`` (a study whose
     rows take long beyond the engine, the closed loop of the navigation study, keeps
-    ``most``)."""
+    ``most``). ``steps``: the reservoir steps one network runs (a data task's steps times
+    its sequences); None: the ``esn`` phases (washout + sampling + test)."""
     table = grid_mod.build_shard(cfg.grid, cfg.seed, cfg.shard_index, cfg.shard_count)
     pending = table[~table["network_id"].isin(done_ids)]
-    steps = (cfg.esn["washout"] + cfg.esn["sampling"] + cfg.esn["test"]) / 1400
+    if steps is None:
+        steps = cfg.esn["washout"] + cfg.esn["sampling"] + cfg.esn["test"]
+    steps = steps / 1400
     pads = pending["n_units"].map(settings_mod.padded_size)
     seconds = float(sum(network_seconds(int(p)) for p in pads)) * max(steps, 0.1)
     return max(1, min(most, int(seconds // WORKER_START_S)))

@@ -17,6 +17,7 @@ import pandas as pd
 
 from esnsweep.core import grid as grid_mod
 from esnsweep.core import settings as settings_mod
+from esnsweep.core import taskdata
 from esnsweep.runtime import config as config_mod
 from esnsweep.runtime import provenance, resources, studies
 from esnsweep.runtime.progress import Progress, StopAfterChunk
@@ -106,22 +107,25 @@ def run(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=print) -
         settings_mod.check_budget(cfg, data, None if resources.may_have_accelerator() else "cpu")
         store = provenance.open_results(cfg, grid_mod.n_networks(cfg.grid), log)
         done = store.scan(log=log)
-        workers = worker_count(cfg, set().union(*done.values()) if done else set())
+        workers = worker_count(cfg, set().union(*done.values()) if done else set(), data)
         if workers > 1:
             return workers_mod.run_sharded(cfg, store, done, workers, t_start, data, argv,
                                                log)
     return run_local(cfg, argv, log)
 
 
-def worker_count(cfg: config_mod.SweepConfig, done_ids: set = frozenset()) -> int:
+def worker_count(cfg: config_mod.SweepConfig, done_ids: set = frozenset(), data=None) -> int:
     """Worker processes for ``cfg`` with ``done_ids`` computed: ``resources.resolve_workers``,
     and with ``workers=auto`` on CPU only as many as the compute left is worth
     (``resources.workers_for``; a study whose rows take long beyond the engine keeps them
-    all)."""
+    all). ``data``: the task's data, whose sequences give a data task's steps per network
+    (without it, the ``esn`` phases' steps: an estimate, as for a multirun's first job)."""
     workers = resources.resolve_workers(cfg)
     costly = studies.get(cfg.task["name"]).derived_note(cfg.task) is not None
     if workers > 1 and cfg.workers == "auto" and not resources.visible_gpus() and not costly:
-        workers = resources.workers_for(cfg, done_ids, workers)
+        steps = (data.steps * data.n_sequences if isinstance(data, taskdata.SequenceData)
+                 else None)
+        workers = resources.workers_for(cfg, done_ids, workers, steps)
     return workers
 
 
