@@ -50,8 +50,9 @@ FIXED = ["grid.spectral_radius=[0.9]", "grid.leak_rate=[1.0]", "grid.input_scali
          "grid.ridge=[1e-6]"]
 # Networks per size for the engine (both cores) and for ReservoirPy (per core), full run.
 # Whole micro-batches on both workers (of 8 at every size here), so no padding copies are
-# timed, and at least two per worker, so the programs alone are timed after each first call.
-ENGINE_NETWORKS = {100: 256, 200: 128, 500: 64, 1000: 32, 2000: 32}
+# timed, and at least two per worker, so the programs alone are timed after each first call;
+# at N <= 200 enough for the workers' start-up to weigh as in a sweep of its size.
+ENGINE_NETWORKS = {100: 1024, 200: 512, 500: 64, 1000: 32, 2000: 32}
 ENGINE_LEAST = 32
 PEER_NETWORKS = {100: 8, 200: 6, 500: 4, 1000: 2, 2000: 1}
 
@@ -67,6 +68,7 @@ def engine_run(n_units: int, connectivity: float, networks: int, workdir: Path,
                  f"grid.connectivity=[{connectivity}]", *FIXED,
                  f"grid.replicates={networks}", f"esn.matrix={matrix}",
                  f"output_dir={workdir / f'n{n_units}_c{connectivity}_{matrix}'}",
+                 f"workers={os.cpu_count() or 1}",  # every core, as ReservoirPy's processes
                  "report=false", "progress=false", "overwrite=true"]
     cfg = config.validate(config.compose(overrides))
     sweep.run(cfg, log=lambda *_: None)  # fills the compilation cache
@@ -218,6 +220,8 @@ def main(argv=None) -> int:
                     help="N = 100, 500, 2000 and a quarter of the networks")
     ap.add_argument("--cost-rule", action="store_true", help="only the loop's cost rule")
     ap.add_argument("--no-peer", action="store_true", help="the engine alone")
+    ap.add_argument("--sizes", type=int, nargs="+", choices=SIZES, default=None,
+                    help="only these reservoir sizes")
     ap.add_argument("--radius", action="store_true",
                     help="only each side's draw and spectral radius, against LAPACK")
     ap.add_argument("--out", default=str(HERE / "out"))
@@ -230,7 +234,7 @@ def main(argv=None) -> int:
         return 0
     from esnsweep.runtime import studies
 
-    sizes = (100, 500, 2000) if args.quick else SIZES
+    sizes = args.sizes or ((100, 500, 2000) if args.quick else SIZES)
     scale = 4 if args.quick else 1
     cores = os.cpu_count() or 1
     t_all = time.perf_counter()
