@@ -182,6 +182,7 @@ def radius_check(sizes=(500, 1000, 2000), connectivities=CONNECTIVITIES, draws: 
     from reservoirpy import mat_gen
     from reservoirpy.mat_gen import spectral_radius
 
+    esn_cfg = config.compose([])["esn"]  # the engine's default squarings and redraws
     lines = [f"{'N':>5}{'c':>6}{'rpy ms':>9}{'rpy max err':>13}{'esnsweep ms':>13}"
              f"{'esnsweep max err':>18}   (draw + radius per matrix; the radius's error "
              f"against LAPACK, {draws} draws)"]
@@ -199,7 +200,8 @@ def radius_check(sizes=(500, 1000, 2000), connectivities=CONNECTIVITIES, draws: 
                 rpy_err.append(abs(rho - truth) / truth)
             keys = jax.random.split(jax.random.PRNGKey(n), micro)
             run = jax.jit(jax.vmap(lambda k, c=c, width=width: reservoir.draw_reservoir(
-                k, n, c, n_pad, 32, 10, width)[:2]))
+                k, n, c, n_pad, esn_cfg["spectral_squarings"], esn_cfg["max_redraws"],
+                width)[:2]))
             jax.block_until_ready(run(keys))
             t0 = time.perf_counter()
             w0, rho = jax.block_until_ready(run(keys))
