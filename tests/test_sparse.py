@@ -94,8 +94,30 @@ def test_sparse_rows_equal_dense_rows_to_rounding(dense_rows):
     assert (dense_rows["reservoir_matrix"] == "dense").all()
     assert (dense_rows["sparse_row_width"] == 0).all()
     assert (sparse["status"] == "ok").all()
-    for column in ("raw_spectral_radius", "nrmse", "train_nrmse", "r2"):
-        np.testing.assert_allclose(sparse[column], dense_rows[column], rtol=1e-9)
+    np.testing.assert_allclose(sparse["raw_spectral_radius"], dense_rows["raw_spectral_radius"],
+                               rtol=1e-9)
+    # Two arithmetics (a gathered row product against a dense one) differ in their rounding;
+    # the readout turns a relative perturbation of eps in its normal equations into at most
+    # eps * cond(A) in the weights, and so in an error, to first order. 1 - r2 is the mean
+    # NMSE (about nrmse^2): twice that relative bound. A fixed 1e-9 failed on AVX-512 CPUs,
+    # where r2 near 0 (1 - r2 = 0.97) magnifies the same difference 60-fold.
+    bound = np.finfo(np.float64).eps * np.array(
+        [_normal_equations_condition(row) for _, row in dense_rows.iterrows()])
+    for column, scale in (("nrmse", 1.0), ("train_nrmse", 1.0)):
+        assert (np.abs(sparse[column] / dense_rows[column] - 1) <= scale * bound).all(), column
+    assert (np.abs((1 - sparse["r2"]) / (1 - dense_rows["r2"]) - 1) <= 2 * bound).all()
+
+
+def _normal_equations_condition(row) -> float:
+    """cond(A) of a row's ridge readout, A = X^T X + ridge I with X its training states and
+    an intercept column (the NumPy replay of the rebuilt network)."""
+    from esnsweep.core.taskdata import TRAIN
+    from esnsweep.runtime import rebuilding
+
+    net = rebuilding.rebuild(row)
+    states = rebuilding.replay(net)["states"].reshape(-1, net.W.shape[0])
+    x = np.hstack([states[net.data.rows(TRAIN)], np.ones((len(net.data.rows(TRAIN)), 1))])
+    return float(np.linalg.cond(x.T @ x + row["ridge"] * np.eye(x.shape[1])))
 
 
 def test_sparse_rows_do_not_depend_on_the_batch():

@@ -2,6 +2,7 @@
 
 import json
 import os
+import platform
 import signal
 import time
 
@@ -304,6 +305,27 @@ def test_a_shard_reads_only_the_files_that_may_hold_its_networks(tmp_path):
     halves = store.ResultStore(folder, "abc", header, (0, 2)).scan(log=lambda *a: None)
     # Shard 0/2 is shards 0/4 and 2/4: both parts of the one, the untouched part of the other.
     assert len(halves) == 3 and {i % 4 for ids in halves.values() for i in ids} == {0, 2}
+
+
+def test_parts_of_another_kind_of_cpu_are_detected(tmp_path, monkeypatch):
+    """Each writer records the kind of CPU XLA compiled for; a writer on another kind says
+    so in one line, and the index lists both kinds (a mixed cluster is seen, not mixed
+    silently)."""
+    from esnsweep.runtime import provenance
+
+    monkeypatch.setenv("XLA_FLAGS", "--xla_cpu_max_isa=SSE4_2")
+    assert provenance.cpu_kind() in ("x86_64-SSE4_2", platform.machine())
+    folder, header = tmp_path / "r", {"sweep_name": "t", "total_networks": 4}
+    for kind, ids in (("x86_64-AVX2", [0, 1]), ("x86_64-AVX512", [2, 3])):
+        said = []
+        w = store.ResultStore.open(folder, "abc", header, log=said.append, compute_kind=kind)
+        w.scan(log=said.append)
+        w.write_part(pd.DataFrame({"network_id": ids, "x": [0.5, 0.5]}), {})
+    assert len(said) == 1 and "x86_64-AVX2" in said[0] and "x86_64-AVX512" in said[0]
+    assert store.read_index(folder)["compute_kinds"] == ["x86_64-AVX2", "x86_64-AVX512"]
+    quiet = []
+    store.ResultStore.open(folder, "abc", header, compute_kind=None).scan(log=quiet.append)
+    assert quiet == []
 
 
 def test_a_small_rehearsal_of_killed_shard_jobs_then_their_commands_loses_nothing(tmp_path):

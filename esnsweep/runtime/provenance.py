@@ -4,7 +4,9 @@ results folder's header, with which the folder is opened."""
 
 from __future__ import annotations
 
+import os
 import platform
+import re
 import subprocess
 from importlib import metadata as importlib_metadata
 
@@ -37,6 +39,43 @@ def git_revision() -> str | None:
 
 
 
+# XLA:CPU's instruction-set tiers, lowest first (the values --xla_cpu_max_isa takes).
+ISA_TIERS = ("SSE4_2", "AVX", "AVX2", "AVX512")
+
+
+def cpu_kind() -> str:
+    """The kind of CPU that XLA compiles this process's programs for, as ``machine-ISA``
+    (``x86_64-AVX512``, ``x86_64-AVX2``, ``aarch64``): the host's highest tier of
+    :data:`ISA_TIERS`, lowered by ``--xla_cpu_max_isa`` in ``XLA_FLAGS``. Results are
+    bit-identical between processes of one kind (and the same package versions); XLA and
+    OpenBLAS pick other kernels on another, so the last bits differ there
+    (docs/reliability.md). Reads ``/proc/cpuinfo``; imports no JAX."""
+    machine = platform.machine() or "unknown"
+    if machine not in ("x86_64", "AMD64"):
+        return machine
+    try:
+        with open("/proc/cpuinfo") as f:
+            flags = set(next((line for line in f if line.startswith("flags")), "").split())
+    except OSError:
+        return machine
+    host = ("AVX512" if "avx512f" in flags else "AVX2" if {"avx2", "fma"} <= flags else
+            "AVX" if "avx" in flags else "SSE4_2")
+    cap = re.search(r"xla_cpu_max_isa=(\w+)", os.environ.get("XLA_FLAGS", ""))
+    if cap and cap.group(1).upper() in ISA_TIERS:
+        host = ISA_TIERS[min(ISA_TIERS.index(host), ISA_TIERS.index(cap.group(1).upper()))]
+    return f"x86_64-{host}"
+
+
+def compute_kind() -> str:
+    """What a process's results are bit-identical within: :func:`cpu_kind` on the CPU,
+    ``backend-device_kind`` (``gpu-NVIDIA H100 80GB HBM3``) on an accelerator."""
+    import jax
+
+    if jax.default_backend() == "cpu":
+        return cpu_kind()
+    return f"{jax.default_backend()}-{jax.devices()[0].device_kind}"
+
+
 def device_info() -> dict:
     import jax
 
@@ -46,6 +85,7 @@ def device_info() -> dict:
         "devices": [str(d) for d in devs],
         "device_kind": devs[0].device_kind if devs else None,
         "host": platform.node(),
+        "compute_kind": compute_kind(),
     }
 
 
@@ -73,4 +113,5 @@ def open_results(cfg, total: int, log=print) -> store_mod.ResultStore:
         "environment": studies.rerun_environment(cfg.task["name"]),
     }
     return store_mod.ResultStore.open(cfg.output_dir, cfg.identity(), header, cfg.overwrite,
-                                      log=log, shard=(cfg.shard_index, cfg.shard_count))
+                                      log=log, shard=(cfg.shard_index, cfg.shard_count),
+                                      compute_kind=compute_kind())

@@ -368,15 +368,19 @@ def read_index(folder: Path) -> dict:
     on_disk = {p.name for p in _parts(folder)} if folder.is_dir() else set()
     parts: dict = {}
     runs: list = []
+    kinds: set = set()
     for _, src in _index_sources(folder):
         for name, entry in ((src or {}).get("parts") or {}).items():
             if name in on_disk:
                 parts[name] = entry  # a later writer's entry (a recomputed part) wins
+                if (src or {}).get("compute_kind"):
+                    kinds.add(src["compute_kind"])
         runs += list((src or {}).get("runs") or [])
     runs.sort(key=lambda r: r.get("finished_unix", 0))
     rows = sum(int(e.get("rows", 0)) for e in parts.values())
     total = header.get("total_networks")
     return {**header, "parts": parts, "runs": runs, "rows": rows,
+            "compute_kinds": sorted(kinds),
             "complete": total is not None and rows == total and len(parts) == len(on_disk)}
 
 
@@ -409,24 +413,27 @@ class ResultStore:
     """A results folder for one sweep identity, opened by one writing process."""
 
     def __init__(self, folder: Path, identity: str, header: dict,
-                 shard: tuple[int, int] = (0, 1)):
+                 shard: tuple[int, int] = (0, 1), compute_kind: str | None = None):
         self.folder = Path(folder)
         self.record = record_dir(self.folder)
         self.identity = identity
         self.header = header
         self.shard = shard  # this writer's (index, count): the networks it computes
         self.writer = f"{HOST}-{os.getpid()}-{uuid.uuid4().hex[:8]}{shard_tag(shard)}"
-        self._own = {"writer": self.writer, "parts": {}, "runs": []}
+        # The kind of device its rows are computed on (provenance.compute_kind): bits hold
+        # within one kind.
+        self._own = {"writer": self.writer, "compute_kind": compute_kind, "parts": {},
+                     "runs": []}
         self.reindexed: list[str] = []  # parts this writer found unindexed and recorded
         self.written = 0  # parts this writer wrote
 
     # -- opening ---------------------------------------------------------------------------
     @classmethod
     def open(cls, folder: Path, identity: str, header: dict, overwrite: bool = False,
-             log=print, shard: tuple[int, int] = (0, 1)):
+             log=print, shard: tuple[int, int] = (0, 1), compute_kind: str | None = None):
         """Create or reopen a results folder and its record (migrating an earlier layout)
-        for a writer of ``shard``; refuse one that holds another sweep (unless
-        ``overwrite``: then its results are removed first)."""
+        for a writer of ``shard`` computing on ``compute_kind``; refuse one that holds another
+        sweep (unless ``overwrite``: then its results are removed first)."""
         folder = Path(folder)
         check_folder(folder, identity, overwrite)
         record = record_dir(folder)
@@ -442,7 +449,7 @@ class ResultStore:
             clear_folder(folder)
             (record / INDEX_DIR).mkdir(exist_ok=True)
             (record / TMP_DIR).mkdir(exist_ok=True)
-        store = cls(folder, identity, header, shard)
+        store = cls(folder, identity, header, shard, compute_kind)
         data = json.dumps({"format": FORMAT_VERSION, "identity": identity, **header},
                           indent=1, sort_keys=True, default=str).encode()
         try:
@@ -490,14 +497,25 @@ class ResultStore:
         unsharded) -> their network ids. Removes stale temporaries and corrupt parts;
         records valid parts that no index lists (the parts are the truth), saying in one
         line how many. Reads only the index files and parts whose names may hold the
-        shard's networks, so a shard job's scan costs its own parts, not the folder's."""
+        shard's networks, so a shard job's scan costs its own parts, not the folder's.
+        Parts computed on another kind of CPU are said in one line: their last bits differ
+        from what this machine computes (docs/reliability.md)."""
         known: dict[str, list[dict]] = {}
+        other_kinds: set = set()
         for path, src in _index_sources(self.folder, self.shard):
             if src is None:
                 log(f"esnsweep: {path} is unreadable; its parts are verified from their "
                     f"metadata and indexed again")
             for name, entry in ((src or {}).get("parts") or {}).items():
                 known.setdefault(name, []).append(entry)
+            kind = (src or {}).get("compute_kind")
+            if kind and self._own["compute_kind"] and kind != self._own["compute_kind"] \
+                    and (src or {}).get("parts"):
+                other_kinds.add(kind)
+        if other_kinds:
+            log(f"esnsweep: note: {self.folder} holds parts computed on another kind of device "
+                f"({', '.join(sorted(other_kinds))}; this one is {self._own['compute_kind']}): "
+                f"rows agree to rounding, not bit for bit, with those this machine computes")
         for d in (self.record / TMP_DIR, self.folder):
             if d.is_dir():
                 for p in d.iterdir():
