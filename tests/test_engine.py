@@ -212,8 +212,8 @@ def test_saved_programs_give_the_plain_jits_bits_and_skip_tracing(cfg_factory, t
     assert len(saved) == 5  # padded sizes 8 and 12; 8 with radii; NARMA dense and sparse
     with monkeypatch.context() as m:  # jit of the traced function, as before programs were kept
         m.setattr(engine, "_programs", {})
-        m.setattr(engine, "compiled_runner", lambda s, micro, calls, rec, args:
-                  engine.batched_runner(s, micro, calls, rec))
+        m.setattr(engine, "compiled_runner", lambda s, micro, calls, rec, args, slots=0:
+                  engine.batched_runner(s, micro, calls, rec, slots))
         plain = [rows(cfg) for cfg in cfgs]
     for a, b in zip(exported, plain):
         pd.testing.assert_frame_equal(a, b, check_exact=True)

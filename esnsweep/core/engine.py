@@ -75,13 +75,53 @@ def network_keys(seed: int, pairing: str, streams) -> np.ndarray:
     return np.concatenate(blocks)[:n]
 
 
-def network_function(s: esn.Settings):
+def network_function(s: esn.Settings, slots: int = 0):
     """``f(params, shared, recorded)`` of one network for a bucket's layout: the papers'
     loop (:func:`esnsweep.core.esn.run_network`, ``shared = (teacher, inputs)``) or an
-    input-driven task over sequences (:func:`esnsweep.core.sequences.run_network`)."""
+    input-driven task over sequences (:func:`esnsweep.core.sequences.run_network`). With
+    ``slots`` (a ridge ladder of that many values, :func:`ladder_groups`) it is ``f(params,
+    ridges, count, shared, recorded)``, the ``run_ladder`` of the layout."""
+    if slots:
+        if s.layout == "sequences":
+            return lambda p, g, c, sh, r=None: sequences.run_ladder(p, g, c, sh, s, r)
+        return lambda p, g, c, sh, r=None: esn.run_ladder(p, g, c, sh[0], sh[1], s, r)
     if s.layout == "sequences":
         return lambda p, sh, r=None: sequences.run_network(p, sh, s, r)
     return lambda p, sh, r=None: esn.run_network(p, sh[0], sh[1], s, r)
+
+
+# The columns whose values a harvest depends on: rows equal in all of them (and so in their
+# random stream) differ only in their ridge, and share one harvest and normal equations.
+HARVEST_COLUMNS = ("rng_stream",) + tuple(a for a in grid.AXES if a != "ridge")
+
+
+def ladder_slots(cfg) -> int:
+    """Ridge values one harvest serves in ``cfg``'s programs: the distinct values of a listed
+    ``grid.ridge`` with the ridge readout (a range, sampled per point, gives 1), else 0 (no
+    ladder: the pinv readout runs as it always did)."""
+    if cfg.esn.get("readout") != "ridge":
+        return 0
+    values = cfg.grid["ridge"]
+    return 1 if grid.is_range(values) else len(set(values))
+
+
+def ladder_groups(rows: pd.DataFrame, slots: int):
+    """The harvests of ``rows`` (n): ``(first, ridges, counts, group, slot)``. Rows equal in
+    :data:`HARVEST_COLUMNS` form a harvest of at most ``slots`` ridge values (more are split
+    in order); ``first`` (G,) the position of each harvest's first row, ``ridges`` (G,
+    slots) its values (unused slots repeat the first), ``counts`` (G,) how many it has, and
+    per row its harvest ``group`` and ``slot``: its result is ``out[group, slot]``."""
+    key = rows[list(HARVEST_COLUMNS)].reset_index(drop=True)
+    code = key.groupby(list(HARVEST_COLUMNS), sort=False).ngroup().to_numpy()
+    rank = key.groupby(list(HARVEST_COLUMNS), sort=False).cumcount().to_numpy()
+    split = pd.DataFrame({"c": code, "k": rank // slots})
+    group = split.groupby(["c", "k"], sort=False).ngroup().to_numpy()
+    slot = rank % slots
+    _, first = np.unique(group, return_index=True)
+    values = rows["ridge"].to_numpy(np.float64)
+    ridges = np.repeat(values[first][:, None], slots, axis=1)
+    ridges[group, slot] = values
+    return first, ridges, np.bincount(group).astype(np.int32), group, slot
 
 
 def shared_arrays(data):
@@ -132,16 +172,22 @@ def sequences_shared(data: SequenceData) -> sequences.Shared:
 
 
 @functools.lru_cache(maxsize=None)
-def batched_runner(s: esn.Settings, micro: int, calls: int, recorded: bool = False):
+def batched_runner(s: esn.Settings, micro: int, calls: int, recorded: bool = False,
+                   slots: int = 0):
     """jit of ``lax.map`` over ``calls`` micro-batches of ``vmap`` of the bucket's network
     function (cached: compiled once per bucket). Takes and returns ``calls * micro``
-    networks and the shared arrays; with ``recorded`` it also takes their raw radii
-    ``(rho, redraws)`` (``shared_radii``)."""
-    fn = network_function(s)
-    if recorded:
-        per_batch = jax.vmap(lambda p, r, sh: fn(p, sh, r), in_axes=(0, 0, None))
-    else:
-        per_batch = jax.vmap(lambda p, sh: fn(p, sh), in_axes=(0, None))
+    networks (with ``slots``, harvests: then also their ``ridges`` (b, slots) and
+    ``counts`` (b,), and every output gains a (slots,) axis) and the shared arrays; with
+    ``recorded`` it also takes their raw radii ``(rho, redraws)`` (``shared_radii``)."""
+    fn = network_function(s, slots)
+
+    def element(p, *rest):
+        *own, sh = rest
+        r = own.pop() if recorded else None
+        return fn(p, *own, sh, r)
+
+    own_count = 1 + (2 if slots else 0) + (1 if recorded else 0)
+    per_batch = jax.vmap(element, in_axes=(0,) * own_count + (None,))
 
     def run(*args):
         *own, shared = args
@@ -172,7 +218,8 @@ def _source_digest() -> str:
     return h.hexdigest()
 
 
-def program_key(s: esn.Settings, micro: int, calls: int, recorded: bool, args) -> str:
+def program_key(s: esn.Settings, micro: int, calls: int, recorded: bool, args,
+                slots: int = 0) -> str:
     """What a bucket's traced program depends on: the code (this package's, JAX's), the
     backend, the static settings, the batch shape and the arguments' shapes and dtypes."""
     import jaxlib
@@ -182,7 +229,7 @@ def program_key(s: esn.Settings, micro: int, calls: int, recorded: bool, args) -
         "jax_enable_x64", "jax_threefry_partitionable", "jax_default_prng_impl",
         "jax_default_matmul_precision", "jax_numpy_rank_promotion")}
     text = repr((jax.__version__, jaxlib.__version__, _source_digest(), jax.default_backend(),
-                 repr(s), micro, calls, recorded, str(tree),
+                 repr(s), micro, calls, recorded, slots, str(tree),
                  [(tuple(a.shape), str(a.dtype)) for a in leaves], sorted(config.items())))
     return hashlib.sha256(text.encode()).hexdigest()[:32]
 
@@ -204,7 +251,8 @@ _programs: dict = {}  # program_key -> compiled program, in this process
 _compiling = threading.Lock()
 
 
-def compiled_runner(s: esn.Settings, micro: int, calls: int, recorded: bool, args):
+def compiled_runner(s: esn.Settings, micro: int, calls: int, recorded: bool, args,
+                    slots: int = 0):
     """:func:`batched_runner`'s program for abstract ``args``, compiled; the same callable.
 
     Tracing and lowering a bucket's program costs 0.3-0.8 s of Python in every process
@@ -215,7 +263,7 @@ def compiled_runner(s: esn.Settings, micro: int, calls: int, recorded: bool, arg
     Every process runs the exported form, saved or not, so a network's result does not
     depend on whether a program was found (and it equals the plain ``jit``'s, tested).
     """
-    key = program_key(s, micro, calls, recorded, args)
+    key = program_key(s, micro, calls, recorded, args, slots)
     with _compiling:  # one compile per program and process (the compile thread and the main)
         if key in _programs:
             return _programs[key]
@@ -228,7 +276,7 @@ def compiled_runner(s: esn.Settings, micro: int, calls: int, recorded: bool, arg
             except Exception:  # a truncated or foreign file: traced again and replaced
                 exp = None
         if exp is None:
-            exp = export.export(batched_runner(s, micro, calls, recorded))(*args)
+            exp = export.export(batched_runner(s, micro, calls, recorded, slots))(*args)
             if path is not None:
                 path.parent.mkdir(parents=True, exist_ok=True)
                 tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
@@ -269,16 +317,23 @@ class Engine:
         # scaling share one raw reservoir: its spectral radius is computed once for them.
         self.shares_radii = cfg.grid["pairing"] == "common" and bool(
             cfg.esn.get("recurrent", True))
+        # Rows that differ only in their ridge share one harvest: a device call's unit is a
+        # harvest with this many ridge values (0: a network, the pinv readout).
+        self.slots = ladder_slots(cfg)
 
     def _abstract_args(self, n_pad: int, width: int = 0):
         b = self.batch_size(n_pad, width)
         params = esn.NetworkParams(
             key=jax.ShapeDtypeStruct((b, 2), jnp.uint32),
             **{a.name: jax.ShapeDtypeStruct((b,), a.dtype) for a in grid.GRID_AXES})
+        own = (params,)
+        if self.slots:
+            own += (jax.ShapeDtypeStruct((b, self.slots), jnp.float64),
+                    jax.ShapeDtypeStruct((b,), jnp.int32))
         if self.shares_radii:
-            radii = (jax.ShapeDtypeStruct((b,), jnp.float64), jax.ShapeDtypeStruct((b,), jnp.int32))
-            return params, radii, self.shared
-        return params, self.shared
+            own += ((jax.ShapeDtypeStruct((b,), jnp.float64),
+                     jax.ShapeDtypeStruct((b,), jnp.int32)),)
+        return (*own, self.shared)
 
     def precompile(self, bucket_list) -> None:
         """Compile the programs of the given buckets ``(n_pad, row_width)``, in order, on a
@@ -298,7 +353,7 @@ class Engine:
             args = self._abstract_args(int(n_pad), int(width))
             shape = self.batch_shape(int(n_pad), int(width))
             self._executables[s] = self._compiler.submit(
-                compiled_runner, s, *shape, self.shares_radii, args)
+                compiled_runner, s, *shape, self.shares_radii, args, self.slots)
 
     def close(self) -> None:
         if self._compiler is not None:
@@ -352,25 +407,34 @@ class Engine:
                     width: int = 0) -> pd.DataFrame:
         """All networks of one bucket: device batches of a fixed size, dispatched without
         waiting (XLA runs them back to back while Python prepares the next), then one
-        result table (with a ``row_overflow`` column for :meth:`run`)."""
+        result table (with a ``row_overflow`` column for :meth:`run`). A batch's unit is a
+        network, or with a ridge ladder a harvest (:func:`ladder_groups`)."""
         s = self.settings(n_pad, width)
         b = self.batch_size(n_pad, width)
         n = len(sub)
-        calls = -(-n // b)
-        params = self.params(sub, calls * b)
+        if self.slots:
+            first, ridges, counts, group, slot = ladder_groups(sub, self.slots)
+            units = sub.iloc[first]
+        else:
+            units, counts = sub, np.ones(n, np.int32)
+        n_units = len(units)
+        calls = -(-n_units // b)
+        params = self.params(units, calls * b)
+        fill = np.concatenate([np.arange(n_units), np.zeros(calls * b - n_units, np.int64)])
+        ladder = (ridges[fill], counts[fill]) if self.slots else ()
         future = self._executables.get(s)
         t0 = time.perf_counter()
         if future is not None:
             runner = future.result()
         else:
             runner = compiled_runner(s, *self.batch_shape(n_pad, width), self.shares_radii,
-                                     self._abstract_args(n_pad, width))
+                                     self._abstract_args(n_pad, width), self.slots)
         radii = self.shared_radii(params, s) if self.shares_radii else None
         compiles = s not in self._compiled
         pending = []
         for k in range(calls):
             batch_params = jax.tree_util.tree_map(lambda a: a[k * b : (k + 1) * b], params)
-            own = (batch_params,)
+            own = (batch_params, *(a[k * b : (k + 1) * b] for a in ladder))
             if radii is not None:
                 own += (tuple(r[k * b : (k + 1) * b] for r in radii),)
             pending.append(runner(*own, self.shared))
@@ -383,16 +447,21 @@ class Engine:
         for k, result in enumerate(pending):
             done.append(jax.tree_util.tree_map(np.asarray, result))
             if progress is not None:
-                progress(min(b, n - k * b))
+                progress(int(counts[k * b : (k + 1) * b].sum()))
         dt = time.perf_counter() - t0
-        result = jax.tree_util.tree_map(lambda *a: np.concatenate(a)[:n], *done)
+        result = jax.tree_util.tree_map(lambda *a: np.concatenate(a)[:n_units], *done)
+        if self.slots:  # each row's value from its harvest's slot
+            result = jax.tree_util.tree_map(lambda a: a[group, slot], result)
         self.timings.compute_s += dt
-        timed = n - min(n, b) if compiles else n  # networks of the non-compiling calls
+        # the rows of the non-compiling calls: their units from the second call on
+        late = (group if self.slots else np.arange(n)) >= (b if compiles else 0)
+        timed = int(late.sum())
         if timed > 0:
-            for size, count in sub["n_units"].iloc[n - timed :].value_counts().items():
-                slot = self.timings.per_size.setdefault(int(size), [0, 0.0])
-                slot[0] += int(count)
-                slot[1] += dt * count / timed
+            sizes, count_of = np.unique(sub["n_units"].to_numpy()[late], return_counts=True)
+            for size, count in zip(sizes, count_of):
+                entry = self.timings.per_size.setdefault(int(size), [0, 0.0])
+                entry[0] += int(count)
+                entry[1] += dt * count / timed
         self.timings.networks += n
         out = self._rows(sub, result, s)
         out["row_overflow"] = np.asarray(result.overflow, bool)

@@ -196,17 +196,10 @@ def fit_readout(states, targets, n_units, s: Settings, ridge=0.0):
     the network's 0.5-0.8. A tanh output or the ridge readout computes ``y = f(M X)``.
     """
     m = states.astype(jnp.float64)
-    t = targets.astype(jnp.float64)
-    if s.output_activation == "tanh":
-        t = jnp.arctanh(jnp.clip(t, -0.999, 0.999))
     if s.readout == "ridge":
-        active = reservoir.unit_mask(n_units, s.n_pad)
-        gram = m.T @ m + ridge * jnp.diag(active.astype(jnp.float64))
-        # Padded units have zero rows/columns; a unit diagonal there keeps the solve regular
-        # and their weights exactly 0 (their right-hand side is 0).
-        gram = gram + jnp.diag((~active).astype(jnp.float64))
-        w_out = jnp.linalg.solve(gram, m.T @ t).T
-        return w_out, jnp.sum(active), _direct_sse(w_out, m, targets, s)
+        w_out, rank = solve_ridge(normal_equations(m, targets, s), n_units, s, ridge)
+        return w_out, rank, _direct_sse(w_out, m, targets, s)
+    t = _regression_targets(targets, s)
     r_aug = jnp.linalg.qr(jnp.concatenate([m, t], axis=1), mode="r")
     r, z = r_aug[: s.n_pad, : s.n_pad], r_aug[: s.n_pad, s.n_pad :]
     u, sv, vt = jnp.linalg.svd(r, full_matrices=False)  # square: same factors, ~30 % faster
@@ -219,6 +212,53 @@ def fit_readout(states, targets, n_units, s: Settings, ridge=0.0):
     w = r_aug[s.n_pad :, s.n_pad :]  # (L, L); no rows when S < n_pad + L (Q is then square)
     sse = jnp.sum((z - r @ x) ** 2, axis=0) + jnp.sum(w**2, axis=0)
     return x.T, jnp.sum(keep), sse
+
+
+def _regression_targets(targets, s: Settings):
+    """The targets the readout regresses on, float64: ``arctanh(d)`` for a tanh output."""
+    t = targets.astype(jnp.float64)
+    if s.output_activation == "tanh":
+        t = jnp.arctanh(jnp.clip(t, -0.999, 0.999))
+    return t
+
+
+def normal_equations(m, targets, s: Settings):
+    """``(M^T M (n_pad, n_pad), M^T T (n_pad, L))`` of the ridge readout, float64: what every
+    ridge value of a ladder shares (:func:`solve_ridge` per value)."""
+    m = m.astype(jnp.float64)
+    return m.T @ m, m.T @ _regression_targets(targets, s)
+
+
+def solve_ridge(normal, n_units, s: Settings, ridge):
+    """``(W_out (L, n_pad), rank)``: ``(M^T M + beta I) W_out^T = M^T T`` with ``beta =
+    ridge`` on the real units, from :func:`normal_equations`. One LU solve per value: at
+    1,024 units it measured 25 ms against 17 ms for a Cholesky and 200 ms for the
+    eigendecomposition that would serve every value at once (docs/speed.md), and it stays
+    finite where a tiny beta leaves the matrix numerically semi-definite."""
+    gram, rhs = normal
+    active = reservoir.unit_mask(n_units, s.n_pad)
+    a = gram + ridge * jnp.diag(active.astype(jnp.float64))
+    # Padded units have zero rows/columns; a unit diagonal there keeps the solve regular
+    # and their weights exactly 0 (their right-hand side is 0).
+    a = a + jnp.diag((~active).astype(jnp.float64))
+    return jnp.linalg.solve(a, rhs).T, jnp.sum(active)
+
+
+def ladder(one, ridges, count):
+    """``one(ridge)``'s outputs for ``ridges[:count]``, stacked ``(R, ...)`` (R =
+    ``len(ridges)``; slots from ``count`` on are zeros, for the caller to drop).
+
+    A loop whose trip count is data (``count``), so XLA compiles one body that it neither
+    unrolls nor specialises: a ridge value's result is the same arithmetic whether its
+    network is swept with one value or a ladder of many, and whatever slot it takes."""
+    shapes = jax.eval_shape(one, ridges[0])
+    out = jax.tree_util.tree_map(lambda a: jnp.zeros((ridges.shape[0],) + a.shape, a.dtype),
+                                 shapes)
+
+    def body(k, out):
+        return jax.tree_util.tree_map(lambda o, v: o.at[k].set(v), out, one(ridges[k]))
+
+    return jax.lax.fori_loop(0, count, body, out)
 
 
 def _direct_sse(w_out, m, targets, s: Settings):
@@ -337,6 +377,33 @@ def run_network(params: NetworkParams, teacher, inputs, s: Settings, recorded=No
     x_last, states = harvest(weights, params, teacher, inputs, s)
     targets = teacher[s.washout + 1 : s.washout + s.sampling + 1]
     w_out, rank, train_sse = fit_readout(states, targets, params.n_units, s, params.ridge)
+    return _scored(weights, params, w_out, rank, train_sse, x_last, teacher, inputs, s)
+
+
+def run_ladder(params: NetworkParams, ridges, count, teacher, inputs, s: Settings,
+               recorded=None) -> Result:
+    """:func:`run_network` of the ridge readout for the ridge values ``ridges[:count]``
+    (``ridges`` (R,); ``params.ridge`` is not read): one draw, one harvest and one pair of
+    normal equations, then per value a solve, the free run and its scores. Every leaf of the
+    Result gains a leading (R,) axis (:func:`ladder`)."""
+    weights = make_weights(params, s, recorded)
+    x_last, states = harvest(weights, params, teacher, inputs, s)
+    targets = teacher[s.washout + 1 : s.washout + s.sampling + 1]
+    m = states.astype(jnp.float64)
+    normal = normal_equations(m, targets, s)
+
+    def one(ridge):
+        w_out, rank = solve_ridge(normal, params.n_units, s, ridge)
+        return _scored(weights, params, w_out, rank, _direct_sse(w_out, m, targets, s),
+                       x_last, teacher, inputs, s)
+
+    return ladder(one, ridges, count)
+
+
+def _scored(weights: Weights, params: NetworkParams, w_out, rank, train_sse, x_last, teacher,
+            inputs, s: Settings) -> Result:
+    """The free run of a trained network from ``x_last`` and its :class:`Result`."""
+    targets = teacher[s.washout + 1 : s.washout + s.sampling + 1]
     ys, xs = free_run(weights, params, w_out, x_last, inputs, s)
     start = s.washout + s.sampling
     d_free = teacher[start + 1 : start + s.test + 1]

@@ -8,8 +8,11 @@ not change the ids, so the axes added later left every earlier sweep's ids as th
 to batch them.
 
 Random streams: a network's key is ``fold_in(fold_in(PRNGKey(seed), pairing_code),
-rng_stream)``. With ``pairing=independent`` (code 0) ``rng_stream = network_id``: every
-network has its own reservoir. With ``pairing=common`` (code 1) ``rng_stream`` is the index
+rng_stream)``. With ``pairing=independent`` (code 0) ``rng_stream`` is the ``network_id`` of
+the network's first ridge value: every network has its own reservoir, shared only by the
+networks that differ from it in ``ridge`` alone (the ridge is a readout axis: a ladder of
+ridge values is one harvest, ``esnsweep.core.engine.ladder_groups``). With
+``pairing=common`` (code 1) ``rng_stream`` is the index
 of the network's ``(n_units, connectivity, replicate)`` group, so networks that differ only in
 spectral radius or feedback range share the raw reservoir and feedback matrices
 (W = lambda * W0 / rho(W0), W_fb = r * B_fb) -- common random numbers. ``grid.stream_offset``
@@ -134,7 +137,11 @@ def grid_rows(grid: dict, ids) -> pd.DataFrame:
     table["replicate"] = np.asarray(idx[rep], dtype=np.int64)
     table["design_point"] = table["network_id"] // grid["replicates"]
     if grid["pairing"] == "independent":
-        table["rng_stream"] = table["network_id"]
+        # The ridge is a readout axis: its values share their network's stream (the id of
+        # the network with the first ridge value), so a ladder is one harvest.
+        ridge = AXES.index("ridge")
+        stride = int(np.prod(sizes[ridge + 1 :]))
+        table["rng_stream"] = table["network_id"] - np.asarray(idx[ridge], np.int64) * stride
     else:
         group = (idx[0] * sizes[1] + idx[1]) * sizes[rep] + idx[rep]
         table["rng_stream"] = np.asarray(group, dtype=np.int64)

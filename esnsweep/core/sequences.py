@@ -137,11 +137,32 @@ def fit(m, t, n_units, s: Settings, ridge):
     """``(W_out (L, n_pad), b (L,), rank)`` from states ``m`` (R, n_pad) and targets ``t``
     (R, L), in float64; with ``readout_bias`` on centred data (b not penalised)."""
     m = m.astype(jnp.float64)
+    if s.readout == "ridge":
+        return solve(normal_equations(m, t, s), n_units, s, ridge)
     if not s.readout_bias:
         w_out, rank = esn.train_readout(m, t, n_units, s, ridge)
         return w_out, jnp.zeros(t.shape[1]), rank
     mu_m, mu_t = jnp.mean(m, axis=0), jnp.mean(t, axis=0)
     w_out, rank = esn.train_readout(m - mu_m, t - mu_t, n_units, s, ridge)
+    return w_out, mu_t - w_out @ mu_m, rank
+
+
+def normal_equations(m, t, s: Settings):
+    """What every ridge value of a ladder shares: ``(M^T M, M^T T, mean(M), mean(T))`` of
+    states ``m`` (R, n_pad) and targets ``t`` (R, L), centred with ``readout_bias`` (the
+    means 0 without)."""
+    m = m.astype(jnp.float64)
+    t = t.astype(jnp.float64)
+    if not s.readout_bias:
+        return (*esn.normal_equations(m, t, s), jnp.zeros(m.shape[1]), jnp.zeros(t.shape[1]))
+    mu_m, mu_t = jnp.mean(m, axis=0), jnp.mean(t, axis=0)
+    return (*esn.normal_equations(m - mu_m, t - mu_t, s), mu_m, mu_t)
+
+
+def solve(normal, n_units, s: Settings, ridge):
+    """``(W_out, b, rank)`` of one ridge value from :func:`normal_equations`."""
+    gram, rhs, mu_m, mu_t = normal
+    w_out, rank = esn.solve_ridge((gram, rhs), n_units, s, ridge)
     return w_out, mu_t - w_out @ mu_m, rank
 
 
@@ -189,19 +210,60 @@ def run_network(params: esn.NetworkParams, sh: Shared, s: Settings, recorded=Non
     """Build, train and score one network on the task's sequences (module docstring)."""
     weights = esn.make_weights(params, s, recorded)
     states = harvest(weights, params, sh, s)
+    rows = _scoring_rows(states, sh, s)
+    w_out, b_out, rank = fit(rows[0], sh.train_targets, params.n_units, s, params.ridge)
+    return _scored(weights, params, sh, s, states, rows, w_out, b_out, rank)
+
+
+def run_ladder(params: esn.NetworkParams, ridges, count, sh: Shared, s: Settings,
+               recorded=None) -> Result:
+    """:func:`run_network` of the ridge readout for the ridge values ``ridges[:count]``
+    (``ridges`` (R,); ``params.ridge`` is not read): one draw, one harvest and one pair of
+    normal equations, then per value a solve and its scores (with output feedback, its
+    closed-loop test run). Every leaf of the Result gains a leading (R,) axis
+    (:func:`esnsweep.core.esn.ladder`)."""
+    weights = esn.make_weights(params, s, recorded)
+    states = harvest(weights, params, sh, s)
+    rows = _scoring_rows(states, sh, s)
+    normal = normal_equations(rows[0], sh.train_targets, s)
+
+    def one(ridge):
+        w_out, b_out, rank = solve(normal, params.n_units, s, ridge)
+        return _scored(weights, params, sh, s, states, rows, w_out, b_out, rank)
+
+    return esn.ladder(one, ridges, count)
+
+
+def _features(states, sh: Shared, s: Settings):
+    """One feature row per sequence to classify (its last state, or its mean state after
+    the washout), float64 where averaged."""
+    if s.state_mode == "last":
+        return states.reshape(s.seq_steps * s.n_sequences, s.n_pad)[sh.feature_rows]
+    return jnp.einsum("ts,tsn->sn", sh.feature_weights, states.astype(jnp.float64))
+
+
+def _scoring_rows(states, sh: Shared, s: Settings):
+    """``(train, test)``: the state (or feature) rows the readout is fitted on and those it
+    is tested on, float64 (test: None with output feedback, whose test runs in closed loop).
+    Gathered once, outside a ridge ladder's loop."""
+    if s.objective == "classify":
+        feats = _features(states, sh, s)
+        return feats[sh.train_rows].astype(jnp.float64), feats[sh.test_rows]
     flat = states.reshape(s.seq_steps * s.n_sequences, s.n_pad)
+    test = None if s.feedback else flat[sh.test_rows]
+    return flat[sh.train_rows].astype(jnp.float64), test
+
+
+def _scored(weights: esn.Weights, params: esn.NetworkParams, sh: Shared, s: Settings, states,
+            rows, w_out, b_out, rank) -> Result:
+    """The :class:`Result` of a network with the readout ``(w_out, b_out)``; ``rows`` its
+    :func:`_scoring_rows`."""
     active = reservoir.unit_mask(params.n_units, s.n_pad)
     nan = jnp.float64(jnp.nan)
+    train, window = rows
     if s.objective == "classify":
-        if s.state_mode == "last":
-            feats = flat[sh.feature_rows]
-        else:
-            feats = jnp.einsum("ts,tsn->sn", sh.feature_weights,
-                               states.astype(jnp.float64))
-        w_out, b_out, rank = fit(feats[sh.train_rows], sh.train_targets, params.n_units, s,
-                                 params.ridge)
-        test_logits = feats[sh.test_rows].astype(jnp.float64) @ w_out.T + b_out
-        train_logits = feats[sh.train_rows].astype(jnp.float64) @ w_out.T + b_out
+        test_logits = window.astype(jnp.float64) @ w_out.T + b_out
+        train_logits = train @ w_out.T + b_out
         pred = jnp.argmax(test_logits, axis=1)
         labels = sh.test_targets
         classes = jnp.arange(s.n_classes)
@@ -212,26 +274,22 @@ def run_network(params: esn.NetworkParams, sh: Shared, s: Settings, recorded=Non
         accuracy = jnp.where(finite, jnp.mean(pred == labels), nan)
         train_acc = jnp.mean(jnp.argmax(train_logits, axis=1)
                              == jnp.argmax(sh.train_targets, axis=1))
-        window = feats[sh.test_rows]
         saturated = (jnp.abs(window) > 0.99) & active[None, :]
         return Result(weights.raw_radius, weights.redraws, rank, jnp.max(jnp.abs(w_out)),
                       nan, nan, nan, nan, jnp.full(s.n_outputs, nan),
                       jnp.full(s.n_outputs, nan), nan, jnp.int32(-1), accuracy, train_acc,
                       recall, jnp.sum(saturated) / (window.shape[0] * params.n_units),
                       weights.overflow)
-    w_out, b_out, rank = fit(flat[sh.train_rows], sh.train_targets, params.n_units, s,
-                             params.ridge)
-    train_pred = flat[sh.train_rows].astype(jnp.float64) @ w_out.T + b_out
-    tested = flat
+    train_pred = train @ w_out.T + b_out
     if s.feedback:
         closed = harvest(weights, params, sh, s, w_out, b_out)
-        tested = closed.reshape(s.seq_steps * s.n_sequences, s.n_pad)
-    window = tested[sh.test_rows]
+        window = closed.reshape(s.seq_steps * s.n_sequences, s.n_pad)[sh.test_rows]
     pred = window.astype(jnp.float64) @ w_out.T + b_out
     nrmse, r2, nmse, mse, corr2 = regression_metrics(pred, sh.test_targets)
     train_nrmse = regression_metrics(train_pred, sh.train_targets)[0]
     free_nrmse, valid = nan, jnp.int32(-1)
     if s.free_run > 0:
+        flat = states.reshape(s.seq_steps * s.n_sequences, s.n_pad)
         ys = free_run(weights, params, w_out, b_out, flat[sh.free_start], s)
         free_nrmse = regression_metrics(ys, sh.free_truth)[0]
         valid = valid_steps(ys, sh.free_truth, s.valid_threshold)
