@@ -235,3 +235,62 @@ def test_saved_programs_give_the_plain_jits_bits_and_skip_tracing(cfg_factory, t
     for a, b in zip(exported, again):
         pd.testing.assert_frame_equal(a, b, check_exact=True)
     assert all(path.stat().st_size > 100 for path in saved)
+
+
+def _ladder_rows(cfg):
+    rows = _engine(cfg).run(grid.build(cfg.grid, cfg.seed))
+    return rows.sort_values([*grid.AXES, "replicate"]).reset_index(drop=True)
+
+
+def test_a_ridge_value_is_the_same_alone_and_in_a_ladder(cfg_factory):
+    """Rows that differ only in ridge share one harvest (a loop over the ladder, its trip
+    count data): a value's row is bit for bit the row it has swept alone, whatever the
+    ladder's length, order or the chunks that split it; for the papers' loop and for the
+    data task alike."""
+    ladders = {
+        "loop": lambda *o: cfg_factory("esn.readout=ridge", "grid.n_units=[10,12]",
+                                       "grid.feedback_range=[0.05]", "grid.replicates=3",
+                                       "grid.pairing=common", *o),
+        "sequences": lambda *o: _narma("grid.pairing=common", "grid.leak_rate=[0.5,1.0]", *o),
+    }
+    for layout, make in ladders.items():
+        alone = _ladder_rows(make("grid.ridge=[1e-4]"))
+        ladder = make("grid.ridge=[1e-8,1e-4,1.0]")
+        rows = _ladder_rows(ladder)
+        reverse = _ladder_rows(make("grid.ridge=[1.0,1e-6,1e-4,1e-8]"))
+        mine = rows[rows["ridge"] == 1e-4].reset_index(drop=True)
+        assert len(mine) == len(alone) and (rows["status"] == "ok").all(), layout
+        for column in ("raw_spectral_radius", "train_nrmse", "nrmse", "max_abs_w_out"):
+            np.testing.assert_array_equal(mine[column], alone[column], err_msg=layout)
+            for r in (1e-8, 1e-4, 1.0):
+                np.testing.assert_array_equal(rows.loc[rows.ridge == r, column],
+                                              reverse.loc[reverse.ridge == r, column],
+                                              err_msg=layout)
+        assert rows.groupby("ridge")["nrmse"].median().nunique() == 3  # the ridge matters
+        # A chunk of any size splits harvests between calls: the same bits.
+        table = grid.build(ladder.grid, ladder.seed).sample(frac=1.0, random_state=4)
+        eng = _engine(ladder)
+        pieces = pd.concat([eng.run(table.iloc[i : i + 5]) for i in range(0, len(table), 5)])
+        pieces = pieces.sort_values([*grid.AXES, "replicate"]).reset_index(drop=True)
+        for column in ("nrmse", "train_nrmse", "max_abs_w_out"):
+            np.testing.assert_array_equal(pieces[column], rows[column], err_msg=layout)
+
+
+def test_ladder_groups_and_the_independent_streams_of_ridge_values(cfg_factory):
+    """Under independent pairing a network's ridge values share its stream (one reservoir,
+    one harvest) and nothing else does; ladder_groups puts each row in its harvest's slot."""
+    cfg = _narma("grid.ridge=[1e-6,1e-2]", "grid.leak_rate=[0.5,1.0]", "grid.replicates=2")
+    table = grid.build(cfg.grid, cfg.seed)
+    key = [c for c in engine.HARVEST_COLUMNS if c != "rng_stream"]
+    per_stream = table.groupby("rng_stream")
+    assert (per_stream["ridge"].nunique() == 2).all()
+    assert (per_stream[key].nunique() == 1).all().all()
+    harvests = table.groupby([*key, "replicate"])["rng_stream"]
+    assert harvests.nunique().eq(1).all() and table["rng_stream"].nunique() == harvests.ngroups
+    first, ridges, counts, group, slot = engine.ladder_groups(table, 2)
+    assert len(first) == 4 and (counts == 2).all()
+    np.testing.assert_array_equal(ridges[group, slot], table["ridge"])
+    rows = _engine(cfg).run(table)
+    assert rows.groupby("rng_stream")["raw_spectral_radius"].nunique().eq(1).all()
+    small = engine.ladder_groups(table, 1)  # more values than slots: split in order
+    assert len(small[0]) == 8 and (small[2] == 1).all() and (small[4] == 0).all()
