@@ -1,3 +1,4 @@
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -51,3 +52,30 @@ def test_network_ids_follow_canonical_order(cfg_factory):
     t = grid.build(cfg.grid)
     assert list(t["n_units"].iloc[[0, len(t) - 1]]) == [5, 7]
     assert list(t["replicate"].iloc[:3]) == [0, 1, 0]
+
+
+def test_chunks_and_pieces_end_where_a_ridge_ladders_block_ends():
+    """A ridge ladder's rows lie in one block of ids; chunks and the workers' pieces end at
+    a block's end, so no harvest is split between two device calls of two chunks."""
+    from esnsweep.runtime import sweep
+    from esnsweep.runtime.workers import Pieces
+
+    g = {"design": "grid", "pairing": "independent", "replicates": 3,
+         **{a: [grid.DEFAULTS.get(a, 0.5)] for a in grid.AXES}}
+    g.update(n_units=[20], connectivity=[1.0], spectral_radius=[0.8, 0.9],
+             ridge=[1e-6, 1e-4, 1e-2], input_bias=[0.0, 0.1])
+    table = grid.build(g, 0)
+    blocks = grid.harvest_blocks(g, table["network_id"])
+    assert len(set(blocks)) == 2
+    key = [a for a in grid.AXES if a != "ridge"] + ["replicate"]
+    assert (table.groupby(key)["network_id"].agg(lambda i: len(set(blocks[i]))) == 1).all()
+    chunks = sweep.plan_chunks(table, 7, grid=g)
+    assert [len(c) for c in chunks] == [18, 18]
+    assert [len(c) for c in sweep.plan_chunks(table, 7)] == [7, 7, 7, 7, 7, 1]
+    pieces = Pieces(table, "dense", {(20, 0): 4}, chunk_size=7, n_workers=2, grid=g)
+    sizes = []
+    while (piece := pieces.next(0)) is not None:
+        sizes.append(len(piece))
+    assert sizes == [18, 18]
+    single = dict(g, ridge=[1e-4])
+    np.testing.assert_array_equal(grid.harvest_blocks(single, [3, 4]), [3, 4])

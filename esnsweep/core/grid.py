@@ -149,6 +149,35 @@ def grid_rows(grid: dict, ids) -> pd.DataFrame:
     return table
 
 
+def harvest_blocks(grid: dict, ids) -> np.ndarray:
+    """A block number per network id such that the networks sharing a harvest (a ridge
+    ladder's values, ``esnsweep.core.engine.ladder_groups``) have the same: in a full grid
+    with several ridge values, the id's block of ``len(ridge) * len(input_bias) *
+    replicates`` networks (the axes inside ``ridge`` in id order); else the id itself.
+    Chunks and workers' pieces end at a block's end, so a harvest is computed once."""
+    ids = np.asarray(ids, dtype=np.int64)
+    if grid.get("design", "grid") != "grid" or len(grid["ridge"]) < 2:
+        return ids
+    inner = AXES[AXES.index("ridge"):]
+    block = int(np.prod([len(grid[a]) for a in inner])) * grid["replicates"]
+    return ids // block
+
+
+def block_ends(blocks: np.ndarray, size: int) -> list[int]:
+    """Cut positions of a run of rows with ``blocks`` (their :func:`harvest_blocks`, in
+    order) into pieces of about ``size`` rows that end where a block ends (a piece is
+    longer than ``size`` only to finish its last block)."""
+    n = len(blocks)
+    changes = np.flatnonzero(np.diff(blocks)) + 1
+    ends, start = [], 0
+    while start < n:
+        k = np.searchsorted(changes, start + size)
+        stop = int(changes[k]) if k < len(changes) else n
+        ends.append(stop)
+        start = stop
+    return ends
+
+
 def build_shard(grid: dict, seed: int | None, index: int, count: int) -> pd.DataFrame:
     """``shard(build(grid, seed), index, count)`` (reindexed from 0) without the whole table
     for a full grid: shard ``i`` of 1,000 of a 6-million-network grid builds its 6,000 rows,

@@ -24,9 +24,12 @@ from esnsweep.runtime.progress import Progress, StopAfterChunk
 
 
 def plan_chunks(pending: pd.DataFrame, chunk_size: int, shard_index: int = 0,
-                shard_count: int = 1, matrix: str = "auto") -> list[pd.DataFrame]:
+                shard_count: int = 1, matrix: str = "auto",
+                grid: dict | None = None) -> list[pd.DataFrame]:
     """Chunks of at most ``chunk_size`` networks, each within one compiled bucket (padded
-    size and matrix format, ``settings.buckets``).
+    size and matrix format, ``settings.buckets``); with the sweep's ``grid``, ending where a
+    harvest's block ends (``grid.harvest_blocks``: a ridge ladder is not split, so its
+    harvest runs once; such a chunk may be a block longer).
 
     Shard ``i`` of ``n`` takes the buckets ``i, i+n, ...`` first and the others after them:
     the shard jobs of a sweep on one machine then compile different programs first, and
@@ -38,7 +41,12 @@ def plan_chunks(pending: pd.DataFrame, chunk_size: int, shard_index: int = 0,
     chunks = []
     for k in order:
         sub = pending[codes == k]
-        chunks += [sub.iloc[i : i + chunk_size] for i in range(0, len(sub), chunk_size)]
+        if grid is None:
+            ends = list(range(chunk_size, len(sub), chunk_size)) + [len(sub)]
+        else:
+            ends = grid_mod.block_ends(grid_mod.harvest_blocks(grid, sub["network_id"]),
+                                       chunk_size)
+        chunks += [sub.iloc[a:b] for a, b in zip([0, *ends[:-1]], ends) if b > a]
     return chunks
 
 
@@ -160,7 +168,7 @@ def run_local(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=pr
             log(f"esnsweep: resuming {cfg.sweep_name}: {len(table) - len(pending):,} of "
                 f"{len(table):,} networks already done in {cfg.output_dir}")
         chunks = plan_chunks(pending, cfg.chunk_size, cfg.shard_index, cfg.shard_count,
-                             cfg.esn["matrix"])
+                             cfg.esn["matrix"], cfg.grid)
         buckets = list(dict.fromkeys(eng.buckets(c.iloc[:1])[0] for c in chunks))
     prov = provenance.provenance(cfg, argv)
     if progress is None:  # a worker passes its own, reporting to its parent

@@ -69,11 +69,15 @@ class Pieces:
     ``connectivity``), in id order; ``matrix``: ``esn.matrix``.
     """
 
-    def __init__(self, pending, matrix: str, batch: dict, chunk_size: int, n_workers: int):
+    def __init__(self, pending, matrix: str, batch: dict, chunk_size: int, n_workers: int,
+                 grid: dict | None = None):
         codes, keys = settings_mod.bucket_codes(pending, matrix)
         ids = pending["network_id"].to_numpy(np.int64)
         self.buckets = keys
         self._left = {b: ids[codes == k] for k, b in enumerate(keys)}
+        # A piece ends where a harvest's block ends (a ridge ladder is computed once).
+        self._changes = {b: np.flatnonzero(np.diff(grid_mod.harvest_blocks(grid, left))) + 1
+                         if grid is not None else None for b, left in self._left.items()}
         self._taken = dict.fromkeys(self.buckets, 0)
         self.remaining = len(ids)
         self.batch, self.chunk_size, self.n_workers = batch, int(chunk_size), int(n_workers)
@@ -94,7 +98,11 @@ class Pieces:
         for bucket in self.order(j):
             left, at = self._left[bucket], self._taken[bucket]
             if at < len(left):
-                piece = left[at : at + self.size(bucket)]
+                stop, changes = at + self.size(bucket), self._changes[bucket]
+                if changes is not None:
+                    k = np.searchsorted(changes, stop)
+                    stop = int(changes[k]) if k < len(changes) else len(left)
+                piece = left[at:stop]
                 self._taken[bucket] = at + len(piece)
                 self.remaining -= len(piece)
                 return piece.tolist()
@@ -294,7 +302,7 @@ def plan_pieces(cfg, data, done_ids: set, n_workers: int) -> Pieces:
         micro, calls = settings_mod.batch_shape(s, cfg.memory_budget_mb * 2**20,
                                                 cfg.batch_size, backend)
         batch[(n_pad, width)] = micro * calls
-    return Pieces(pending, cfg.esn["matrix"], batch, cfg.chunk_size, n_workers)
+    return Pieces(pending, cfg.esn["matrix"], batch, cfg.chunk_size, n_workers, cfg.grid)
 
 
 def run_sharded(cfg, store, done: dict, n_workers: int, t_start: float, data, argv=None,
