@@ -95,16 +95,6 @@ def network_function(s: esn.Settings, slots: int = 0):
 HARVEST_COLUMNS = ("rng_stream",) + tuple(a for a in grid.AXES if a != "ridge")
 
 
-def ladder_slots(cfg) -> int:
-    """Ridge values one harvest serves in ``cfg``'s programs: the distinct values of a listed
-    ``grid.ridge`` with the ridge readout (a range, sampled per point, gives 1), else 0 (no
-    ladder: the pinv readout runs as it always did)."""
-    if cfg.esn.get("readout") != "ridge":
-        return 0
-    values = cfg.grid["ridge"]
-    return 1 if grid.is_range(values) else len(set(values))
-
-
 def ladder_groups(rows: pd.DataFrame, slots: int):
     """The harvests of ``rows`` (n): ``(first, ridges, counts, group, slot)``. Rows equal in
     :data:`HARVEST_COLUMNS` form a harvest of at most ``slots`` ridge values (more are split
@@ -319,7 +309,7 @@ class Engine:
             cfg.esn.get("recurrent", True))
         # Rows that differ only in their ridge share one harvest: a device call's unit is a
         # harvest with this many ridge values (0: a network, the pinv readout).
-        self.slots = ladder_slots(cfg)
+        self.slots = grid.ladder_slots(cfg.grid, cfg.esn.get("readout"))
 
     def _abstract_args(self, n_pad: int, width: int = 0):
         b = self.batch_size(n_pad, width)

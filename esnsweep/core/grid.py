@@ -149,6 +149,16 @@ def grid_rows(grid: dict, ids) -> pd.DataFrame:
     return table
 
 
+def ladder_slots(grid: dict, readout: str | None) -> int:
+    """Ridge values one harvest serves (``esnsweep.core.engine.ladder_groups``): with the
+    ridge readout the distinct values of a listed ``grid.ridge`` (a range, sampled per
+    point, gives 1), else 0 (no ladder: the pinv readout runs as it always did)."""
+    if readout != "ridge":
+        return 0
+    values = grid["ridge"]
+    return 1 if is_range(values) else len(set(values))
+
+
 def harvest_blocks(grid: dict, ids) -> np.ndarray:
     """A block number per network id such that the networks sharing a harvest (a ridge
     ladder's values, ``esnsweep.core.engine.ladder_groups``) have the same: in a full grid

@@ -301,7 +301,9 @@ def plan_pieces(cfg, data, done_ids: set, n_workers: int) -> Pieces:
         s = settings_mod.settings_for(cfg.esn, data, n_pad, **features, row_width=width)
         micro, calls = settings_mod.batch_shape(s, cfg.memory_budget_mb * 2**20,
                                                 cfg.batch_size, backend)
-        batch[(n_pad, width)] = micro * calls
+        # a device call's unit is a harvest: its ridge values' rows
+        batch[(n_pad, width)] = micro * calls * max(grid_mod.ladder_slots(cfg.grid,
+                                                                         cfg.esn["readout"]), 1)
     return Pieces(pending, cfg.esn["matrix"], batch, cfg.chunk_size, n_workers, cfg.grid)
 
 
