@@ -10,6 +10,8 @@
                                                # the both-cores bound (a full run does it too)
     python benchmarks/run.py --task narma10    # the field's regime instead: NARMA10 at
                                                # N = 100..2,000 (benchmarks/field.py)
+    python benchmarks/run.py --task field-grid # the grid the field sweeps: ridge ladders,
+                                               # common seeds (benchmarks/field_grid.py)
 
 For each set the engine runs end to end exactly as ``esnsweep sweep=...`` does (grid, weights,
 spectral scaling, simulation, readout, metrics, parquet parts), into a temporary folder. Then,
@@ -223,13 +225,18 @@ def main(argv=None) -> int:
     if "--task" in argv:  # the field's regime: benchmarks/field.py, with the other flags
         i = argv.index("--task")
         task = argv[i + 1] if i + 1 < len(argv) else ""
-        if task != "narma10":
-            print(f"run.py: error: --task {task!r} is not a benchmark task; allowed: narma10",
-                  file=sys.stderr)
+        if task not in ("narma10", "field-grid"):
+            print(f"run.py: error: --task {task!r} is not a benchmark task; allowed: "
+                  "narma10, field-grid", file=sys.stderr)
             return 2
+        rest = argv[:i] + argv[i + 2 :]
+        if task == "field-grid":
+            import field_grid
+
+            return field_grid.main(rest)
         import field
 
-        return field.main(argv[:i] + argv[i + 2 :])
+        return field.main(rest)
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="1 network per cell (a few minutes)")
     ap.add_argument("--sample", type=int, default=None,
