@@ -20,7 +20,7 @@ Cells: N in {200, 500, 1,000, 2,000} at connectivity 0.01, and 0.1 at N <= 500. 
   a process per core (joblib), on a sample of the rows; its 640-row time is that rate times
   640 (imports and each process's first network excluded).
 
-The per-stage split (seconds per harvest, one core) puts the engine's stages, each jitted
+The per-stage split (seconds per harvest, in a process held to one core) puts the engine's stages, each jitted
 alone over its micro-batch exactly as the engine runs them (draw, radius, harvest, Gram,
 the ridge values' solves), beside the loop's. The three compare on their NRMSE
 distributions (the best cell's median test NRMSE), not network by network: each draws its
@@ -228,6 +228,31 @@ def numpy_loop(data, n: int, c: float) -> dict:
     return {"wall_s": wall, "stages": t, "best": best, "cell": cell}
 
 
+def one_core(n: int, c: float) -> tuple[dict, dict]:
+    """:func:`engine_stages` and :func:`numpy_loop` in a child process held to one core
+    from its start (XLA:CPU runs independent operations of one program on several threads,
+    measured at 1.65 cores busy for one engine process; a per-core figure must not)."""
+    cmd = [sys.executable, __file__, "--one-core", str(n), str(c)]
+    out = subprocess.run(cmd, capture_output=True, text=True,
+                         preexec_fn=lambda: os.sched_setaffinity(0, {min(os.sched_getaffinity(0))}))
+    if out.returncode != 0:
+        raise RuntimeError(f"the one-core stages failed: {out.stderr[-2000:]}")
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    return got["stages"], got["loop"]
+
+
+def _one_core_main(n: int, c: float) -> int:
+    from esnsweep.runtime import config, studies
+
+    with tempfile.TemporaryDirectory() as tmp:
+        cfg = config.validate(config.compose(overrides(n, c, REPLICATES, Path(tmp))))
+        data = studies.task_data(cfg)
+        stages = engine_stages(n, c, Path(tmp))
+        loop = numpy_loop(data, n, c)
+    print(json.dumps({"stages": stages, "loop": loop}))
+    return 0
+
+
 def _peer_share(items):
     sys.path.insert(0, str(HERE.parent / "tests"))
     import resource
@@ -273,7 +298,10 @@ def main(argv=None) -> int:
                     help="only these reservoir sizes")
     ap.add_argument("--no-peer", action="store_true", help="without ReservoirPy")
     ap.add_argument("--out", default=str(HERE / "out"))
+    ap.add_argument("--one-core", nargs=2, metavar=("N", "C"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.one_core:
+        return _one_core_main(int(args.one_core[0]), float(args.one_core[1]))
     from esnsweep.runtime import config, provenance, studies
 
     t_all = time.perf_counter()
@@ -286,9 +314,8 @@ def main(argv=None) -> int:
             work = Path(tmp) / f"n{n}_c{c}"
             eng = engine_cli(n, c, work)
             cfg = config.validate(config.compose(overrides(n, c, REPLICATES, work / "x")))
-            data = studies.task_data(cfg)
-            stages = engine_stages(n, c, work)
-            loop = numpy_loop(data, n, c)
+            data = studies.task_data(cfg)  # ReservoirPy's series: the engine's, normalised
+            stages, loop = one_core(n, c)
             rec = {"n_units": n, "connectivity": c, "engine": eng, "engine_stages": stages,
                    "loop": loop}
             if not args.no_peer:

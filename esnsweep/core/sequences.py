@@ -259,8 +259,12 @@ def _scoring_rows(states, sh: Shared, s: Settings):
         feats = _features(states, sh, s)
         return feats[sh.train_rows].astype(jnp.float64), feats[sh.test_rows]
     flat = states.reshape(s.seq_steps * s.n_sequences, s.n_pad)
-    test = None if s.feedback else flat[sh.test_rows]
-    return flat[sh.train_rows].astype(jnp.float64), test
+    if s.row_spans:
+        (a, b), (c, d) = s.row_spans
+        train, test = flat[a:b], flat[c:d]
+    else:
+        train, test = flat[sh.train_rows], flat[sh.test_rows]
+    return train.astype(jnp.float64), None if s.feedback else test
 
 
 def _scored(weights: esn.Weights, params: esn.NetworkParams, sh: Shared, s: Settings, states,
@@ -292,7 +296,8 @@ def _scored(weights: esn.Weights, params: esn.NetworkParams, sh: Shared, s: Sett
     train_pred = train @ w_out.T + b_out
     if s.feedback:
         closed = harvest(weights, params, sh, s, w_out, b_out)
-        window = closed.reshape(s.seq_steps * s.n_sequences, s.n_pad)[sh.test_rows]
+        flat = closed.reshape(s.seq_steps * s.n_sequences, s.n_pad)
+        window = flat[slice(*s.row_spans[1])] if s.row_spans else flat[sh.test_rows]
     pred = window.astype(jnp.float64) @ w_out.T + b_out
     nrmse, r2, nmse, mse, corr2 = regression_metrics(pred, sh.test_targets)
     train_nrmse = regression_metrics(train_pred, sh.train_targets)[0]

@@ -85,6 +85,10 @@ class Settings:
     # The reservoir matrix: 0 = dense (n_pad, n_pad); K > 0 = sparse, K non-zeros per row
     # (reservoir.Sparse). A function of the network's size and connectivity (row_width).
     row_width: int = 0
+    # A data task's (train, test) state rows as ((start, stop), (start, stop)) where each is
+    # one consecutive run (a single series): sliced, not gathered (a gather of 3,000 rows
+    # measured 6.4 ms per network at 224 units on one core); () = gathered by index.
+    row_spans: tuple = ()
 
     @property
     def steps(self) -> int:
@@ -265,6 +269,7 @@ def _sequence_settings(esn_cfg: dict, task: SequenceData, n_pad: int, noise: boo
     roles = task.sequence_roles() if classify else None
     n_train = int((roles == TRAIN).sum()) if classify else len(task.rows(TRAIN))
     n_test = int((roles == TEST).sum()) if classify else len(task.rows(TEST))
+    spans = () if classify else tuple(_span(task.rows(r)) for r in (TRAIN, TEST))
     return Settings(
         n_pad=n_pad, n_outputs=task.n_classes if classify else task.n_outputs,
         n_inputs=task.n_inputs, washout=0, sampling=n_train, test=n_test,
@@ -276,7 +281,15 @@ def _sequence_settings(esn_cfg: dict, task: SequenceData, n_pad: int, noise: boo
         n_train=n_train, n_test=n_test, n_classes=task.n_classes, state_mode=task.state,
         free_run=task.free_run, valid_threshold=float(task.valid_threshold),
         readout_bias=bool(task.readout_bias), feedback=bool(feedback) and not classify,
+        row_spans=spans if all(spans) else (),
     )
+
+
+def _span(rows: np.ndarray) -> tuple[int, int] | tuple[()]:
+    """``(start, stop)`` where ``rows`` are the consecutive integers start .. stop - 1."""
+    if len(rows) and rows[-1] - rows[0] + 1 == len(rows) and np.all(np.diff(rows) == 1):
+        return int(rows[0]), int(rows[-1]) + 1
+    return ()
 
 
 def micro_batch(n_pad: int, backend: str | None = None, fit: int | None = None,
