@@ -238,6 +238,7 @@ def one_core(n: int, c: float) -> tuple[dict, dict]:
     if out.returncode != 0:
         raise RuntimeError(f"the one-core stages failed: {out.stderr[-2000:]}")
     got = json.loads(out.stdout.strip().splitlines()[-1])
+    got["loop"]["cell"] = tuple(got["loop"]["cell"])
     return got["stages"], got["loop"]
 
 

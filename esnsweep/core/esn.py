@@ -228,8 +228,8 @@ GRAM_BLOCK = 256
 def gram(m):
     """``M^T M`` (n, n) of ``m`` (R, n) from its upper blocks of :data:`GRAM_BLOCK` columns,
     the lower ones their transposes: 0.6-0.75x the products of one ``m.T @ m``. Each entry
-    is still one product over R; measured on XLA:CPU at 1,024 units (R = 3,000) 69 against
-    102 ms, at 2,048 280 against 408 ms, with the same bits as ``m.T @ m``."""
+    is still one product over R; measured on XLA:CPU, one core, at 1,024 units (R = 3,000)
+    134 against 209 ms, with the same bits as ``m.T @ m`` at 256-2,048 units (docs/speed.md)."""
     edges = list(range(0, m.shape[1], GRAM_BLOCK)) + [m.shape[1]]
     if len(edges) <= 2:
         return m.T @ m
