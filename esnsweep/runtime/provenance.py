@@ -68,7 +68,15 @@ def cpu_kind() -> str:
 
 def compute_kind() -> str:
     """What a process's results are bit-identical within: :func:`cpu_kind` on the CPU,
-    ``backend-device_kind`` (``gpu-NVIDIA H100 80GB HBM3``) on an accelerator."""
+    ``backend-device_kind`` (``gpu-NVIDIA H100 80GB HBM3``) on an accelerator. Judged
+    without importing JAX where no accelerator can be chosen (a parent that only supervises
+    its workers does not load it)."""
+    import sys
+
+    from esnsweep.runtime import resources
+
+    if "jax" not in sys.modules and not resources.may_have_accelerator():
+        return cpu_kind()
     import jax
 
     if jax.default_backend() == "cpu":
