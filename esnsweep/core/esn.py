@@ -259,7 +259,16 @@ def solve_ridge(normal, n_units, s: Settings, ridge):
     # Padded units have zero rows/columns; a unit diagonal there keeps the solve regular
     # and their weights exactly 0 (their right-hand side is 0).
     a = a + jnp.diag((~active).astype(jnp.float64))
-    return jnp.linalg.solve(a, rhs).T, jnp.sum(active)
+    return jax.custom_batching.sequential_vmap(_spd_solve)(a, rhs).T, jnp.sum(active)
+
+
+def _spd_solve(a, b):
+    """``a^-1 b`` for a symmetric ``a``: a Cholesky solve, or an LU solve where the Cholesky
+    factor is not finite (a tiny ridge leaves ``a`` numerically semi-definite). One network
+    at a time under ``vmap`` (``sequential_vmap``), so the branch is taken per network and
+    the LU costs only where it is needed."""
+    x = jax.scipy.linalg.cho_solve(jax.scipy.linalg.cho_factor(a, lower=True), b)
+    return jax.lax.cond(jnp.all(jnp.isfinite(x)), lambda: x, lambda: jnp.linalg.solve(a, b))
 
 
 def ladder(one, ridges, count):
