@@ -249,24 +249,25 @@ def normal_equations(m, targets, s: Settings):
 
 def solve_ridge(normal, n_units, s: Settings, ridge):
     """``(W_out (L, n_pad), rank)``: ``(M^T M + beta I) W_out^T = M^T T`` with ``beta =
-    ridge`` on the real units, from :func:`normal_equations`. One LU solve per value: at
-    1,024 units it measured 25 ms against 17 ms for a Cholesky and 200 ms for the
-    eigendecomposition that would serve every value at once (docs/speed.md), and it stays
-    finite where a tiny beta leaves the matrix numerically semi-definite."""
+    ridge`` on the real units, from :func:`normal_equations`. One Cholesky solve per value
+    (:func:`_spd_solve`): at 1,024 units batched 25.8 ms against 38.4 ms for an LU and
+    200 ms for the eigendecomposition that would serve every value at once (docs/speed.md)."""
     gram, rhs = normal
     active = reservoir.unit_mask(n_units, s.n_pad)
-    a = gram + ridge * jnp.diag(active.astype(jnp.float64))
     # Padded units have zero rows/columns; a unit diagonal there keeps the solve regular
     # and their weights exactly 0 (their right-hand side is 0).
-    a = a + jnp.diag((~active).astype(jnp.float64))
-    return jax.custom_batching.sequential_vmap(_spd_solve)(a, rhs).T, jnp.sum(active)
+    d = jnp.where(active, ridge, 1.0).astype(jnp.float64)
+    return jax.custom_batching.sequential_vmap(_spd_solve)(gram, d, rhs).T, jnp.sum(active)
 
 
-def _spd_solve(a, b):
-    """``a^-1 b`` for a symmetric ``a``: a Cholesky solve, or an LU solve where the Cholesky
-    factor is not finite (a tiny ridge leaves ``a`` numerically semi-definite). One network
-    at a time under ``vmap`` (``sequential_vmap``), so the branch is taken per network and
-    the LU costs only where it is needed."""
+def _spd_solve(gram, d, b):
+    """``(gram + diag(d))^-1 b`` for a symmetric ``gram``: a Cholesky solve, or an LU solve
+    where the Cholesky factor is not finite (a tiny ridge leaves the matrix numerically
+    semi-definite). One network at a time under ``vmap`` (``sequential_vmap``), so the
+    branch is taken per network, the LU costs only where it is needed, and the diagonal is
+    added to one matrix at a time, not to a batch of copies."""
+    i = jnp.arange(gram.shape[0])
+    a = gram.at[i, i].add(d)
     x = jax.scipy.linalg.cho_solve(jax.scipy.linalg.cho_factor(a, lower=True), b)
     return jax.lax.cond(jnp.all(jnp.isfinite(x)), lambda: x, lambda: jnp.linalg.solve(a, b))
 
