@@ -222,6 +222,13 @@ def _regression_targets(targets, s: Settings):
     return t
 
 
+def one_at_a_time(f):
+    """``f`` (a function of one network's arrays) that ``vmap`` runs network after network
+    on the CPU (``jax.custom_batching.sequential_vmap``), where XLA's batched linear algebra
+    measured slower than a loop of unbatched calls; batched as usual on an accelerator."""
+    return jax.custom_batching.sequential_vmap(f) if jax.default_backend() == "cpu" else f
+
+
 GRAM_BLOCK = 256
 
 
@@ -257,15 +264,15 @@ def solve_ridge(normal, n_units, s: Settings, ridge):
     # Padded units have zero rows/columns; a unit diagonal there keeps the solve regular
     # and their weights exactly 0 (their right-hand side is 0).
     d = jnp.where(active, ridge, 1.0).astype(jnp.float64)
-    return jax.custom_batching.sequential_vmap(_spd_solve)(gram, d, rhs).T, jnp.sum(active)
+    return one_at_a_time(_spd_solve)(gram, d, rhs).T, jnp.sum(active)
 
 
 def _spd_solve(gram, d, b):
     """``(gram + diag(d))^-1 b`` for a symmetric ``gram``: a Cholesky solve, or an LU solve
     where the Cholesky factor is not finite (a tiny ridge leaves the matrix numerically
-    semi-definite). One network at a time under ``vmap`` (``sequential_vmap``), so the
-    branch is taken per network, the LU costs only where it is needed, and the diagonal is
-    added to one matrix at a time, not to a batch of copies."""
+    semi-definite). On the CPU one network at a time under ``vmap`` (:func:`one_at_a_time`),
+    so the branch is taken per network, the LU costs only where it is needed, and the
+    diagonal is added to one matrix at a time, not to a batch of copies."""
     i = jnp.arange(gram.shape[0])
     a = gram.at[i, i].add(d)
     x = jax.scipy.linalg.cho_solve(jax.scipy.linalg.cho_factor(a, lower=True), b)

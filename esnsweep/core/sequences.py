@@ -152,10 +152,10 @@ def normal_equations(m, t, s: Settings):
     states ``m`` (R, n_pad) and targets ``t`` (R, L), centred with ``readout_bias`` (the
     means 0 without).
 
-    Under ``vmap`` the networks' normal equations are formed one after another
-    (``sequential_vmap``): XLA:CPU's batched centring and product of (B, R, n_pad) ran
-    2.3-3.5x slower than B unbatched ones at 224 units and 1.2x at 1,024 (docs/speed.md),
-    and each network's arithmetic is then the same alone as in any batch."""
+    Under ``vmap`` on the CPU the networks' normal equations are formed one after another
+    (:func:`esnsweep.core.esn.one_at_a_time`): XLA:CPU's batched centring and product of
+    (B, R, n_pad) ran 2.3-3.5x slower than B unbatched ones at 224 units and 1.2x at 1,024
+    (docs/speed.md), and each network's arithmetic is then the same alone as in any batch."""
     def one(m, t):
         m = m.astype(jnp.float64)
         t = t.astype(jnp.float64)
@@ -165,7 +165,7 @@ def normal_equations(m, t, s: Settings):
         mu_m, mu_t = jnp.mean(m, axis=0), jnp.mean(t, axis=0)
         return (*esn.normal_equations(m - mu_m, t - mu_t, s), mu_m, mu_t)
 
-    return jax.custom_batching.sequential_vmap(one)(m, t)
+    return esn.one_at_a_time(one)(m, t)
 
 
 def solve(normal, n_units, s: Settings, ridge):
