@@ -78,6 +78,13 @@ esn:
   # reading the non-zeros costs less than the dense rows (README "Sparse reservoirs").
   # Results agree to rounding.
   matrix: auto
+  # The ridge readout's choice among the swept grid.ridge values (a data task's regression):
+  # none | validation: every row also scores its ridge value on the last
+  # validation_fraction of the training steps with a readout fitted on the others
+  # (validation_nrmse), and ridge_chosen marks each network's value of least validation
+  # NRMSE, the per-network choice made without looking at the test steps.
+  ridge_select: none
+  validation_fraction: 0.2
 
 # Results folder; null means results/<sweep_name>/ under the current directory, followed by
 # ",<key>=<value>,..." for every override that changes the results (seed, task.*, grid.*,

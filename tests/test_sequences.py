@@ -107,3 +107,48 @@ def test_the_grid_features_see_feedback():
     g = {a: [0.0] for a in grid.AXES} | {"leak_rate": [1.0], "feedback_range": [0.0, 0.1]}
     assert grid.features(g)["feedback"] and not grid.features({**g, "feedback_range": [0.0]})[
         "feedback"]
+
+
+def test_ridge_chosen_on_a_validation_split_of_the_training_steps(tmp_path):
+    """``esn.ridge_select=validation``: each row's validation NRMSE is the oracle's (a readout
+    fitted on all but the last training steps, scored on those), one ridge value per
+    network is chosen, the least, and the figures are the same however the sweep is
+    chunked and with the value swept alone."""
+    ridges = [1e-6, 1e-2, 1.0]
+    grid_ = {**SMALL, "n_units": [20], "spectral_radius": [0.9], "leak_rate": [1.0],
+             "input_scaling": [0.5], "ridge": ridges, "replicates": 3}
+    task = {"washout": 20, "train": 200, "test": 60, "length": 281}
+    esn_ = {"ridge_select": "validation", "validation_fraction": 0.25}
+    rows = esnsweep.sweep(source="narma", task=task, grid=grid_, esn=esn_)
+    assert (rows["validation_fraction"] == 0.25).all()
+    for _, row in rows.iterrows():
+        net = esnsweep.rebuild(row)
+        ref = reference.sequence_run(net)
+        d, xs = net.data, ref["states"]
+        train = [(s, n) for n in range(1, d.steps + 1) for s in range(d.n_sequences)
+                 if d.role[s, n] == 1]
+        m = np.array([xs[s, n] for s, n in train])
+        y = np.array([d.targets[s, n] for s, n in train])
+        v = 50  # round(0.25 * 200)
+        mu_m, mu_y = m[:-v].mean(axis=0), y[:-v].mean(axis=0)
+        mc, yc = m[:-v] - mu_m, y[:-v] - mu_y
+        w = np.linalg.solve(mc.T @ mc + row["ridge"] * np.eye(m.shape[1]), mc.T @ yc).T
+        pred = m[-v:] @ w.T + (mu_y - w @ mu_m)
+        want = np.sqrt(np.mean((pred - y[-v:]) ** 2, axis=0) / np.var(y[-v:], axis=0)).mean()
+        assert abs(row["validation_nrmse"] - want) <= 1e-7 * (1 + want), (row, want)
+    for _, net_rows in rows.groupby("replicate"):
+        assert net_rows["ridge_chosen"].sum() == 1
+        best = net_rows.loc[net_rows["validation_nrmse"].idxmin()]
+        assert best["ridge_chosen"]
+    chunked = esnsweep.sweep(source="narma", task=task, grid=grid_, esn=esn_,
+                             output_dir=tmp_path / "chunked", overrides=["chunk_size=3"])
+    chunked = chunked.sort_values("network_id").reset_index(drop=True)
+    ordered = rows.sort_values("network_id").reset_index(drop=True)
+    assert np.array_equal(chunked["validation_nrmse"], ordered["validation_nrmse"])
+    assert np.array_equal(chunked["ridge_chosen"], ordered["ridge_chosen"])
+    alone = esnsweep.sweep(source="narma", task=task, grid={**grid_, "ridge": [1e-2]},
+                           esn=esn_)
+    mine = ordered[ordered["ridge"] == 1e-2].sort_values("replicate")
+    assert np.array_equal(alone.sort_values("replicate")["validation_nrmse"],
+                          mine["validation_nrmse"])
+    assert alone["ridge_chosen"].all()

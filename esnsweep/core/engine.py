@@ -114,6 +114,24 @@ def ladder_groups(rows: pd.DataFrame, slots: int):
     return first, ridges, np.bincount(group).astype(np.int32), group, slot
 
 
+def ridge_chosen(rows: pd.DataFrame) -> np.ndarray:
+    """Per row, whether its ridge value has the least ``validation_nrmse`` of its harvest's
+    values (rows equal in :data:`HARVEST_COLUMNS`: one network's ridge ladder; the first of
+    equals; none where no value validated finitely). A harvest's rows are never split
+    between calls (chunks end at its block's end), so the choice is the same however a sweep
+    is chunked."""
+    key = rows[list(HARVEST_COLUMNS)].reset_index(drop=True)
+    group = key.groupby(list(HARVEST_COLUMNS), sort=False).ngroup().to_numpy()
+    score = rows["validation_nrmse"].to_numpy(np.float64)
+    score = np.where(np.isfinite(score), score, np.inf)
+    order = np.lexsort((np.arange(len(rows)), score, group))
+    first = np.ones(len(rows), bool)
+    first[1:] = group[order][1:] != group[order][:-1]
+    chosen = np.zeros(len(rows), bool)
+    chosen[order[first]] = np.isfinite(score[order[first]])
+    return chosen
+
+
 def shared_arrays(data):
     """The task's device arrays that every network of a sweep reads (a pytree)."""
     if isinstance(data, SequenceData):
@@ -380,7 +398,10 @@ class Engine:
                 part = pd.concat([part[~over], again], ignore_index=True)
             parts.append(part)
         out = pd.concat(parts, ignore_index=True)
-        return out.set_index("network_id").loc[rows["network_id"].to_numpy()].reset_index()
+        out = out.set_index("network_id").loc[rows["network_id"].to_numpy()].reset_index()
+        if "validation_nrmse" in out:
+            out["ridge_chosen"] = ridge_chosen(out)
+        return out
 
     def params(self, batch: pd.DataFrame, size: int) -> esn.NetworkParams:
         """Per-network parameters of ``batch`` (NumPy), filled up to ``size`` networks with

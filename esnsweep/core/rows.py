@@ -99,6 +99,9 @@ def sequence_rows(batch: pd.DataFrame, r, cfg, data: SequenceData,
         df["mse"] = r.mse
         df["r2"] = r.r2
         df["nmse_per_output"] = list(r.nmse_per_output)
+        if cfg.esn.get("ridge_select", "none") == "validation":
+            df["validation_fraction"] = float(cfg.esn["validation_fraction"])
+            df["validation_nrmse"] = r.validation_nrmse
         if memory:
             df["memory_capacity"] = np.where(np.isfinite(r.r2_per_output).all(axis=1),
                                              r.r2_per_output.sum(axis=1), np.nan)

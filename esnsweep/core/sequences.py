@@ -90,6 +90,7 @@ class Result(NamedTuple):
     recall: jax.Array  # (C,)
     saturation_fraction: jax.Array
     overflow: jax.Array  # a sparse row overflowed its width: the engine reruns it dense
+    validation_nrmse: jax.Array  # esn.ridge_select=validation (NaN without)
 
 
 def sequence_noise(key, n, s_index, n_units, level, s: Settings):
@@ -221,7 +222,28 @@ def run_network(params: esn.NetworkParams, sh: Shared, s: Settings, recorded=Non
     states = harvest(weights, params, sh, s)
     rows = _scoring_rows(states, sh, s)
     w_out, b_out, rank = fit(rows[0], sh.train_targets, params.n_units, s, params.ridge)
-    return _scored(weights, params, sh, s, states, rows, w_out, b_out, rank)
+    held = _held_out(rows, sh, s)
+    return _scored(weights, params, sh, s, states, rows, w_out, b_out, rank,
+                   validation_nrmse(held, rows, sh, s, params.n_units, params.ridge))
+
+
+def _held_out(rows, sh: Shared, s: Settings):
+    """The normal equations of the training rows but the last ``s.validation_rows`` (None
+    when the ridge is not chosen on a validation split)."""
+    v = s.validation_rows
+    if not v:
+        return None
+    return normal_equations(rows[0][:-v], sh.train_targets[:-v], s)
+
+
+def validation_nrmse(held, rows, sh: Shared, s: Settings, n_units, ridge):
+    """NRMSE on the last ``s.validation_rows`` training rows of the readout with ``ridge``
+    fitted on the others (``held``: :func:`_held_out`); NaN without a validation split."""
+    if held is None:
+        return jnp.float64(jnp.nan)
+    v = s.validation_rows
+    w_out, b_out, _ = solve(held, n_units, s, ridge)
+    return regression_metrics(rows[0][-v:] @ w_out.T + b_out, sh.train_targets[-v:])[0]
 
 
 def run_ladder(params: esn.NetworkParams, ridges, count, sh: Shared, s: Settings,
@@ -235,10 +257,12 @@ def run_ladder(params: esn.NetworkParams, ridges, count, sh: Shared, s: Settings
     states = harvest(weights, params, sh, s)
     rows = _scoring_rows(states, sh, s)
     normal = normal_equations(rows[0], sh.train_targets, s)
+    held = _held_out(rows, sh, s)
 
     def one(ridge):
         w_out, b_out, rank = solve(normal, params.n_units, s, ridge)
-        return _scored(weights, params, sh, s, states, rows, w_out, b_out, rank)
+        return _scored(weights, params, sh, s, states, rows, w_out, b_out, rank,
+                       validation_nrmse(held, rows, sh, s, params.n_units, ridge))
 
     return esn.ladder(one, ridges, count)
 
@@ -268,9 +292,9 @@ def _scoring_rows(states, sh: Shared, s: Settings):
 
 
 def _scored(weights: esn.Weights, params: esn.NetworkParams, sh: Shared, s: Settings, states,
-            rows, w_out, b_out, rank) -> Result:
+            rows, w_out, b_out, rank, validation=jnp.nan) -> Result:
     """The :class:`Result` of a network with the readout ``(w_out, b_out)``; ``rows`` its
-    :func:`_scoring_rows`."""
+    :func:`_scoring_rows`; ``validation`` its :func:`validation_nrmse`."""
     active = reservoir.unit_mask(params.n_units, s.n_pad)
     nan = jnp.float64(jnp.nan)
     train, window = rows
@@ -292,7 +316,7 @@ def _scored(weights: esn.Weights, params: esn.NetworkParams, sh: Shared, s: Sett
                       nan, nan, nan, nan, jnp.full(s.n_outputs, nan),
                       jnp.full(s.n_outputs, nan), nan, jnp.int32(-1), accuracy, train_acc,
                       recall, jnp.sum(saturated) / (window.shape[0] * params.n_units),
-                      weights.overflow)
+                      weights.overflow, jnp.float64(validation))
     train_pred = train @ w_out.T + b_out
     if s.feedback:
         closed = harvest(weights, params, sh, s, w_out, b_out)
@@ -326,4 +350,5 @@ def _scored(weights: esn.Weights, params: esn.NetworkParams, sh: Shared, s: Sett
         recall=jnp.zeros(0),
         saturation_fraction=jnp.sum(saturated) / (window.shape[0] * params.n_units),
         overflow=weights.overflow,
+        validation_nrmse=jnp.float64(validation),
     )

@@ -89,6 +89,9 @@ class Settings:
     # one consecutive run (a single series): sliced, not gathered (a gather of 3,000 rows
     # measured 6.4 ms per network at 224 units on one core); () = gathered by index.
     row_spans: tuple = ()
+    # esn.ridge_select=validation: the last this many training rows score each ridge value
+    # with a readout fitted on the others (sequences.validation_nrmse); 0 = off.
+    validation_rows: int = 0
 
     @property
     def steps(self) -> int:
@@ -282,7 +285,15 @@ def _sequence_settings(esn_cfg: dict, task: SequenceData, n_pad: int, noise: boo
         free_run=task.free_run, valid_threshold=float(task.valid_threshold),
         readout_bias=bool(task.readout_bias), feedback=bool(feedback) and not classify,
         row_spans=spans if all(spans) else (),
+        validation_rows=(validation_rows(n_train, esn_cfg.get("validation_fraction", 0.2))
+                         if esn_cfg.get("ridge_select", "none") == "validation" else 0),
     )
+
+
+def validation_rows(n_train: int, fraction: float) -> int:
+    """Training rows held out to choose the ridge: ``round(fraction * n_train)``, at least 1
+    and leaving at least 1 to fit on."""
+    return int(min(max(round(fraction * n_train), 1), n_train - 1))
 
 
 def _span(rows: np.ndarray) -> tuple[int, int] | tuple[()]:

@@ -43,6 +43,8 @@ class EsnConfig:
     spectral_squarings: int = MISSING
     max_redraws: int = MISSING
     matrix: str = MISSING
+    ridge_select: str = "none"
+    validation_fraction: float = 0.2
 
 
 SAMPLERS = ("batch_tpe", "tpe", "cmaes", "random", "qmc")

@@ -271,6 +271,9 @@ def check_task(cfg, data) -> None:
     inputs (ConfigError, one line)."""
     from esnsweep.core import grid as grid_mod
 
+    if cfg.esn.get("ridge_select") == "validation" and data.objective == "classify":
+        raise ConfigError("esn.ridge_select=validation with a classification task; allowed: "
+                          "a regression or forecast (esn.ridge_select=none to classify)")
     if data.n_inputs == 0 and grid_mod.extent(cfg.grid, "input_scaling")[1] > 0:
         raise ConfigError(
             f"grid.input_scaling={range_text(cfg.grid['input_scaling'])} but task "

@@ -15,13 +15,15 @@ from esnsweep.core import grid as grid_mod
 from esnsweep.core import settings as settings_mod
 from esnsweep.runtime import schema, studies
 from esnsweep.runtime.checks import (ConfigError, MissingInput, boolean, choice, integer,
-                                     is_int, number, number_list, range_text, writable_dir)
+                                     is_int, is_number, number, number_list, range_text,
+                                     writable_dir)
 from esnsweep.runtime.config.compose import plain, plain_node
 from esnsweep.runtime.config.errors import first_line, unknown_keys
 from esnsweep.runtime.config.naming import SEARCH_PLACE_KEYS, default_folder, folder_suffix
 
 DTYPES = ("float64", "float32")
 READOUTS = ("pinv", "ridge")
+RIDGE_SELECTS = ("none", "validation")
 PAIRINGS = ("independent", "common")
 
 
@@ -149,6 +151,18 @@ def check_esn(e: dict, g: dict, t: dict) -> dict:
     integer("esn.spectral_squarings", e["spectral_squarings"], low=8, what="accuracy ~ 2^-m")
     integer("esn.max_redraws", e["max_redraws"], low=0)
     choice("esn.matrix", e["matrix"], settings_mod.MATRIX_FORMATS)
+    choice("esn.ridge_select", e["ridge_select"], RIDGE_SELECTS)
+    fraction = e["validation_fraction"]
+    if not is_number(fraction) or not 0 < fraction < 1:
+        raise ConfigError(f"esn.validation_fraction={fraction!r}; allowed: a number in (0, 1), "
+                          f"e.g. 0.2")
+    if e["ridge_select"] == "validation":
+        if e["readout"] != "ridge":
+            raise ConfigError(f"esn.ridge_select=validation with esn.readout={e['readout']}; "
+                              f"allowed: esn.readout=ridge")
+        if t["name"] != "series":
+            raise ConfigError(f"esn.ridge_select=validation with task={t['name']}; allowed: "
+                              f"task=series (a data task's regression)")
     return e
 
 
