@@ -107,18 +107,6 @@ def engine_cli(n: int, c: float, workdir: Path) -> dict:
             "width": int(df["sparse_row_width"].iloc[0])}
 
 
-def best_of(fn, repeats: int = 3) -> float:
-    import jax
-
-    jax.block_until_ready(fn())
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn())
-        times.append(time.perf_counter() - t0)
-    return min(times)
-
-
 def engine_stages(n: int, c: float, workdir: Path) -> dict:
     """Seconds per harvest (one core) of the engine's stages, each jitted alone over one
     micro-batch of the grid's first harvests, exactly the engine's functions; the radius
@@ -126,6 +114,7 @@ def engine_stages(n: int, c: float, workdir: Path) -> dict:
     reservoir under common pairing); ``program``: the engine's whole ladder program (draw,
     harvest, Gram, solves, scores) plus that radius."""
     import jax
+    from roofline import best_of  # fastest of timed calls after a warm-up
 
     from esnsweep.core import engine, esn, grid, sequences, settings
     from esnsweep.runtime import config, studies
