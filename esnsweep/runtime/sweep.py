@@ -185,7 +185,12 @@ def run_local(cfg: config_mod.SweepConfig, argv: list[str] | None = None, log=pr
             n_pad, width = eng.buckets(chunk.iloc[:1])[0]
             if eng.settings(n_pad, width) not in eng._compiled:
                 kind = f", sparse rows of {width}" if width else ""
-                progress.message(f"compiling for reservoirs padded to {n_pad} units{kind} ...")
+                # A first run on a machine compiles; later ones load the program from the
+                # compilation cache (JAX_COMPILATION_CACHE_DIR), which cannot be told apart here.
+                cache = os.environ.get("JAX_COMPILATION_CACHE_DIR")
+                where = f"; compiled once per machine into {cache}" if cache else ""
+                progress.message(f"preparing the program for reservoirs padded to {n_pad} "
+                                 f"units{kind}{where} ...")
             t0 = time.perf_counter()
             rows = eng.run(chunk, progress=progress)
             if claim is not None and not stop.requested:
