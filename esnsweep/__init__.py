@@ -48,6 +48,7 @@ if os.environ.get("ESNSWEEP_COMPILATION_CACHE", "1") != "0":
 
 from esnsweep.runtime.checks import ConfigError as ConfigError  # noqa: E402
 from esnsweep.runtime.store import load_results as load_results  # noqa: E402
+from esnsweep.results import best as best, cells as cells  # noqa: E402
 
 from esnsweep.version import __version__ as __version__  # noqa: E402
 
