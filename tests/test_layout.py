@@ -13,7 +13,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 FLOORS = {"core": 0, "runtime": 1, "report": 2, "studies": 3, "execution": 4, "app": 5,
-          "cli": 6, "api": 6, "version": 0}
+          "cli": 6, "api": 6, "results": 6, "version": 0}
 PLUGIN_FLOOR, ROOT_FLOOR = 6, 7
 STUDY_WORDS = ("motor", "navigation", "arena", "sine/", "'sine'", "\"sine\"")
 
