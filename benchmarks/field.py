@@ -273,15 +273,21 @@ def main(argv=None) -> int:
                 if ratios:
                     lines.append(f"  x ReservoirPy at {label}, {what}: {min(ratios):.1f} .. "
                                  f"{max(ratios):.1f}")
+    save_run(args.out, f"field-{'quick' if args.quick else 'full'}", lines, records)
+    return 0
+
+
+def save_run(folder, name: str, lines: list[str], records: list[dict]) -> None:
+    """Print a benchmark's table and keep it, with its records, the versions and the
+    device, in ``folder/<name>-<time>.json``."""
     text = "\n".join(lines)
     print("\n" + text)
-    out = Path(args.out)
+    out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
     stamp = time.strftime("%Y%m%d-%H%M%S")
-    (out / f"field-{'quick' if args.quick else 'full'}-{stamp}.json").write_text(json.dumps(
+    (out / f"{name}-{stamp}.json").write_text(json.dumps(
         {"text": text, "records": records, "versions": provenance.versions(),
          "device": provenance.device_info()}, indent=1, default=str))
-    return 0
 
 
 def _head() -> str:

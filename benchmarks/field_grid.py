@@ -292,7 +292,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.one_core:
         return _one_core_main(int(args.one_core[0]), float(args.one_core[1]))
-    from esnsweep.runtime import config, provenance, studies
+    from esnsweep.runtime import config, studies
 
     t_all = time.perf_counter()
     records = []
@@ -323,14 +323,9 @@ def main(argv=None) -> int:
              "functions / the loop's", _stage_head(), *(_stage_line(r) for r in records),
              "", f"memory_budget_mb {config.compose([])['memory_budget_mb']}; "
              f"benchmark wall {time.perf_counter() - t_all:.0f} s"]
-    text = "\n".join(lines)
-    print("\n" + text)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    stamp = time.strftime("%Y%m%d-%H%M%S")
-    (out / f"field-grid-{stamp}.json").write_text(json.dumps(
-        {"text": text, "records": records, "versions": provenance.versions(),
-         "device": provenance.device_info()}, indent=1, default=str))
+    from field import save_run
+
+    save_run(args.out, "field-grid", lines, records)
     return 0
 
 

@@ -95,15 +95,22 @@ def network_function(s: esn.Settings, slots: int = 0):
 HARVEST_COLUMNS = ("rng_stream",) + tuple(a for a in grid.AXES if a != "ridge")
 
 
+def harvest_codes(rows: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """Per row, ``(code, rank)``: the number of its class of rows equal in
+    :data:`HARVEST_COLUMNS` (one network's ridge values), in order of first appearance, and
+    its place in that class."""
+    by = rows[list(HARVEST_COLUMNS)].reset_index(drop=True).groupby(list(HARVEST_COLUMNS),
+                                                                    sort=False)
+    return by.ngroup().to_numpy(), by.cumcount().to_numpy()
+
+
 def ladder_groups(rows: pd.DataFrame, slots: int):
     """The harvests of ``rows`` (n): ``(first, ridges, counts, group, slot)``. Rows equal in
     :data:`HARVEST_COLUMNS` form a harvest of at most ``slots`` ridge values (more are split
     in order); ``first`` (G,) the position of each harvest's first row, ``ridges`` (G,
     slots) its values (unused slots repeat the first), ``counts`` (G,) how many it has, and
     per row its harvest ``group`` and ``slot``: its result is ``out[group, slot]``."""
-    key = rows[list(HARVEST_COLUMNS)].reset_index(drop=True)
-    code = key.groupby(list(HARVEST_COLUMNS), sort=False).ngroup().to_numpy()
-    rank = key.groupby(list(HARVEST_COLUMNS), sort=False).cumcount().to_numpy()
+    code, rank = harvest_codes(rows)
     split = pd.DataFrame({"c": code, "k": rank // slots})
     group = split.groupby(["c", "k"], sort=False).ngroup().to_numpy()
     slot = rank % slots
@@ -120,8 +127,7 @@ def ridge_chosen(rows: pd.DataFrame) -> np.ndarray:
     equals; none where no value validated finitely). A harvest's rows are never split
     between calls (chunks end at its block's end), so the choice is the same however a sweep
     is chunked."""
-    key = rows[list(HARVEST_COLUMNS)].reset_index(drop=True)
-    group = key.groupby(list(HARVEST_COLUMNS), sort=False).ngroup().to_numpy()
+    group = harvest_codes(rows)[0]
     score = rows["validation_nrmse"].to_numpy(np.float64)
     score = np.where(np.isfinite(score), score, np.inf)
     order = np.lexsort((np.arange(len(rows)), score, group))
